@@ -11,4 +11,4 @@ pub mod spec;
 pub mod strategy;
 
 pub use error::ParseError;
-pub use spec::Spec;
+pub use spec::{InitSemantics, Spec};

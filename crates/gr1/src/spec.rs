@@ -439,3 +439,14 @@ pub fn eval(arena: &ExprArena, root: NodeId, mut value: impl FnMut(VarId, bool) 
     }
     vals[&root]
 }
+
+/// Which initial states the system must win from (slugs' two semantics).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum InitSemantics {
+    /// slugs' default: ∀x. θe(x) → ∃y. θs(x, y) ∧ W(x, y) — the system picks its initial outputs.
+    #[default]
+    Default,
+    /// slugs' `--sysInitRoboticsSemantics`: ∀x, y. θe(x, y) ∧ θs(x, y) → W(x, y) — every
+    /// admitted initial state must be winning.
+    Robotics,
+}
