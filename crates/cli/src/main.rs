@@ -1,1 +1,38 @@
-fn main() {}
+//! `dynabs`: mission in, verified controller out. A thin binary: argument parsing, exit codes
+//! and files; every algorithm lives in a library crate.
+
+mod exit;
+mod gr1_cmd;
+mod output;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Correct-by-construction robot controllers that the robot's dynamics can carry out.
+#[derive(Parser)]
+#[command(name = "dynabs", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// The GR(1) engine alone, slugs-compatible: prints REALIZABLE or UNREALIZABLE
+    /// (exit code 10 or 20; 2 for bad input, 3 for a resource limit).
+    Gr1(gr1_cmd::Gr1Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Gr1(args) => gr1_cmd::run(&args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e}");
+            e.exit_code()
+        }
+    }
+}

@@ -5,10 +5,13 @@
 //! - [`strategy`]: explicit strategies (Mealy machines with the goal counter as memory) and
 //!   counter-strategies, with slugs' JSON and text layouts.
 
+pub mod check;
 pub mod error;
+pub mod explicit;
 pub mod parse;
 pub mod spec;
 pub mod strategy;
+pub mod symbolic;
 
 pub use error::ParseError;
 pub use spec::{InitSemantics, Spec};

@@ -1,0 +1,58 @@
+//! The exit codes of every subcommand and the error type that maps onto them.
+
+use std::fmt;
+use std::process::ExitCode;
+
+/// SYNTCOMP convention: realizable.
+pub const REALIZABLE: u8 = 10;
+/// SYNTCOMP convention: unrealizable.
+pub const UNREALIZABLE: u8 = 20;
+/// Bad input or usage (clap also exits with 2 on usage errors).
+pub const BAD_INPUT: u8 = 2;
+/// A resource limit (time, BDD nodes) ended the run.
+pub const LIMIT: u8 = 3;
+/// A verification step failed: a bug, never the user's fault.
+pub const INTERNAL: u8 = 4;
+
+/// Why a subcommand failed.
+#[derive(Debug)]
+pub enum CliError {
+    /// The input is wrong (message names file, line and cause).
+    BadInput(String),
+    /// A time or memory limit was hit.
+    Limit(String),
+    /// An independent check of our own result failed.
+    Internal(String),
+}
+
+impl CliError {
+    /// The process exit code for this error.
+    pub fn exit_code(&self) -> ExitCode {
+        ExitCode::from(match self {
+            CliError::BadInput(_) => BAD_INPUT,
+            CliError::Limit(_) => LIMIT,
+            CliError::Internal(_) => INTERNAL,
+        })
+    }
+}
+
+impl fmt::Display for CliError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            CliError::BadInput(m) | CliError::Limit(m) => f.write_str(m),
+            CliError::Internal(m) => write!(f, "internal check failed (please report): {m}"),
+        }
+    }
+}
+
+impl From<gr1::ParseError> for CliError {
+    fn from(e: gr1::ParseError) -> Self {
+        CliError::BadInput(e.to_string())
+    }
+}
+
+impl From<gr1::symbolic::SynthError> for CliError {
+    fn from(e: gr1::symbolic::SynthError) -> Self {
+        CliError::Limit(e.to_string())
+    }
+}

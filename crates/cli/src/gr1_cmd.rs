@@ -1,0 +1,129 @@
+//! `dynabs gr1 SPEC`: the slugs-compatible synthesis front end.
+
+use crate::exit::{CliError, REALIZABLE, UNREALIZABLE};
+use crate::output::write_atomic;
+use clap::{Args, ValueEnum};
+use gr1::symbolic::{Options, Solver};
+use gr1::InitSemantics;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// Layouts of `--strategy`.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum StrategyFormat {
+    /// slugs' JSON layout.
+    Json,
+    /// slugs' text layout.
+    Text,
+    /// Graphviz DOT.
+    Dot,
+}
+
+/// Arguments of `dynabs gr1`.
+#[derive(Args, Debug)]
+pub struct Gr1Args {
+    /// A `.slugsin` or `.structuredslugs` file.
+    pub spec: PathBuf,
+    /// slugs' `--sysInitRoboticsSemantics`: every initial state allowed by θe ∧ θs must be winning.
+    #[arg(long)]
+    pub robotics_init: bool,
+    /// Write an explicit winning strategy here (when realizable).
+    #[arg(long, value_name = "OUT")]
+    pub strategy: Option<PathBuf>,
+    /// Layout of the strategy file.
+    #[arg(long, value_enum, default_value = "json")]
+    pub strategy_format: StrategyFormat,
+    /// Write an explicit environment strategy here (when unrealizable), as JSON.
+    #[arg(long, value_name = "OUT")]
+    pub counterstrategy: Option<PathBuf>,
+    /// Verify the written strategy with the independent explicit-state checker.
+    #[arg(long)]
+    pub check: bool,
+    /// Give up after this many seconds (exit code 3).
+    #[arg(long, value_name = "SECONDS")]
+    pub timeout: Option<f64>,
+    /// Upper bound on live BDD nodes (exit code 3 when reached).
+    #[arg(long, value_name = "N", default_value_t = 1 << 26)]
+    pub max_nodes: usize,
+    /// Print timing and BDD statistics to stderr.
+    #[arg(long)]
+    pub stats: bool,
+}
+
+/// Runs `dynabs gr1`.
+pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
+    let start = Instant::now();
+    let spec = gr1::parse::parse_file(&args.spec)?;
+    let semantics = if args.robotics_init {
+        InitSemantics::Robotics
+    } else {
+        InitSemantics::Default
+    };
+    let deadline = match args.timeout {
+        Some(t) if t.is_finite() && t > 0.0 => Some(start + Duration::from_secs_f64(t)),
+        Some(t) => {
+            return Err(CliError::BadInput(format!(
+                "--timeout must be a positive number of seconds, got {t}"
+            )))
+        }
+        None => None,
+    };
+    let options = Options {
+        semantics,
+        max_nodes: args.max_nodes,
+        deadline,
+        exact_winning_region: false,
+    };
+    let solver = Solver::new(&spec, &options)?;
+    let realizable = solver.realizable();
+    println!(
+        "{}",
+        if realizable {
+            "REALIZABLE"
+        } else {
+            "UNREALIZABLE"
+        }
+    );
+    if let (true, Some(path)) = (realizable, &args.strategy) {
+        let strategy = solver.strategy(&spec)?.expect("realizable");
+        let text = match args.strategy_format {
+            StrategyFormat::Json => strategy.to_json(),
+            StrategyFormat::Text => strategy.to_text(),
+            StrategyFormat::Dot => viz::dot::strategy_dot(&strategy, &|_, _| None),
+        };
+        write_atomic(path, text.as_bytes())?;
+        eprintln!(
+            "strategy: {} states written to {}",
+            strategy.nodes.len(),
+            path.display()
+        );
+    }
+    if let (false, Some(path)) = (realizable, &args.counterstrategy) {
+        let counter = solver.counter_strategy(&spec)?.expect("unrealizable");
+        write_atomic(path, counter.to_json().as_bytes())?;
+        eprintln!(
+            "counter-strategy: {} states written to {}",
+            counter.nodes.len(),
+            path.display()
+        );
+    }
+    if args.stats {
+        let s = solver.stats();
+        eprintln!(
+            "stats: vars {} | encode {:.3} s | solve {:.3} s | outer iterations {} | cpre {} | peak nodes {} | total {:.3} s",
+            spec.variables.len(),
+            s.encode_time.as_secs_f64(),
+            s.solve_time.as_secs_f64(),
+            s.outer_iterations,
+            s.cpre_calls,
+            s.peak_nodes,
+            start.elapsed().as_secs_f64()
+        );
+    }
+    Ok(ExitCode::from(if realizable {
+        REALIZABLE
+    } else {
+        UNREALIZABLE
+    }))
+}

@@ -1,0 +1,356 @@
+//! Extraction of explicit strategies from the symbolic fixpoints.
+//!
+//! System: per goal j, a positional strategy that picks, for each state and environment
+//! input, a move of the earliest recorded (Y-iteration, assumption) entry that offers one —
+//! the earliest entries are the closest to the goal. The memory is the goal counter; it
+//! advances when a move satisfies Jˢⱼ (moves that do are preferred).
+//!
+//! Environment: the dual fixpoint ¬W = μZ̄. ∨ⱼ νȲ. ∧ᵢ μX̄. epre((¬Jˢⱼ ∨ Z̄') ∧ Ȳ' ∧ (Jᵉᵢ ∨ X̄')),
+//! kept ring by ring. The memory is the blocked guarantee j and the assumption i that the
+//! environment satisfies next.
+
+use super::encoding::{is_false, oom, Bdd, Encoding};
+use super::{Solver, Stats, SynthError};
+use crate::spec::{InitSemantics, Spec};
+use crate::strategy::{CounterNode, CounterStrategy, Strategy, StrategyNode};
+use oxidd::{BooleanFunction, BooleanFunctionQuant};
+use std::collections::{HashMap, VecDeque};
+
+/// Variable bookkeeping shared by both extractions.
+struct Layout {
+    order: Vec<usize>,
+    inputs: Vec<usize>,
+    outputs: Vec<usize>,
+    names: Vec<String>,
+}
+
+impl Layout {
+    fn new(spec: &Spec) -> Layout {
+        let order = spec.state_order();
+        let names = order
+            .iter()
+            .map(|&v| spec.variables[v].name.clone())
+            .collect();
+        Layout {
+            inputs: spec.inputs(),
+            outputs: spec.outputs(),
+            order,
+            names,
+        }
+    }
+
+    fn join(&self, x: &[bool], y: &[bool]) -> Vec<bool> {
+        let mut s = x.to_vec();
+        s.extend_from_slice(y);
+        s
+    }
+}
+
+fn eval_transition(enc: &Encoding, f: &Bdd, l: &Layout, pre: &[bool], post: &[bool]) -> bool {
+    let args = l
+        .order
+        .iter()
+        .zip(pre)
+        .map(|(&v, &b)| (2 * v as u32, b))
+        .chain(
+            l.order
+                .iter()
+                .zip(post)
+                .map(|(&v, &b)| (2 * v as u32 + 1, b)),
+        );
+    let _ = enc;
+    f.eval(args)
+}
+
+pub(crate) fn strategy(solver: &Solver, spec: &Spec) -> Result<Strategy, SynthError> {
+    let enc = &solver.enc;
+    let w = solver.winning_region();
+    let mut stats = Stats::default();
+    let mut positional = Vec::with_capacity(enc.sys_live.len());
+    for j in 0..enc.sys_live.len() {
+        let mut entries = Vec::new();
+        solver.goal_attractor(&mut stats, w, j, Some(&mut entries))?;
+        let mut covered = enc.fals();
+        let mut strat = enc.fals();
+        for paths in entries {
+            let cases = oom(enc.exists(&paths, &enc.post_outputs)?.imp_strict(&covered))?;
+            strat = oom(strat.or(&oom(cases.and(&paths))?))?;
+            covered = oom(covered.or(&cases))?;
+        }
+        positional.push(strat);
+    }
+    let l = Layout::new(spec);
+    let mut nodes: Vec<StrategyNode> = Vec::new();
+    let mut index: HashMap<(Vec<bool>, usize), usize> = HashMap::new();
+    let mut queue = VecDeque::new();
+    let mut intern = |state: Vec<bool>,
+                      rank: usize,
+                      nodes: &mut Vec<StrategyNode>,
+                      queue: &mut VecDeque<usize>| {
+        *index.entry((state.clone(), rank)).or_insert_with(|| {
+            nodes.push(StrategyNode {
+                rank,
+                state,
+                successors: Vec::new(),
+            });
+            queue.push_back(nodes.len() - 1);
+            nodes.len() - 1
+        })
+    };
+    let mut initial = Vec::new();
+    match solver.semantics {
+        InitSemantics::Default => {
+            let good = oom(enc.sys_init.and(w))?;
+            for x in enc.enumerate(&enc.env_init, &l.inputs, false)? {
+                let cx = enc.minterm(&l.inputs, &x, false)?;
+                let choices = oom(good.and(&cx))?;
+                let y = enc
+                    .pick(&choices, &l.outputs, false)
+                    .expect("realizable: every initial input has a winning output");
+                initial.push(intern(l.join(&x, &y), 0, &mut nodes, &mut queue));
+            }
+        }
+        InitSemantics::Robotics => {
+            let init = oom(enc.env_init.and(&enc.sys_init))?;
+            for s in enc.enumerate(&init, &l.order, false)? {
+                initial.push(intern(s, 0, &mut nodes, &mut queue));
+            }
+        }
+    }
+    let goals = enc.sys_live.len();
+    while let Some(id) = queue.pop_front() {
+        solver.check_time()?;
+        let (state, rank) = (nodes[id].state.clone(), nodes[id].rank);
+        let cube = enc.minterm(&l.order, &state, false)?;
+        let env_moves = oom(enc.env_trans.restrict(&cube))?;
+        let strat_here = oom(positional[rank].restrict(&cube))?;
+        let goal_here = oom(enc.sys_live[rank].restrict(&cube))?;
+        let mut succ = Vec::new();
+        for x in enc.enumerate(&env_moves, &l.inputs, true)? {
+            let cx = enc.minterm(&l.inputs, &x, true)?;
+            let moves = oom(strat_here.restrict(&cx))?;
+            assert!(
+                !is_false(&moves),
+                "the strategy is total on the winning region"
+            );
+            let reaching = oom(moves.and(&oom(goal_here.restrict(&cx))?))?;
+            let pick_from = if is_false(&reaching) {
+                &moves
+            } else {
+                &reaching
+            };
+            let y = enc.pick(pick_from, &l.outputs, true).expect("satisfiable");
+            let next = l.join(&x, &y);
+            let reached = eval_transition(enc, &enc.sys_live[rank], &l, &state, &next);
+            let next_rank = if reached { (rank + 1) % goals } else { rank };
+            succ.push(intern(next, next_rank, &mut nodes, &mut queue));
+        }
+        nodes[id].successors = succ;
+    }
+    Ok(Strategy {
+        variables: l.names,
+        num_inputs: l.inputs.len(),
+        nodes,
+        initial,
+    })
+}
+
+/// The rings of the environment's fixpoint for one outer iteration k.
+struct Ring {
+    /// Z̄_{k-1}: the states lost for the system at an earlier ring.
+    below: Bdd,
+    /// For each guarantee j: Ȳⱼ and, for each assumption i, the increasing X̄ rings.
+    goals: Vec<(Bdd, Vec<Vec<Bdd>>)>,
+    /// Z̄_k
+    all: Bdd,
+}
+
+fn env_rings(solver: &Solver) -> Result<Vec<Ring>, SynthError> {
+    let enc = &solver.enc;
+    let mut rings: Vec<Ring> = Vec::new();
+    let mut zbar = enc.fals();
+    loop {
+        let z_next = enc.prime(&zbar)?;
+        let mut goals = Vec::new();
+        let mut all = zbar.clone();
+        for j in 0..enc.sys_live.len() {
+            // (¬Jˢⱼ ∨ Z̄')
+            let escape = oom(enc.sys_live[j].imp(&z_next))?;
+            let mut ybar = enc.tru();
+            loop {
+                solver.check_time()?;
+                let y_next = enc.prime(&ybar)?;
+                let keep = oom(escape.and(&y_next))?;
+                let mut new_y = enc.tru();
+                let mut per_i = Vec::new();
+                for i in 0..enc.env_live.len() {
+                    let mut x = enc.fals();
+                    let mut xr = Vec::new();
+                    loop {
+                        let x_next = enc.prime(&x)?;
+                        let progress = oom(enc.env_live[i].or(&x_next))?;
+                        let target = oom(keep.and(&progress))?;
+                        let new_x = enc.epre(&target)?;
+                        if new_x == x {
+                            break;
+                        }
+                        xr.push(new_x.clone());
+                        x = new_x;
+                    }
+                    new_y = oom(new_y.and(&x))?;
+                    per_i.push(xr);
+                }
+                if new_y == ybar {
+                    goals.push((ybar.clone(), per_i));
+                    break;
+                }
+                ybar = new_y;
+            }
+            all = oom(all.or(&goals[j].0))?;
+        }
+        if all == zbar {
+            return Ok(rings);
+        }
+        rings.push(Ring {
+            below: zbar,
+            goals,
+            all: all.clone(),
+        });
+        zbar = all;
+    }
+}
+
+pub(crate) fn counter_strategy(
+    solver: &Solver,
+    spec: &Spec,
+) -> Result<CounterStrategy, SynthError> {
+    let enc = &solver.enc;
+    let rings = env_rings(solver)?;
+    let lost = rings
+        .last()
+        .map(|r| r.all.clone())
+        .unwrap_or_else(|| enc.fals());
+    let l = Layout::new(spec);
+    let holds = |f: &Bdd, s: &[bool]| -> bool {
+        f.eval(l.order.iter().zip(s).map(|(&v, &b)| (2 * v as u32, b)))
+    };
+    // The ring of a state and the first guarantee it can block there.
+    let ring_of = |s: &[bool]| rings.iter().position(|r| holds(&r.all, s));
+    let goal_of = |k: usize, s: &[bool]| rings[k].goals.iter().position(|(y, _)| holds(y, s));
+    let mut nodes: Vec<CounterNode> = Vec::new();
+    let mut index: HashMap<(Vec<bool>, usize, usize), usize> = HashMap::new();
+    let mut queue = VecDeque::new();
+    let mut intern = |state: Vec<bool>,
+                      goal: usize,
+                      assumption: usize,
+                      nodes: &mut Vec<CounterNode>,
+                      queue: &mut VecDeque<usize>| {
+        *index
+            .entry((state.clone(), goal, assumption))
+            .or_insert_with(|| {
+                nodes.push(CounterNode {
+                    goal,
+                    assumption,
+                    state,
+                    successors: Vec::new(),
+                });
+                queue.push_back(nodes.len() - 1);
+                nodes.len() - 1
+            })
+    };
+    let mut initial = Vec::new();
+    let mut start =
+        |s: Vec<bool>, nodes: &mut Vec<CounterNode>, queue: &mut VecDeque<usize>| -> usize {
+            let k = ring_of(&s).expect("initial state is losing for the system");
+            let j = goal_of(k, &s).expect("a ring state blocks some goal");
+            intern(s, j, 0, nodes, queue)
+        };
+    match solver.semantics {
+        InitSemantics::Default => {
+            // An input x with θe(x) such that every y with θs(x, y) is lost.
+            let not_lost = oom(lost.not())?;
+            let escape = oom(enc.sys_init.and(&not_lost))?;
+            let some_escape = enc.exists(&escape, &enc.pre_outputs)?;
+            let bad_x = oom(enc.env_init.imp_strict(&some_escape))?;
+            if let Some(x) = enc.pick(&bad_x, &l.inputs, false) {
+                let cx = enc.minterm(&l.inputs, &x, false)?;
+                let ys = oom(enc.sys_init.and(&cx))?;
+                for y in enc.enumerate(&ys, &l.outputs, false)? {
+                    initial.push(start(l.join(&x, &y), &mut nodes, &mut queue));
+                }
+            }
+        }
+        InitSemantics::Robotics => {
+            let init = oom(enc.env_init.and(&enc.sys_init))?;
+            let bad = oom(init.and(&lost))?;
+            if let Some(s) = enc.pick(&bad, &l.order, false) {
+                initial.push(start(s, &mut nodes, &mut queue));
+            }
+        }
+    }
+    let assumptions = enc.env_live.len();
+    while let Some(id) = queue.pop_front() {
+        solver.check_time()?;
+        let (state, goal, assumption) = (
+            nodes[id].state.clone(),
+            nodes[id].goal,
+            nodes[id].assumption,
+        );
+        let k = ring_of(&state).expect("nodes stay in the losing region");
+        let ring = &rings[k];
+        let (ybar, per_i) = &ring.goals[goal];
+        let xr = &per_i[assumption];
+        let r = xr.iter().position(|x| holds(x, &state)).expect("Ȳ ⊆ X̄ᵢ");
+        // Target: (¬Jˢⱼ ∨ Z̄_{k-1}') ∧ Ȳ' ∧ (Jᵉᵢ ∨ X̄_{r-1}')
+        let escape = oom(enc.sys_live[goal].imp(&enc.prime(&ring.below)?))?;
+        let inner = if r == 0 {
+            enc.fals()
+        } else {
+            enc.prime(&xr[r - 1])?
+        };
+        let progress = oom(enc.env_live[assumption].or(&inner))?;
+        let target = oom(oom(escape.and(&enc.prime(ybar)?))?.and(&progress))?;
+        let forced = oom(enc.sys_trans.apply_forall(
+            oxidd::BooleanOperator::Imp,
+            &target,
+            &enc.post_outputs,
+        ))?;
+        let cube = enc.minterm(&l.order, &state, false)?;
+        let choice = oom(oom(enc.env_trans.and(&forced))?.restrict(&cube))?;
+        let x = enc
+            .pick(&choice, &l.inputs, true)
+            .expect("the environment has a forcing input");
+        let cx = enc.minterm(&l.inputs, &x, true)?;
+        let responses = oom(oom(enc.sys_trans.restrict(&cube))?.restrict(&cx))?;
+        let mut succ = Vec::new();
+        for y in enc.enumerate(&responses, &l.outputs, true)? {
+            let next = l.join(&x, &y);
+            let hit = eval_transition(enc, &enc.env_live[assumption], &l, &state, &next);
+            let next_assumption = if hit {
+                (assumption + 1) % assumptions
+            } else {
+                assumption
+            };
+            let k2 = ring_of(&next).expect("successors stay in the losing region");
+            let next_goal = if k2 == k {
+                goal
+            } else {
+                goal_of(k2, &next).expect("ring state")
+            };
+            succ.push(intern(
+                next,
+                next_goal,
+                next_assumption,
+                &mut nodes,
+                &mut queue,
+            ));
+        }
+        nodes[id].successors = succ;
+    }
+    Ok(CounterStrategy {
+        variables: l.names,
+        num_inputs: l.inputs.len(),
+        nodes,
+        initial,
+    })
+}

@@ -1,0 +1,277 @@
+//! Symbolic GR(1) synthesis on BDDs (`oxidd`, complement edges).
+//!
+//! The winning region is the 3-nested fixpoint of Bloem et al. (2012), with liveness over
+//! transitions (the paper's eqs. (4) and (8) put primed variables into liveness formulas):
+//!
+//! W = νZ. ∧ⱼ μY. ∨ᵢ νX. cpre( (Jˢⱼ ∧ Z') ∨ Y' ∨ (¬Jᵉᵢ ∧ X') )
+//!
+//! where cpre(T) = ∀x'. ρe → ∃y'. ρs ∧ T ([`Encoding::cpre`]). The spec is realizable when the
+//! initial states are winning under the chosen [`InitSemantics`].
+//!
+//! ```
+//! use gr1::symbolic::{Options, Solver};
+//! let spec = gr1::parse::slugsin::parse_str("arbiter", "\
+//! [INPUT]\nreq\n[OUTPUT]\ngrant\n[SYS_LIVENESS]\n| ! req grant\n").unwrap();
+//! let solver = Solver::new(&spec, &Options::default()).unwrap();
+//! assert!(solver.realizable());
+//! let strategy = solver.strategy(&spec).unwrap();
+//! assert!(!strategy.nodes.is_empty());
+//! ```
+
+mod encoding;
+mod extract;
+
+pub use encoding::{Bdd, Encoding};
+
+use crate::spec::{InitSemantics, Spec};
+use crate::strategy::{CounterStrategy, Strategy};
+use encoding::{is_false, is_true, oom};
+use oxidd::BooleanFunction;
+use std::time::{Duration, Instant};
+
+/// Why synthesis stopped without an answer.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum SynthError {
+    /// The BDD node table reached its limit (`--max-nodes`).
+    #[error("the BDD node limit was reached (raise --max-nodes)")]
+    NodeLimit,
+    /// The time limit passed.
+    #[error("the time limit was reached")]
+    Timeout,
+}
+
+/// Settings of a synthesis run.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// Which initial states must be winning.
+    pub semantics: InitSemantics,
+    /// Upper bound on live BDD nodes (the manager's capacity).
+    pub max_nodes: usize,
+    /// Give up at this instant.
+    pub deadline: Option<Instant>,
+    /// Compute the exact winning region even when the initial states are already lost
+    /// (otherwise an unrealizable spec stops at the first outer iteration that proves it).
+    pub exact_winning_region: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            semantics: InitSemantics::Default,
+            max_nodes: 1 << 26,
+            deadline: None,
+            exact_winning_region: false,
+        }
+    }
+}
+
+/// Figures of a run.
+#[derive(Clone, Debug, Default)]
+pub struct Stats {
+    /// Iterations of the outermost (ν Z) fixpoint.
+    pub outer_iterations: usize,
+    /// Applications of the controllable predecessor.
+    pub cpre_calls: usize,
+    /// Largest number of live BDD nodes seen.
+    pub peak_nodes: usize,
+    /// Time spent building the BDDs of the spec.
+    pub encode_time: Duration,
+    /// Time spent in the fixpoint.
+    pub solve_time: Duration,
+}
+
+/// A solved GR(1) game: verdict, winning region, and what is needed to extract strategies.
+pub struct Solver {
+    pub(crate) enc: Encoding,
+    pub(crate) semantics: InitSemantics,
+    pub(crate) deadline: Option<Instant>,
+    winning: Bdd,
+    exact: bool,
+    realizable: bool,
+    stats: Stats,
+}
+
+impl Solver {
+    /// Encodes `spec` and decides its realizability.
+    pub fn new(spec: &Spec, options: &Options) -> Result<Solver, SynthError> {
+        let t0 = Instant::now();
+        let enc = Encoding::new(spec, options.max_nodes)?;
+        let encode_time = t0.elapsed();
+        let mut solver = Solver {
+            winning: enc.fals(),
+            enc,
+            semantics: options.semantics,
+            deadline: options.deadline,
+            exact: false,
+            realizable: false,
+            stats: Stats {
+                encode_time,
+                ..Stats::default()
+            },
+        };
+        let t1 = Instant::now();
+        solver.solve(options.exact_winning_region)?;
+        solver.stats.solve_time = t1.elapsed();
+        Ok(solver)
+    }
+
+    /// Whether the system has a winning strategy.
+    pub fn realizable(&self) -> bool {
+        self.realizable
+    }
+
+    /// Figures of the run.
+    pub fn stats(&self) -> &Stats {
+        &self.stats
+    }
+
+    /// The winning region W (exact when realizable or when `exact_winning_region` was set;
+    /// otherwise a superset that already misses an initial state).
+    pub fn winning_region(&self) -> &Bdd {
+        &self.winning
+    }
+
+    /// Whether [`Solver::winning_region`] is exact.
+    pub fn winning_region_is_exact(&self) -> bool {
+        self.exact
+    }
+
+    /// The encoding (for queries on the winning region).
+    pub fn encoding(&self) -> &Encoding {
+        &self.enc
+    }
+
+    /// An explicit winning strategy of the system. `None` when unrealizable.
+    pub fn strategy(&self, spec: &Spec) -> Result<Option<Strategy>, SynthError> {
+        if !self.realizable {
+            return Ok(None);
+        }
+        extract::strategy(self, spec).map(Some)
+    }
+
+    /// An explicit winning strategy of the environment. `None` when realizable.
+    pub fn counter_strategy(&self, spec: &Spec) -> Result<Option<CounterStrategy>, SynthError> {
+        if self.realizable {
+            return Ok(None);
+        }
+        extract::counter_strategy(self, spec).map(Some)
+    }
+
+    pub(crate) fn check_time(&self) -> Result<(), SynthError> {
+        match self.deadline {
+            Some(d) if Instant::now() >= d => Err(SynthError::Timeout),
+            _ => Ok(()),
+        }
+    }
+
+    fn note_nodes(&self, stats: &mut Stats) {
+        let n = self.enc.live_nodes();
+        stats.peak_nodes = stats.peak_nodes.max(n);
+    }
+
+    /// Whether the initial states are winning if the winning region were `w`.
+    pub(crate) fn initial_condition(&self, w: &Bdd) -> Result<bool, SynthError> {
+        let e = &self.enc;
+        Ok(match self.semantics {
+            // ∀x. θe → ∃y. θs ∧ W
+            InitSemantics::Default => {
+                let sys = oom(e.sys_init.and(w))?;
+                let some_y = e.exists(&sys, &e.pre_outputs)?;
+                let ok = oom(e.env_init.imp(&some_y))?;
+                is_true(&e.forall(&ok, &e.pre_inputs)?)
+            }
+            // ∀x, y. θe ∧ θs → W
+            InitSemantics::Robotics => {
+                let init = oom(e.env_init.and(&e.sys_init))?;
+                is_true(&oom(init.imp(w))?)
+            }
+        })
+    }
+
+    fn solve(&mut self, exact: bool) -> Result<(), SynthError> {
+        let mut stats = std::mem::take(&mut self.stats);
+        let result = self.solve_with(exact, &mut stats);
+        self.stats = stats;
+        result
+    }
+
+    fn solve_with(&mut self, exact: bool, stats: &mut Stats) -> Result<(), SynthError> {
+        let mut z = self.enc.tru();
+        loop {
+            self.check_time()?;
+            stats.outer_iterations += 1;
+            let mut next = z.clone();
+            for j in 0..self.enc.sys_live.len() {
+                let y = self.goal_attractor(stats, &next, j, None)?;
+                next = oom(next.and(&y))?;
+                if is_false(&next) {
+                    break;
+                }
+            }
+            let done = next == z;
+            z = next;
+            self.enc.gc();
+            self.note_nodes(stats);
+            if done {
+                break;
+            }
+            // Z only shrinks and always contains W: once the initial states are lost, they
+            // stay lost.
+            if !exact && !self.initial_condition(&z)? {
+                self.winning = z;
+                self.realizable = false;
+                return Ok(());
+            }
+        }
+        self.realizable = self.initial_condition(&z)?;
+        self.winning = z;
+        self.exact = true;
+        Ok(())
+    }
+
+    /// μY. ∨ᵢ νX. cpre((Jˢⱼ ∧ Z') ∨ Y' ∨ (¬Jᵉᵢ ∧ X')): the states from which the system can
+    /// force a visit of goal j into Z. With `record`, stores the transition sets of every
+    /// (Y-iteration, i) in order (the strategy for goal j prefers earlier entries).
+    pub(crate) fn goal_attractor(
+        &self,
+        stats: &mut Stats,
+        z: &Bdd,
+        j: usize,
+        mut record: Option<&mut Vec<Bdd>>,
+    ) -> Result<Bdd, SynthError> {
+        let z_next = self.enc.prime(z)?;
+        let live = oom(self.enc.sys_live[j].and(&z_next))?;
+        let mut y = self.enc.fals();
+        loop {
+            let y_next = self.enc.prime(&y)?;
+            let live_y = oom(live.or(&y_next))?;
+            let mut good = y.clone();
+            for i in 0..self.enc.env_live.len() {
+                let not_ji = oom(self.enc.env_live[i].not())?;
+                let mut x = self.enc.tru();
+                let mut paths;
+                loop {
+                    self.check_time()?;
+                    let x_next = self.enc.prime(&x)?;
+                    let stay = oom(x_next.and(&not_ji))?;
+                    paths = oom(live_y.or(&stay))?;
+                    let new_x = self.enc.cpre(&paths)?;
+                    stats.cpre_calls += 1;
+                    if new_x == x {
+                        break;
+                    }
+                    x = new_x;
+                }
+                self.note_nodes(stats);
+                if let Some(rec) = record.as_deref_mut() {
+                    rec.push(oom(paths.and(&self.enc.sys_trans))?);
+                }
+                good = oom(good.or(&x))?;
+            }
+            if good == y {
+                return Ok(y);
+            }
+            y = good;
+        }
+    }
+}
