@@ -1,13 +1,875 @@
-//! The `.structuredslugs` format (being written).
+//! The `.structuredslugs` format of slugs: the sections of `.slugsin`, but formulas in infix
+//! notation and bounded integer variables, compiled to Boolean variables the way slugs'
+//! `StructuredSlugsParser` compiler does.
+//!
+//! # Declarations
+//! An `[INPUT]` / `[OUTPUT]` line is a Boolean name or an integer `x:MIN...MAX` (spaces
+//! allowed, MIN ≤ MAX, bounds may be negative). The integer is stored in binary with offset MIN:
+//! value = MIN + Σ bitᵢ·2ⁱ over ⌈log₂(MAX−MIN+1)⌉ bits named like slugs names them: `x@0.MIN.MAX`,
+//! `x@1`, `x@2`, … (MIN = MAX gives no bit at all: x is the constant MIN). When MAX−MIN+1 is not
+//! a power of two, "variable limits" x ≤ MAX are added like slugs adds them: for an input to
+//! `ENV_INIT` (x) and `ENV_TRANS` (x'), for an output to `SYS_INIT` and `SYS_TRANS`.
+//! All inputs are declared before all outputs (the variable order of slugs' compiled files),
+//! and all declarations are read before any formula, wherever the sections are.
+//!
+//! # Formulas
+//! Loosest to tightest binding:
+//!
+//! | operators | meaning | associativity |
+//! |---|---|---|
+//! | `<->` | equivalence | right (it is associative anyway) |
+//! | `->` | implication | right: `a -> b -> c` is `a -> (b -> c)` |
+//! | `\|` `\|\|` | disjunction | left |
+//! | `^` | exclusive or | left |
+//! | `&` `&&` | conjunction | left |
+//! | `!` `~` (prefix) | negation | — |
+//! | `=` `==` `!=` `<` `<=` `>` `>=` | comparison of integer expressions | not chainable |
+//! | `+` | integer addition (exact: sums never overflow) | left |
+//!
+//! Negation binds looser than comparisons, so `!x = 3` is `!(x = 3)`; `!a & b` is `(!a) & b`.
+//! Atoms: variables, primed variables `a'`, `TRUE`, `FALSE`, integer constants (`0` and `1` also
+//! stand for `FALSE` and `TRUE` where a formula is expected), parentheses, and `X(…)` /
+//! `next(…)`, which primes every variable inside. A line whose first token is a Polish operator
+//! (`|`, `&`, `^`, `$`) is `.slugsin` text and goes to [`slugsin::parse_formula`], as slugs'
+//! compiler passes such lines through; a line starting with a lone `!` is read as Polish when it
+//! is valid Polish (then both readings agree) and as infix otherwise.
+//!
+//! The parser is iterative (shunting-yard with explicit stacks): 100,000 nested parentheses or
+//! negations do not grow the call stack.
+//!
+//! ```
+//! let text = "[INPUT]\nr\n[OUTPUT]\nroom:0...2\n[SYS_TRANS]\nr -> room' = room + 1\n";
+//! let spec = gr1::parse::structured::parse_str("ex.structuredslugs", text).unwrap();
+//! let names: Vec<&str> = spec.variables.iter().map(|v| v.name.as_str()).collect();
+//! assert_eq!(names, ["r", "room@0.0.2", "room@1"]);
+//! // The formula, plus the variable limit room' <= 2.
+//! assert_eq!(spec.sys_trans.len(), 2);
+//! ```
 
+use super::{slugsin, SectionLine, SectionReader};
 use crate::error::ParseError;
-use crate::spec::{SourceLoc, Spec};
+use crate::spec::{ExprArena, Node, NodeId, Section, SourceLoc, Spec, VarId, VarKind};
+use std::collections::HashMap;
 
-/// Parses `.structuredslugs` text.
-pub fn parse_str(file: &str, _text: &str) -> Result<Spec, ParseError> {
-    Err(ParseError::new(
+/// Parses `.structuredslugs` text; `file` names it in error messages.
+pub fn parse_str(file: &str, text: &str) -> Result<Spec, ParseError> {
+    let mut decls = Vec::new();
+    let mut formulas = Vec::new();
+    for item in SectionReader::new(file, text) {
+        match item? {
+            SectionLine::Declaration { kind, name, loc } => decls.push((kind, name, loc)),
+            SectionLine::Formula { section, text, loc } => formulas.push((section, text, loc)),
+        }
+    }
+    let mut p = Parser {
         file,
-        SourceLoc { line: 1, col: 1 },
-        "structured slugs is not supported yet",
-    ))
+        spec: Spec::default(),
+        syms: HashMap::new(),
+        ints: Vec::new(),
+    };
+    for want in [VarKind::Input, VarKind::Output] {
+        for &(kind, name, loc) in decls.iter().filter(|d| d.0 == want) {
+            p.declare(kind, name, loc)?;
+        }
+    }
+    for (section, text, loc) in formulas {
+        let root = p.parse_line(text, loc)?;
+        super::check_section_vars(file, &p.spec, section, root, loc)?;
+        p.spec.push(section, root, loc);
+    }
+    p.add_limits();
+    Ok(p.spec)
+}
+
+/// What a declared name stands for.
+#[derive(Clone, Debug)]
+enum Sym {
+    Bool(VarId),
+    Int(usize),
+}
+
+/// A declared integer variable.
+#[derive(Clone, Debug)]
+struct IntVar {
+    bits: Vec<VarId>,
+    min: i64,
+    max: i64,
+    kind: VarKind,
+    loc: SourceLoc,
+}
+
+/// An integer expression: `offset + Σ bits[i]·2ⁱ`, where the unsigned part is at most `max`.
+#[derive(Clone, Debug)]
+struct IntVal {
+    bits: Vec<NodeId>,
+    max: u128,
+    offset: i128,
+}
+
+/// A typed value on the operand stack.
+#[derive(Clone, Debug)]
+enum Val {
+    Bool(NodeId),
+    Int(IntVal),
+    /// An integer literal (also `FALSE`/`TRUE` for 0/1 where a formula is expected).
+    Num(i128),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Cmp {
+    Eq,
+    Ne,
+    Lt,
+    Le,
+    Gt,
+    Ge,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum BinOp {
+    Iff,
+    Implies,
+    Or,
+    Xor,
+    And,
+    Cmp(Cmp),
+    Plus,
+}
+
+impl BinOp {
+    fn prec(self) -> u8 {
+        match self {
+            BinOp::Iff => 1,
+            BinOp::Implies => 2,
+            BinOp::Or => 3,
+            BinOp::Xor => 4,
+            BinOp::And => 5,
+            BinOp::Cmp(_) => 7,
+            BinOp::Plus => 8,
+        }
+    }
+    fn right_assoc(self) -> bool {
+        matches!(self, BinOp::Iff | BinOp::Implies)
+    }
+    fn symbol(self) -> &'static str {
+        match self {
+            BinOp::Iff => "<->",
+            BinOp::Implies => "->",
+            BinOp::Or => "|",
+            BinOp::Xor => "^",
+            BinOp::And => "&",
+            BinOp::Cmp(Cmp::Eq) => "=",
+            BinOp::Cmp(Cmp::Ne) => "!=",
+            BinOp::Cmp(Cmp::Lt) => "<",
+            BinOp::Cmp(Cmp::Le) => "<=",
+            BinOp::Cmp(Cmp::Gt) => ">",
+            BinOp::Cmp(Cmp::Ge) => ">=",
+            BinOp::Plus => "+",
+        }
+    }
+}
+
+/// Negation binds tighter than the Boolean connectives, looser than comparisons.
+const NOT_PREC: u8 = 6;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Tok<'a> {
+    Ident(&'a str, bool),
+    Num(i128),
+    True,
+    False,
+    Not,
+    Bin(BinOp),
+    LParen,
+    /// `X(` or `next(`.
+    NextOpen,
+    RParen,
+}
+
+fn describe(tok: Tok) -> String {
+    match tok {
+        Tok::Ident(n, p) => format!("`{n}{}`", if p { "'" } else { "" }),
+        Tok::Num(n) => format!("`{n}`"),
+        Tok::True => "`TRUE`".into(),
+        Tok::False => "`FALSE`".into(),
+        Tok::Not => "`!`".into(),
+        Tok::Bin(b) => format!("`{}`", b.symbol()),
+        Tok::LParen => "`(`".into(),
+        Tok::NextOpen => "`X(`".into(),
+        Tok::RParen => "`)`".into(),
+    }
+}
+
+enum Op {
+    Bin(BinOp, SourceLoc),
+    Not(SourceLoc),
+    Open { next: bool, loc: SourceLoc },
+}
+
+fn is_ident_start(c: char) -> bool {
+    c.is_alphabetic() || c == '_'
+}
+
+fn is_ident_char(c: char) -> bool {
+    c.is_alphanumeric() || c == '_' || c == '@' || c == '.'
+}
+
+/// Number of bits needed to write `max` in binary (0 for 0).
+fn bits_for(max: u128) -> usize {
+    (128 - max.leading_zeros()) as usize
+}
+
+struct Parser<'f> {
+    file: &'f str,
+    spec: Spec,
+    syms: HashMap<String, Sym>,
+    ints: Vec<IntVar>,
+}
+
+impl Parser<'_> {
+    fn err(&self, loc: SourceLoc, msg: impl Into<String>) -> ParseError {
+        ParseError::new(self.file, loc, msg)
+    }
+
+    fn check_name(&self, name: &str, loc: SourceLoc) -> Result<(), ParseError> {
+        let mut chars = name.chars();
+        let ok = chars.next().is_some_and(is_ident_start)
+            && chars.all(is_ident_char)
+            && !matches!(name, "TRUE" | "FALSE");
+        if !ok {
+            return Err(self.err(
+                loc,
+                format!(
+                    "`{name}` is not a valid variable name (a letter or `_`, then letters, digits, `_`, `@` or `.`; not TRUE/FALSE)"
+                ),
+            ));
+        }
+        if self.syms.contains_key(name) {
+            return Err(self.err(loc, format!("variable `{name}` is declared twice")));
+        }
+        Ok(())
+    }
+
+    /// Declares one `[INPUT]` / `[OUTPUT]` line: `name` or `name:MIN...MAX`.
+    fn declare(&mut self, kind: VarKind, text: &str, loc: SourceLoc) -> Result<(), ParseError> {
+        let col_of = |byte: usize| SourceLoc {
+            line: loc.line,
+            col: loc.col + text[..byte].chars().count() as u32,
+        };
+        let Some(colon) = text.find(':') else {
+            self.check_name(text, loc)?;
+            let id = self
+                .spec
+                .add_variable(text, kind)
+                .map_err(|e| self.err(loc, e.to_string()))?;
+            self.syms.insert(text.to_string(), Sym::Bool(id));
+            return Ok(());
+        };
+        let name = text[..colon].trim_end();
+        self.check_name(name, loc)?;
+        let range = &text[colon + 1..];
+        let Some(dots) = range.find("...") else {
+            return Err(self.err(
+                col_of(colon),
+                format!("malformed integer declaration `{text}` (expected `{name}:MIN...MAX`)"),
+            ));
+        };
+        let bound = |s: &str, at: usize| -> Result<i64, ParseError> {
+            let t = s.trim();
+            let lead = s.len() - s.trim_start().len();
+            let l = col_of(colon + 1 + at + lead);
+            let digits = t.strip_prefix('-').unwrap_or(t);
+            if digits.is_empty() || !digits.chars().all(|c| c.is_ascii_digit()) {
+                return Err(ParseError::new(
+                    self.file,
+                    l,
+                    format!("`{t}` is not an integer bound (expected `{name}:MIN...MAX`)"),
+                ));
+            }
+            t.parse::<i64>().map_err(|_| {
+                ParseError::new(
+                    self.file,
+                    l,
+                    format!("integer bound `{t}` is out of range (at most 64 bits)"),
+                )
+            })
+        };
+        let min = bound(&range[..dots], 0)?;
+        let max = bound(&range[dots + 3..], dots + 3)?;
+        if min > max {
+            return Err(self.err(
+                loc,
+                format!("empty integer range `{name}:{min}...{max}`: MIN is larger than MAX"),
+            ));
+        }
+        let span = (max as i128 - min as i128) as u128;
+        let mut bits = Vec::new();
+        for i in 0..bits_for(span) {
+            let bit_name = if i == 0 {
+                format!("{name}@0.{min}.{max}")
+            } else {
+                format!("{name}@{i}")
+            };
+            let id = self
+                .spec
+                .add_variable(bit_name, kind)
+                .map_err(|e| self.err(loc, e.to_string()))?;
+            bits.push(id);
+        }
+        self.syms
+            .insert(name.to_string(), Sym::Int(self.ints.len()));
+        self.ints.push(IntVar {
+            bits,
+            min,
+            max,
+            kind,
+            loc,
+        });
+        Ok(())
+    }
+
+    /// slugs' "variable limits": x ≤ MAX for integers whose range is not a power of two.
+    fn add_limits(&mut self) {
+        for iv in &self.ints {
+            let span = (iv.max as i128 - iv.min as i128) as u128;
+            if span.wrapping_add(1).is_power_of_two() {
+                continue;
+            }
+            for primed in [false, true] {
+                let a = &mut self.spec.exprs;
+                let u: Vec<NodeId> = iv.bits.iter().map(|&b| a.var(b, primed)).collect();
+                let limit = const_bits(a, span);
+                let root = cmp_bits(a, Cmp::Le, &u, &limit);
+                let section = match (iv.kind, primed) {
+                    (VarKind::Input, false) => Section::EnvInit,
+                    (VarKind::Input, true) => Section::EnvTrans,
+                    (VarKind::Output, false) => Section::SysInit,
+                    (VarKind::Output, true) => Section::SysTrans,
+                };
+                self.spec.push(section, root, iv.loc);
+            }
+        }
+    }
+
+    /// Parses one formula line, in Polish or infix notation.
+    fn parse_line(&mut self, text: &str, loc: SourceLoc) -> Result<NodeId, ParseError> {
+        match text.split_whitespace().next().unwrap_or("") {
+            "|" | "&" | "^" | "$" => slugsin::parse_formula(self.file, &mut self.spec, text, loc),
+            "!" => match slugsin::parse_formula(self.file, &mut self.spec, text, loc) {
+                Ok(root) => Ok(root),
+                Err(_) => self.parse_infix(text, loc),
+            },
+            _ => self.parse_infix(text, loc),
+        }
+    }
+
+    fn tokenize<'t>(
+        &self,
+        text: &'t str,
+        loc: SourceLoc,
+    ) -> Result<Vec<(Tok<'t>, SourceLoc)>, ParseError> {
+        let cs: Vec<(usize, char)> = text.char_indices().collect();
+        let at = |i: usize| SourceLoc {
+            line: loc.line,
+            col: loc.col + i as u32,
+        };
+        let byte = |i: usize| cs.get(i).map_or(text.len(), |x| x.0);
+        let peek = |i: usize| cs.get(i).map(|x| x.1);
+        let mut out: Vec<(Tok<'t>, SourceLoc)> = Vec::new();
+        let mut i = 0;
+        while i < cs.len() {
+            let c = cs[i].1;
+            let start = i;
+            if c.is_whitespace() {
+                i += 1;
+                continue;
+            }
+            let operand_expected = matches!(
+                out.last(),
+                None | Some((Tok::Not | Tok::Bin(_) | Tok::LParen | Tok::NextOpen, _))
+            );
+            let tok = if c.is_ascii_digit()
+                || (c == '-' && operand_expected && peek(i + 1).is_some_and(|d| d.is_ascii_digit()))
+            {
+                i += 1;
+                while peek(i).is_some_and(|d| d.is_ascii_digit()) {
+                    i += 1;
+                }
+                let s = &text[byte(start)..byte(i)];
+                if peek(i).is_some_and(is_ident_char) {
+                    return Err(self.err(
+                        at(start),
+                        format!("malformed number `{s}{}`", peek(i).unwrap_or(' ')),
+                    ));
+                }
+                Tok::Num(s.parse::<i128>().map_err(|_| {
+                    self.err(
+                        at(start),
+                        format!("integer constant `{s}` is out of range (at most 127 bits)"),
+                    )
+                })?)
+            } else if is_ident_start(c) {
+                i += 1;
+                while peek(i).is_some_and(is_ident_char) {
+                    i += 1;
+                }
+                let name = &text[byte(start)..byte(i)];
+                let primed = peek(i) == Some('\'');
+                if primed {
+                    i += 1;
+                }
+                let mut j = i;
+                while peek(j).is_some_and(char::is_whitespace) {
+                    j += 1;
+                }
+                match name {
+                    "TRUE" if !primed => Tok::True,
+                    "FALSE" if !primed => Tok::False,
+                    "X" | "next" if !primed && peek(j) == Some('(') => {
+                        i = j + 1;
+                        Tok::NextOpen
+                    }
+                    _ => Tok::Ident(name, primed),
+                }
+            } else {
+                let p1 = peek(i + 1);
+                let (tok, len) = match c {
+                    '!' if p1 == Some('=') => (Tok::Bin(BinOp::Cmp(Cmp::Ne)), 2),
+                    '!' | '~' => (Tok::Not, 1),
+                    '&' if p1 == Some('&') => (Tok::Bin(BinOp::And), 2),
+                    '&' => (Tok::Bin(BinOp::And), 1),
+                    '|' if p1 == Some('|') => (Tok::Bin(BinOp::Or), 2),
+                    '|' => (Tok::Bin(BinOp::Or), 1),
+                    '^' => (Tok::Bin(BinOp::Xor), 1),
+                    '-' if p1 == Some('>') => (Tok::Bin(BinOp::Implies), 2),
+                    '<' if p1 == Some('-') && peek(i + 2) == Some('>') => {
+                        (Tok::Bin(BinOp::Iff), 3)
+                    }
+                    '<' if p1 == Some('=') => (Tok::Bin(BinOp::Cmp(Cmp::Le)), 2),
+                    '<' => (Tok::Bin(BinOp::Cmp(Cmp::Lt)), 1),
+                    '>' if p1 == Some('=') => (Tok::Bin(BinOp::Cmp(Cmp::Ge)), 2),
+                    '>' => (Tok::Bin(BinOp::Cmp(Cmp::Gt)), 1),
+                    '=' if p1 == Some('=') => (Tok::Bin(BinOp::Cmp(Cmp::Eq)), 2),
+                    '=' => (Tok::Bin(BinOp::Cmp(Cmp::Eq)), 1),
+                    '+' => (Tok::Bin(BinOp::Plus), 1),
+                    '(' => (Tok::LParen, 1),
+                    ')' => (Tok::RParen, 1),
+                    '-' => {
+                        return Err(self.err(
+                            at(i),
+                            "unknown operator `-`: subtraction is not supported (write `x'+1 = x` instead of `x' = x-1`)",
+                        ))
+                    }
+                    '\'' => {
+                        return Err(self.err(
+                            at(i),
+                            "unexpected `'`: only variables can be primed (write X(…) to prime a subformula)",
+                        ))
+                    }
+                    _ => return Err(self.err(at(i), format!("unknown operator `{c}`"))),
+                };
+                i += len;
+                tok
+            };
+            out.push((tok, at(start)));
+        }
+        Ok(out)
+    }
+
+    /// Parses an infix formula (iteratively: shunting-yard with typed operands).
+    fn parse_infix(&mut self, text: &str, loc: SourceLoc) -> Result<NodeId, ParseError> {
+        let toks = self.tokenize(text, loc)?;
+        let mut vals: Vec<(Val, SourceLoc)> = Vec::new();
+        let mut ops: Vec<Op> = Vec::new();
+        let mut expect_operand = true;
+        let mut next_depth = 0usize;
+        for &(tok, tloc) in &toks {
+            if expect_operand {
+                let v = match tok {
+                    Tok::Ident(name, primed) => self.atom(name, primed, next_depth > 0, tloc)?,
+                    Tok::Num(n) => Val::Num(n),
+                    Tok::True => Val::Bool(self.spec.exprs.constant(true)),
+                    Tok::False => Val::Bool(self.spec.exprs.constant(false)),
+                    Tok::Not => {
+                        ops.push(Op::Not(tloc));
+                        continue;
+                    }
+                    Tok::LParen | Tok::NextOpen => {
+                        let next = tok == Tok::NextOpen;
+                        next_depth += next as usize;
+                        ops.push(Op::Open { next, loc: tloc });
+                        continue;
+                    }
+                    Tok::RParen | Tok::Bin(_) => {
+                        return Err(
+                            self.err(tloc, format!("missing operand before {}", describe(tok)))
+                        )
+                    }
+                };
+                vals.push((v, tloc));
+                expect_operand = false;
+            } else {
+                match tok {
+                    Tok::Bin(b) => {
+                        while let Some(top) = ops.last() {
+                            let pop = match *top {
+                                Op::Open { .. } => false,
+                                Op::Not(_) => NOT_PREC >= b.prec(),
+                                Op::Bin(t, _) => {
+                                    if matches!((t, b), (BinOp::Cmp(_), BinOp::Cmp(_))) {
+                                        return Err(self.err(
+                                            tloc,
+                                            format!(
+                                                "comparisons cannot be chained: `{}` after `{}` (combine them with `&`)",
+                                                b.symbol(),
+                                                t.symbol()
+                                            ),
+                                        ));
+                                    }
+                                    t.prec() > b.prec()
+                                        || (t.prec() == b.prec() && !b.right_assoc())
+                                }
+                            };
+                            if !pop {
+                                break;
+                            }
+                            let op = ops.pop().expect("checked above");
+                            self.apply(&mut vals, op)?;
+                        }
+                        ops.push(Op::Bin(b, tloc));
+                        expect_operand = true;
+                    }
+                    Tok::RParen => loop {
+                        match ops.pop() {
+                            None => return Err(self.err(tloc, "unmatched `)`")),
+                            Some(Op::Open { next, .. }) => {
+                                next_depth -= next as usize;
+                                break;
+                            }
+                            Some(op) => self.apply(&mut vals, op)?,
+                        }
+                    },
+                    _ => {
+                        return Err(self.err(
+                            tloc,
+                            format!("expected an operator before {}", describe(tok)),
+                        ))
+                    }
+                }
+            }
+        }
+        if expect_operand {
+            let end = SourceLoc {
+                line: loc.line,
+                col: loc.col + text.chars().count() as u32,
+            };
+            let msg = match toks.last() {
+                None => "empty formula".to_string(),
+                Some(&(t, _)) => format!("missing operand after {}", describe(t)),
+            };
+            return Err(self.err(end, msg));
+        }
+        while let Some(op) = ops.pop() {
+            if let Op::Open { next, loc } = op {
+                let what = if next { "X(" } else { "(" };
+                return Err(self.err(loc, format!("unclosed `{what}`")));
+            }
+            self.apply(&mut vals, op)?;
+        }
+        let (v, vloc) = vals.pop().expect("a complete formula leaves one value");
+        debug_assert!(vals.is_empty());
+        self.to_bool(v, vloc, "the formula")
+    }
+
+    /// A variable occurrence.
+    fn atom(
+        &mut self,
+        name: &str,
+        primed: bool,
+        in_next: bool,
+        loc: SourceLoc,
+    ) -> Result<Val, ParseError> {
+        if primed && in_next {
+            return Err(self.err(
+                loc,
+                format!("`{name}'` is primed inside X(…): a variable cannot be primed twice"),
+            ));
+        }
+        let primed = primed || in_next;
+        let a = &mut self.spec.exprs;
+        match self.syms.get(name) {
+            Some(&Sym::Bool(v)) => Ok(Val::Bool(a.var(v, primed))),
+            Some(&Sym::Int(i)) => {
+                let iv = &self.ints[i];
+                let bits: Vec<NodeId> = iv.bits.iter().map(|&b| a.var(b, primed)).collect();
+                let max = if bits.is_empty() {
+                    0
+                } else {
+                    (1u128 << bits.len()) - 1
+                };
+                Ok(Val::Int(IntVal {
+                    bits,
+                    max,
+                    offset: iv.min as i128,
+                }))
+            }
+            // The Boolean bits of integers (`x@1`) may be named directly, as in Polish lines.
+            None => match self.spec.variable(name) {
+                Some(v) => Ok(Val::Bool(self.spec.exprs.var(v, primed))),
+                None => Err(self.err(loc, format!("unknown variable `{name}`"))),
+            },
+        }
+    }
+
+    fn to_bool(&mut self, v: Val, loc: SourceLoc, what: &str) -> Result<NodeId, ParseError> {
+        match v {
+            Val::Bool(n) => Ok(n),
+            Val::Num(0) => Ok(self.spec.exprs.constant(false)),
+            Val::Num(1) => Ok(self.spec.exprs.constant(true)),
+            Val::Num(n) => Err(self.err(
+                loc,
+                format!("{what} is the number {n}, not a formula (only 0 and 1 stand for FALSE and TRUE)"),
+            )),
+            Val::Int(_) => Err(self.err(
+                loc,
+                format!("{what} is an integer expression, not a formula (compare it with `=`, `<`, …)"),
+            )),
+        }
+    }
+
+    fn to_int(&self, v: Val, loc: SourceLoc, what: &str) -> Result<IntVal, ParseError> {
+        match v {
+            Val::Int(i) => Ok(i),
+            Val::Num(n) => Ok(IntVal {
+                bits: Vec::new(),
+                max: 0,
+                offset: n,
+            }),
+            Val::Bool(_) => Err(self.err(
+                loc,
+                format!("{what} is a Boolean formula, not an integer expression"),
+            )),
+        }
+    }
+
+    fn apply(&mut self, vals: &mut Vec<(Val, SourceLoc)>, op: Op) -> Result<(), ParseError> {
+        match op {
+            Op::Not(l) => {
+                let (v, vl) = vals.pop().expect("`!` has its operand");
+                let b = self.to_bool(v, vl, "the operand of `!`")?;
+                let n = self.spec.exprs.not(b);
+                vals.push((Val::Bool(n), l));
+            }
+            Op::Bin(b, l) => {
+                let (rv, rl) = vals.pop().expect("a binary operator has two operands");
+                let (lv, ll) = vals.pop().expect("a binary operator has two operands");
+                let v = self.binary(b, l, lv, ll, rv, rl)?;
+                vals.push((v, ll));
+            }
+            Op::Open { .. } => unreachable!("parentheses are not applied"),
+        }
+        Ok(())
+    }
+
+    fn binary(
+        &mut self,
+        b: BinOp,
+        oploc: SourceLoc,
+        lv: Val,
+        ll: SourceLoc,
+        rv: Val,
+        rl: SourceLoc,
+    ) -> Result<Val, ParseError> {
+        let sym = b.symbol();
+        let overflow = |p: &Self| {
+            p.err(
+                oploc,
+                format!("integer overflow in `{sym}`: the values exceed 127 bits"),
+            )
+        };
+        match b {
+            BinOp::Plus => {
+                if let (Val::Num(x), Val::Num(y)) = (&lv, &rv) {
+                    return x
+                        .checked_add(*y)
+                        .map(Val::Num)
+                        .ok_or_else(|| overflow(self));
+                }
+                let x = self.to_int(lv, ll, &format!("the left operand of `{sym}`"))?;
+                let y = self.to_int(rv, rl, &format!("the right operand of `{sym}`"))?;
+                let offset = x
+                    .offset
+                    .checked_add(y.offset)
+                    .ok_or_else(|| overflow(self))?;
+                let max = x.max.checked_add(y.max).ok_or_else(|| overflow(self))?;
+                let bits = adder(&mut self.spec.exprs, &x.bits, &y.bits, bits_for(max));
+                Ok(Val::Int(IntVal { bits, max, offset }))
+            }
+            BinOp::Cmp(c) => {
+                let x = self.to_int(lv, ll, &format!("the left operand of `{sym}`"))?;
+                let y = self.to_int(rv, rl, &format!("the right operand of `{sym}`"))?;
+                // x.offset + X  c  y.offset + Y  ⟺  X  c  Y + d  with d = y.offset − x.offset.
+                let d = y
+                    .offset
+                    .checked_sub(x.offset)
+                    .ok_or_else(|| overflow(self))?;
+                let a = &mut self.spec.exprs;
+                let shifted = |a: &mut ExprArena, v: &IntVal, k: u128| {
+                    let max = v.max.checked_add(k)?;
+                    let kb = const_bits(a, k);
+                    Some(adder(a, &v.bits, &kb, bits_for(max)))
+                };
+                let (l, r) = if d >= 0 {
+                    (Some(x.bits.clone()), shifted(a, &y, d as u128))
+                } else {
+                    (shifted(a, &x, d.unsigned_abs()), Some(y.bits.clone()))
+                };
+                let (Some(l), Some(r)) = (l, r) else {
+                    return Err(overflow(self));
+                };
+                Ok(Val::Bool(cmp_bits(&mut self.spec.exprs, c, &l, &r)))
+            }
+            _ => {
+                let x = self.to_bool(lv, ll, &format!("the left operand of `{sym}`"))?;
+                let y = self.to_bool(rv, rl, &format!("the right operand of `{sym}`"))?;
+                let a = &mut self.spec.exprs;
+                Ok(Val::Bool(match b {
+                    BinOp::Iff => a.iff(x, y),
+                    BinOp::Implies => a.implies(x, y),
+                    BinOp::Or => a.or(x, y),
+                    BinOp::Xor => a.xor(x, y),
+                    _ => a.and(x, y),
+                }))
+            }
+        }
+    }
+}
+
+// ---- Bit-vector circuits, folding constants (integer constants become constant bits). ----
+
+fn konst(a: &ExprArena, x: NodeId) -> Option<bool> {
+    match a.node(x) {
+        Node::Const(b) => Some(b),
+        _ => None,
+    }
+}
+
+fn k_not(a: &mut ExprArena, x: NodeId) -> NodeId {
+    match a.node(x) {
+        Node::Const(b) => a.constant(!b),
+        Node::Not(y) => y,
+        _ => a.not(x),
+    }
+}
+
+fn k_and(a: &mut ExprArena, x: NodeId, y: NodeId) -> NodeId {
+    match (konst(a, x), konst(a, y)) {
+        (Some(false), _) | (_, Some(false)) => a.constant(false),
+        (Some(true), _) => y,
+        (_, Some(true)) => x,
+        _ if x == y => x,
+        _ => a.and(x, y),
+    }
+}
+
+fn k_or(a: &mut ExprArena, x: NodeId, y: NodeId) -> NodeId {
+    match (konst(a, x), konst(a, y)) {
+        (Some(true), _) | (_, Some(true)) => a.constant(true),
+        (Some(false), _) => y,
+        (_, Some(false)) => x,
+        _ if x == y => x,
+        _ => a.or(x, y),
+    }
+}
+
+fn k_xor(a: &mut ExprArena, x: NodeId, y: NodeId) -> NodeId {
+    match (konst(a, x), konst(a, y)) {
+        (Some(false), _) => y,
+        (_, Some(false)) => x,
+        (Some(true), _) => k_not(a, y),
+        (_, Some(true)) => k_not(a, x),
+        _ if x == y => a.constant(false),
+        _ => a.xor(x, y),
+    }
+}
+
+fn k_iff(a: &mut ExprArena, x: NodeId, y: NodeId) -> NodeId {
+    match (konst(a, x), konst(a, y)) {
+        (Some(true), _) => y,
+        (_, Some(true)) => x,
+        (Some(false), _) => k_not(a, y),
+        (_, Some(false)) => k_not(a, x),
+        _ if x == y => a.constant(true),
+        _ => a.iff(x, y),
+    }
+}
+
+/// The binary digits of `k`, least significant first.
+fn const_bits(a: &mut ExprArena, k: u128) -> Vec<NodeId> {
+    (0..bits_for(k))
+        .map(|i| a.constant((k >> i) & 1 == 1))
+        .collect()
+}
+
+/// x + y on `width` bits (a ripple-carry adder; `width` must hold the largest sum).
+fn adder(a: &mut ExprArena, x: &[NodeId], y: &[NodeId], width: usize) -> Vec<NodeId> {
+    let f = a.constant(false);
+    let mut carry = f;
+    let mut out = Vec::with_capacity(width);
+    for i in 0..width {
+        let xi = x.get(i).copied().unwrap_or(f);
+        let yi = y.get(i).copied().unwrap_or(f);
+        let h = k_xor(a, xi, yi);
+        out.push(k_xor(a, h, carry));
+        let both = k_and(a, xi, yi);
+        let prop = k_and(a, h, carry);
+        carry = k_or(a, both, prop);
+    }
+    out
+}
+
+/// x < y on unsigned bit vectors (zero-extended to the same width).
+fn less_than(a: &mut ExprArena, x: &[NodeId], y: &[NodeId]) -> NodeId {
+    let f = a.constant(false);
+    let mut lt = f;
+    for i in 0..x.len().max(y.len()) {
+        let xi = x.get(i).copied().unwrap_or(f);
+        let yi = y.get(i).copied().unwrap_or(f);
+        let nx = k_not(a, xi);
+        let here = k_and(a, nx, yi);
+        let same = k_iff(a, xi, yi);
+        let below = k_and(a, same, lt);
+        lt = k_or(a, here, below);
+    }
+    lt
+}
+
+fn cmp_bits(a: &mut ExprArena, c: Cmp, x: &[NodeId], y: &[NodeId]) -> NodeId {
+    match c {
+        Cmp::Eq | Cmp::Ne => {
+            let f = a.constant(false);
+            let mut eq = a.constant(true);
+            for i in 0..x.len().max(y.len()) {
+                let xi = x.get(i).copied().unwrap_or(f);
+                let yi = y.get(i).copied().unwrap_or(f);
+                let same = k_iff(a, xi, yi);
+                eq = k_and(a, eq, same);
+            }
+            if c == Cmp::Eq {
+                eq
+            } else {
+                k_not(a, eq)
+            }
+        }
+        Cmp::Lt => less_than(a, x, y),
+        Cmp::Gt => less_than(a, y, x),
+        Cmp::Le => {
+            let g = less_than(a, y, x);
+            k_not(a, g)
+        }
+        Cmp::Ge => {
+            let l = less_than(a, x, y);
+            k_not(a, l)
+        }
+    }
 }
