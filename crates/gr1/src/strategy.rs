@@ -21,7 +21,7 @@
 //! assert_eq!(Strategy::from_json(&json).unwrap(), s);
 //! ```
 
-use serde_json::{json, Map, Value};
+use serde_json::{json, Value};
 use std::fmt::Write as _;
 
 /// One node of an explicit strategy.
@@ -240,7 +240,7 @@ fn nodes_json<'a>(
     num_inputs: usize,
     extra: Option<(&str, &[usize])>,
 ) -> String {
-    let mut map = Map::new();
+    let mut body = String::new();
     for (i, (rank, state, succ)) in nodes.enumerate() {
         let mut node = json!({
             "rank": rank,
@@ -250,23 +250,21 @@ fn nodes_json<'a>(
         if let Some((key, values)) = extra {
             node[key] = json!(values[i]);
         }
-        map.insert(i.to_string(), node);
+        let _ = write!(body, "{}\n\"{i}\":{node}", if i == 0 { "" } else { "," });
     }
     let v = json!({
-        "version": 0,
         "slugs": concat!("dynabs-gr1 ", env!("CARGO_PKG_VERSION")),
         "variables": variables,
-        "nodes": Value::Object(map),
         "initial": initial,
         "num_inputs": num_inputs,
     });
-    // serde_json keeps insertion order only with `preserve_order`; write the top level by hand
-    // so `version` comes first, as in slugs' files.
+    // Written by hand so that `version` comes first and nodes are in numeric order, as in
+    // slugs' files (serde_json's map would sort the ids as strings).
     let mut out = String::from("{\"version\":0");
-    for key in ["slugs", "variables", "num_inputs", "initial", "nodes"] {
+    for key in ["slugs", "variables", "num_inputs", "initial"] {
         let _ = write!(out, ",\"{key}\":{}", v[key]);
     }
-    out.push_str("}\n");
+    let _ = write!(out, ",\"nodes\":{{{body}\n}}}}\n");
     out
 }
 

@@ -52,7 +52,11 @@ impl Encoding {
     pub fn new(spec: &Spec, max_nodes: usize) -> Result<Encoding, SynthError> {
         let n = spec.variables.len();
         let capacity = max_nodes.clamp(1 << 10, u32::MAX as usize >> 1) as u32;
-        let cache = (capacity as usize / 4).clamp(1 << 12, 1 << 22);
+        // A large apply cache pays on large games but costs its allocation on small ones.
+        let cache = (spec.exprs.len() * 256)
+            .next_power_of_two()
+            .clamp(1 << 14, 1 << 22)
+            .min(capacity as usize);
         let manager = oxidd::bcdd::new_manager(capacity as usize, cache, 1);
         let flat: Vec<Bdd> = manager.with_manager_exclusive(|m| {
             let range = m.add_vars(2 * n as u32);
@@ -233,7 +237,7 @@ impl Encoding {
             c = if b {
                 oom(c.and(x))?
             } else {
-                oom(c.imp_strict(x))?
+                and_not(&c, x)?
             };
         }
         Ok(c)
@@ -265,7 +269,7 @@ impl Encoding {
         let mut rest = f.clone();
         while let Some(a) = self.pick(&rest, vars, primed) {
             let m = self.minterm(vars, &a, primed)?;
-            rest = oom(rest.imp_strict(&m))?;
+            rest = and_not(&rest, &m)?;
             out.push(a);
         }
         Ok(out)
@@ -280,6 +284,11 @@ impl Encoding {
     pub fn forall(&self, f: &Bdd, cube: &Bdd) -> Result<Bdd, SynthError> {
         oom(f.forall(cube))
     }
+}
+
+/// a ∧ ¬b (oxidd's strict implication `b < a`).
+pub fn and_not(a: &Bdd, b: &Bdd) -> Result<Bdd, SynthError> {
+    oom(b.imp_strict(a))
 }
 
 /// Whether `f` is the constant true.

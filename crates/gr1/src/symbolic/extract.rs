@@ -9,7 +9,7 @@
 //! kept ring by ring. The memory is the blocked guarantee j and the assumption i that the
 //! environment satisfies next.
 
-use super::encoding::{is_false, oom, Bdd, Encoding};
+use super::encoding::{and_not, is_false, oom, Bdd, Encoding};
 use super::{Solver, Stats, SynthError};
 use crate::spec::{InitSemantics, Spec};
 use crate::strategy::{CounterNode, CounterStrategy, Strategy, StrategyNode};
@@ -73,7 +73,7 @@ pub(crate) fn strategy(solver: &Solver, spec: &Spec) -> Result<Strategy, SynthEr
         let mut covered = enc.fals();
         let mut strat = enc.fals();
         for paths in entries {
-            let cases = oom(enc.exists(&paths, &enc.post_outputs)?.imp_strict(&covered))?;
+            let cases = and_not(&enc.exists(&paths, &enc.post_outputs)?, &covered)?;
             strat = oom(strat.or(&oom(cases.and(&paths))?))?;
             covered = oom(covered.or(&cases))?;
         }
@@ -271,7 +271,7 @@ pub(crate) fn counter_strategy(
             let not_lost = oom(lost.not())?;
             let escape = oom(enc.sys_init.and(&not_lost))?;
             let some_escape = enc.exists(&escape, &enc.pre_outputs)?;
-            let bad_x = oom(enc.env_init.imp_strict(&some_escape))?;
+            let bad_x = and_not(&enc.env_init, &some_escape)?;
             if let Some(x) = enc.pick(&bad_x, &l.inputs, false) {
                 let cx = enc.minterm(&l.inputs, &x, false)?;
                 let ys = oom(enc.sys_init.and(&cx))?;

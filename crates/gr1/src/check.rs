@@ -1,0 +1,1306 @@
+//! An independent, explicit-state checker of strategies and counter-strategies.
+//!
+//! This module is the test oracle of the symbolic engine: it shares no code with it (no BDDs),
+//! only the specification AST ([`crate::spec`]) and the strategy types ([`crate::strategy`]).
+//!
+//! [`check_strategy`] proves that an explicit [`Strategy`] wins the GR(1) game of a [`Spec`]:
+//!
+//! 1. its variables are the spec's, inputs then outputs ([`Spec::state_order`]);
+//! 2. its initial nodes satisfy θe ∧ θs and cover every initial situation of the chosen
+//!    [`InitSemantics`];
+//! 3. at every reachable node, every next input allowed by ρe has a successor with that input,
+//!    and every successor is a legal move of both players (ρe and ρs hold on the transition);
+//! 4. no reachable cycle satisfies every environment liveness Jᵉᵢ while missing some system
+//!    liveness Jˢⱼ (both are predicates over transitions).
+//!
+//! [`check_counterstrategy`] proves the dual for a [`CounterStrategy`] of the environment.
+//!
+//! Input assignments are never enumerated blindly (specs can have 35 inputs): the legal moves
+//! are the models of a conjunction of clauses, found by a DPLL-style split over the free bits
+//! with three-valued evaluation that abandons a branch as soon as a clause is false and stops
+//! splitting as soon as every clause is true. Each clause is compiled once into a flat program
+//! over its own cone of the formula DAG.
+
+use crate::spec::{InitSemantics, Node, NodeId, Section, SourceLoc, Spec};
+use crate::strategy::{CounterStrategy, Strategy};
+use std::collections::{HashMap, HashSet, VecDeque};
+use std::fmt::Write as _;
+
+/// What a successful check looked at.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CheckReport {
+    /// Nodes in the (counter-)strategy.
+    pub nodes: usize,
+    /// Nodes reachable from the initial nodes (the ones checked).
+    pub reachable_nodes: usize,
+    /// Edges between reachable nodes (each checked against ρe, ρs and the livenesses).
+    pub edges: usize,
+    /// Initial nodes.
+    pub initial_nodes: usize,
+    /// Opponent moves enumerated to prove that no move is missing: next inputs allowed by ρe
+    /// (strategy) or system responses allowed by ρs (counter-strategy), plus initial choices.
+    pub moves_enumerated: usize,
+    /// Strongly connected components with at least one internal edge that the liveness
+    /// analysis examined (summed over all the restricted graphs).
+    pub cyclic_components: usize,
+}
+
+/// Why a (counter-)strategy does not win. The messages name nodes by id, states as
+/// `name=0/1`, and clauses by section, position and source line.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum CheckFailure {
+    /// The specification breaks the section rules (e.g. a primed output in `ENV_TRANS`).
+    #[error("the specification cannot be checked: {0}")]
+    Spec(String),
+    /// The strategy's variables, state lengths or node ids do not fit the specification.
+    #[error("the strategy does not fit the specification: {0}")]
+    Shape(String),
+    /// The initial nodes are wrong or incomplete.
+    #[error("initial nodes: {message}")]
+    Initial {
+        /// The offending initial node, if one is to blame.
+        node: Option<usize>,
+        /// What is wrong.
+        message: String,
+    },
+    /// A reachable node has a missing or an illegal successor.
+    #[error("node {node}: {message}")]
+    Transition {
+        /// The node.
+        node: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// Some infinite play is lost by the player the strategy is for.
+    #[error("liveness: {message}")]
+    Liveness {
+        /// A cycle of node ids (first = last) that witnesses the losing play.
+        cycle: Vec<usize>,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Checks that `strategy` is a winning strategy of the system for `spec` under `semantics`
+/// (see the module docs for what is verified).
+///
+/// ```
+/// use gr1::check::check_strategy;
+/// use gr1::strategy::{Strategy, StrategyNode};
+/// use gr1::InitSemantics;
+/// // □◇(r' → g'): grant whenever requested.
+/// let text = "[INPUT]\nr\n[OUTPUT]\ng\n[SYS_LIVENESS]\n| ! r' g'\n";
+/// let spec = gr1::parse::slugsin::parse_str("arbiter.slugsin", text).unwrap();
+/// let node = |r: bool| StrategyNode { rank: 0, state: vec![r, true], successors: vec![0, 1] };
+/// let strategy = Strategy {
+///     variables: vec!["r".into(), "g".into()],
+///     num_inputs: 1,
+///     nodes: vec![node(false), node(true)],
+///     initial: vec![0, 1],
+/// };
+/// let report = check_strategy(&spec, &strategy, InitSemantics::Default).unwrap();
+/// assert_eq!(report.edges, 4);
+/// // Without the node for r=1, the environment's request is not answered.
+/// let mut broken = strategy.clone();
+/// broken.nodes[0].successors = vec![0];
+/// assert!(check_strategy(&spec, &broken, InitSemantics::Default).is_err());
+/// ```
+pub fn check_strategy(
+    spec: &Spec,
+    strategy: &Strategy,
+    semantics: InitSemantics,
+) -> Result<CheckReport, CheckFailure> {
+    let game = Game::new(spec)?;
+    let nodes: Vec<(&[bool], &[usize])> = strategy
+        .nodes
+        .iter()
+        .map(|n| (&n.state[..], &n.successors[..]))
+        .collect();
+    game.check_shape(
+        &strategy.variables,
+        strategy.num_inputs,
+        &nodes,
+        &strategy.initial,
+    )?;
+    let mut report = CheckReport {
+        nodes: nodes.len(),
+        initial_nodes: strategy.initial.len(),
+        ..CheckReport::default()
+    };
+    game.check_strategy_initial(&nodes, &strategy.initial, semantics, &mut report)?;
+    let graph = game.explore(&nodes, &strategy.initial);
+    game.check_strategy_moves(&nodes, &graph, &mut report)?;
+    report.reachable_nodes = graph.order.len();
+    report.edges = graph.edges.len();
+    game.check_strategy_liveness(&nodes, &graph, &mut report)?;
+    Ok(report)
+}
+
+/// Checks that `counter` is a winning strategy of the environment for `spec` under
+/// `semantics`, i.e. a proof of unrealizability:
+///
+/// - its initial nodes satisfy θe ∧ θs; under [`InitSemantics::Default`] every initial input
+///   used comes with every system choice y allowed by θs (with no initial node at all, some
+///   input allowed by θe must admit no y); under [`InitSemantics::Robotics`] one admitted
+///   initial state suffices;
+/// - at every reachable node all successors share one next input allowed by ρe, every
+///   successor is allowed by ρs and every response allowed by ρs is a successor; a node
+///   without successors must be a trap: some input allowed by ρe admits no response;
+/// - no reachable cycle is won by the system: none hits every guarantee Jˢⱼ (on some edge
+///   each), and none misses an assumption Jᵉᵢ on all its edges.
+pub fn check_counterstrategy(
+    spec: &Spec,
+    counter: &CounterStrategy,
+    semantics: InitSemantics,
+) -> Result<CheckReport, CheckFailure> {
+    let game = Game::new(spec)?;
+    let nodes: Vec<(&[bool], &[usize])> = counter
+        .nodes
+        .iter()
+        .map(|n| (&n.state[..], &n.successors[..]))
+        .collect();
+    game.check_shape(
+        &counter.variables,
+        counter.num_inputs,
+        &nodes,
+        &counter.initial,
+    )?;
+    let mut report = CheckReport {
+        nodes: nodes.len(),
+        initial_nodes: counter.initial.len(),
+        ..CheckReport::default()
+    };
+    game.check_counter_initial(&nodes, &counter.initial, semantics, &mut report)?;
+    let graph = game.explore(&nodes, &counter.initial);
+    game.check_counter_moves(&nodes, &graph, &mut report)?;
+    report.reachable_nodes = graph.order.len();
+    report.edges = graph.edges.len();
+    game.check_counter_liveness(&nodes, &graph, &mut report)?;
+    Ok(report)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Three-valued evaluation of compiled clauses.
+
+const FALSE: u8 = 0;
+const TRUE: u8 = 1;
+const UNKNOWN: u8 = 2;
+
+/// One instruction of a compiled formula; operands are indices of earlier instructions.
+#[derive(Clone, Copy, Debug)]
+enum Op {
+    Const(u8),
+    Slot(u32),
+    Not(u32),
+    And(u32, u32),
+    Or(u32, u32),
+    Xor(u32, u32),
+    Iff(u32, u32),
+    Implies(u32, u32),
+}
+
+/// A formula compiled over its cone: the last instruction is the root. The assignment it
+/// reads has 2n slots: slot p is the p-th variable of the state order, slot n + p its primed
+/// copy; each slot holds [`FALSE`], [`TRUE`] or [`UNKNOWN`].
+#[derive(Clone, Debug)]
+struct Prog {
+    ops: Vec<Op>,
+    /// The slots the formula reads, sorted.
+    slots: Vec<u32>,
+}
+
+impl Prog {
+    fn eval(&self, asg: &[u8], buf: &mut Vec<u8>) -> u8 {
+        buf.clear();
+        for op in &self.ops {
+            let v = match *op {
+                Op::Const(b) => b,
+                Op::Slot(s) => asg[s as usize],
+                Op::Not(a) => match buf[a as usize] {
+                    UNKNOWN => UNKNOWN,
+                    a => 1 - a,
+                },
+                Op::And(a, b) => {
+                    let (a, b) = (buf[a as usize], buf[b as usize]);
+                    if a == FALSE || b == FALSE {
+                        FALSE
+                    } else if a == TRUE && b == TRUE {
+                        TRUE
+                    } else {
+                        UNKNOWN
+                    }
+                }
+                Op::Or(a, b) => {
+                    let (a, b) = (buf[a as usize], buf[b as usize]);
+                    if a == TRUE || b == TRUE {
+                        TRUE
+                    } else if a == FALSE && b == FALSE {
+                        FALSE
+                    } else {
+                        UNKNOWN
+                    }
+                }
+                Op::Xor(a, b) => {
+                    let (a, b) = (buf[a as usize], buf[b as usize]);
+                    if a == UNKNOWN || b == UNKNOWN {
+                        UNKNOWN
+                    } else {
+                        a ^ b
+                    }
+                }
+                Op::Iff(a, b) => {
+                    let (a, b) = (buf[a as usize], buf[b as usize]);
+                    if a == UNKNOWN || b == UNKNOWN {
+                        UNKNOWN
+                    } else {
+                        (a == b) as u8
+                    }
+                }
+                Op::Implies(a, b) => {
+                    let (a, b) = (buf[a as usize], buf[b as usize]);
+                    if a == FALSE || b == TRUE {
+                        TRUE
+                    } else if a == TRUE && b == FALSE {
+                        FALSE
+                    } else {
+                        UNKNOWN
+                    }
+                }
+            };
+            buf.push(v);
+        }
+        *buf.last()
+            .expect("a compiled formula has at least one instruction")
+    }
+}
+
+/// Compiles formulas of one spec.
+struct Compiler<'a> {
+    spec: &'a Spec,
+    /// Variable id → position in the state order.
+    position: Vec<u32>,
+    n: u32,
+    /// Scratch: arena node → instruction index in the formula being compiled.
+    local: Vec<u32>,
+}
+
+impl<'a> Compiler<'a> {
+    fn new(spec: &'a Spec) -> Self {
+        let mut position = vec![0; spec.variables.len()];
+        for (p, v) in spec.state_order().into_iter().enumerate() {
+            position[v] = p as u32;
+        }
+        Compiler {
+            spec,
+            position,
+            n: spec.variables.len() as u32,
+            local: vec![0; spec.exprs.len()],
+        }
+    }
+
+    fn compile(&mut self, root: NodeId) -> Prog {
+        let cone = self.spec.exprs.cone(&[root]);
+        let mut ops = Vec::with_capacity(cone.len());
+        let mut slots = Vec::new();
+        for (k, &id) in cone.iter().enumerate() {
+            self.local[id.index()] = k as u32;
+            let l = |c: NodeId| self.local[c.index()];
+            ops.push(match self.spec.exprs.node(id) {
+                Node::Const(b) => Op::Const(b as u8),
+                Node::Var { var, primed } => {
+                    let slot = self.position[var] + if primed { self.n } else { 0 };
+                    slots.push(slot);
+                    Op::Slot(slot)
+                }
+                Node::Not(a) => Op::Not(l(a)),
+                Node::And(a, b) => Op::And(l(a), l(b)),
+                Node::Or(a, b) => Op::Or(l(a), l(b)),
+                Node::Xor(a, b) => Op::Xor(l(a), l(b)),
+                Node::Iff(a, b) => Op::Iff(l(a), l(b)),
+                Node::Implies(a, b) => Op::Implies(l(a), l(b)),
+            });
+        }
+        debug_assert_eq!(cone.last(), Some(&root));
+        slots.sort_unstable();
+        slots.dedup();
+        Prog { ops, slots }
+    }
+
+    fn constant_true() -> Prog {
+        Prog {
+            ops: vec![Op::Const(TRUE)],
+            slots: Vec::new(),
+        }
+    }
+}
+
+/// A conjunction of clauses, each remembered with its section, position and line.
+struct Conj {
+    clauses: Vec<Prog>,
+    names: Vec<String>,
+}
+
+impl Conj {
+    fn new(compiler: &mut Compiler, sections: &[Section]) -> Conj {
+        let mut clauses = Vec::new();
+        let mut names = Vec::new();
+        for &s in sections {
+            for (k, c) in compiler.spec.section(s).iter().enumerate() {
+                clauses.push(compiler.compile(c.root));
+                names.push(clause_name(s, k, c.loc));
+            }
+        }
+        Conj { clauses, names }
+    }
+
+    /// The first clause that is false on the (complete enough) assignment.
+    fn first_false(&self, asg: &[u8], buf: &mut Vec<u8>) -> Option<&str> {
+        (0..self.clauses.len())
+            .find(|&k| self.clauses[k].eval(asg, buf) == FALSE)
+            .map(|k| self.names[k].as_str())
+    }
+
+    /// Calls `visit` on every total assignment of the `free` slots (set to [`UNKNOWN`] by the
+    /// caller; every other slot the clauses read must be known) that satisfies all clauses,
+    /// until `visit` returns `false`. Returns whether the enumeration ran to its end.
+    fn for_each_model(
+        &self,
+        asg: &mut [u8],
+        free: &[u32],
+        buf: &mut Vec<u8>,
+        visit: &mut dyn FnMut(&[u8]) -> bool,
+    ) -> bool {
+        debug_assert!(free.iter().all(|&s| asg[s as usize] == UNKNOWN));
+        let all: Vec<usize> = (0..self.clauses.len()).collect();
+        self.split(all, None, asg, free, buf, visit)
+    }
+
+    fn split(
+        &self,
+        pending: Vec<usize>,
+        changed: Option<u32>,
+        asg: &mut [u8],
+        free: &[u32],
+        buf: &mut Vec<u8>,
+        visit: &mut dyn FnMut(&[u8]) -> bool,
+    ) -> bool {
+        let mut undecided = Vec::new();
+        for c in pending {
+            let prog = &self.clauses[c];
+            let value = match changed {
+                // A clause that does not read the slot just assigned is still undecided.
+                Some(s) if prog.slots.binary_search(&s).is_err() => UNKNOWN,
+                _ => prog.eval(asg, buf),
+            };
+            match value {
+                FALSE => return true,
+                TRUE => {}
+                _ => undecided.push(c),
+            }
+        }
+        let Some(&first) = undecided.first() else {
+            return complete(asg, free, visit);
+        };
+        let slot = self.clauses[first]
+            .slots
+            .iter()
+            .copied()
+            .find(|&s| asg[s as usize] == UNKNOWN)
+            .expect("an undecided clause reads an unassigned slot");
+        debug_assert!(
+            free.contains(&slot),
+            "clause reads a slot outside the split"
+        );
+        for value in [FALSE, TRUE] {
+            asg[slot as usize] = value;
+            if !self.split(undecided.clone(), Some(slot), asg, free, buf, visit) {
+                asg[slot as usize] = UNKNOWN;
+                return false;
+            }
+        }
+        asg[slot as usize] = UNKNOWN;
+        true
+    }
+}
+
+/// Enumerates every completion of the still-unknown `free` slots (all clauses are true).
+fn complete(asg: &mut [u8], free: &[u32], visit: &mut dyn FnMut(&[u8]) -> bool) -> bool {
+    let Some(k) = free.iter().position(|&s| asg[s as usize] == UNKNOWN) else {
+        return visit(asg);
+    };
+    let slot = free[k] as usize;
+    for value in [FALSE, TRUE] {
+        asg[slot] = value;
+        if !complete(asg, &free[k + 1..], visit) {
+            asg[slot] = UNKNOWN;
+            return false;
+        }
+    }
+    asg[slot] = UNKNOWN;
+    true
+}
+
+fn clause_name(section: Section, index: usize, loc: SourceLoc) -> String {
+    if loc.line == 0 {
+        format!("{} clause #{}", section.header(), index + 1)
+    } else {
+        format!(
+            "{} clause #{} (line {})",
+            section.header(),
+            index + 1,
+            loc.line
+        )
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The game of one spec.
+
+/// One liveness formula over transitions.
+struct Liveness {
+    prog: Prog,
+    name: String,
+}
+
+/// The reachable part of a (counter-)strategy graph.
+struct Graph {
+    /// Reachable node ids in discovery order; `local[id]` is the position in `order`.
+    order: Vec<usize>,
+    /// For each local node: (local target, edge index), in successor order.
+    adj: Vec<Vec<(usize, usize)>>,
+    /// Edge index → (local source, local target).
+    edges: Vec<(usize, usize)>,
+}
+
+struct Game<'a> {
+    names: Vec<&'a str>,
+    ni: usize,
+    n: usize,
+    env_init: Conj,
+    sys_init: Conj,
+    both_init: Conj,
+    env_trans: Conj,
+    sys_trans: Conj,
+    assumptions: Vec<Liveness>,
+    guarantees: Vec<Liveness>,
+}
+
+impl<'a> Game<'a> {
+    fn new(spec: &'a Spec) -> Result<Game<'a>, CheckFailure> {
+        if let Some((section, clause, var, primed)) = spec.first_disallowed_occurrence() {
+            return Err(CheckFailure::Spec(format!(
+                "{} may not mention `{}{}` (line {})",
+                section.header(),
+                spec.variables[var].name,
+                if primed { "'" } else { "" },
+                clause.loc.line
+            )));
+        }
+        let order = spec.state_order();
+        let mut compiler = Compiler::new(spec);
+        let mut livenesses = |section: Section, what: &str| -> Vec<Liveness> {
+            let clauses = spec.section(section);
+            if clauses.is_empty() {
+                return vec![Liveness {
+                    prog: Compiler::constant_true(),
+                    name: format!("the implicit {what} TRUE (no {} clause)", section.header()),
+                }];
+            }
+            clauses
+                .iter()
+                .enumerate()
+                .map(|(k, c)| Liveness {
+                    prog: compiler.compile(c.root),
+                    name: format!("{what} {}", clause_name(section, k, c.loc)),
+                })
+                .collect()
+        };
+        let assumptions = livenesses(Section::EnvLiveness, "assumption");
+        let guarantees = livenesses(Section::SysLiveness, "guarantee");
+        Ok(Game {
+            names: order
+                .iter()
+                .map(|&v| spec.variables[v].name.as_str())
+                .collect(),
+            ni: spec.inputs().len(),
+            n: order.len(),
+            env_init: Conj::new(&mut compiler, &[Section::EnvInit]),
+            sys_init: Conj::new(&mut compiler, &[Section::SysInit]),
+            both_init: Conj::new(&mut compiler, &[Section::EnvInit, Section::SysInit]),
+            env_trans: Conj::new(&mut compiler, &[Section::EnvTrans]),
+            sys_trans: Conj::new(&mut compiler, &[Section::SysTrans]),
+            assumptions,
+            guarantees,
+        })
+    }
+
+    fn check_shape(
+        &self,
+        variables: &[String],
+        num_inputs: usize,
+        nodes: &[(&[bool], &[usize])],
+        initial: &[usize],
+    ) -> Result<(), CheckFailure> {
+        let shape = |m: String| Err(CheckFailure::Shape(m));
+        if variables.len() != self.n || variables.iter().zip(&self.names).any(|(a, b)| a != b) {
+            return shape(format!(
+                "its variables are [{}], the specification's (inputs, then outputs) are [{}]",
+                variables.join(", "),
+                self.names.join(", ")
+            ));
+        }
+        if num_inputs != self.ni {
+            return shape(format!(
+                "it declares {num_inputs} inputs, the specification has {}",
+                self.ni
+            ));
+        }
+        for (id, (state, succ)) in nodes.iter().enumerate() {
+            if state.len() != self.n {
+                return shape(format!(
+                    "node {id} has {} values, the specification has {} variables",
+                    state.len(),
+                    self.n
+                ));
+            }
+            if let Some(s) = succ.iter().find(|&&s| s >= nodes.len()) {
+                return shape(format!(
+                    "node {id} has successor {s}, but there are only {} nodes",
+                    nodes.len()
+                ));
+            }
+        }
+        if let Some(i) = initial.iter().find(|&&i| i >= nodes.len()) {
+            return shape(format!(
+                "initial node {i} does not exist (there are {} nodes)",
+                nodes.len()
+            ));
+        }
+        Ok(())
+    }
+
+    /// `name=0/1` for the variables in `range` of the state order.
+    fn show_part(&self, values: &[bool], offset: usize) -> String {
+        let mut out = String::new();
+        for (k, &b) in values.iter().enumerate() {
+            if k > 0 {
+                out.push_str(", ");
+            }
+            let _ = write!(out, "{}={}", self.names[offset + k], b as u8);
+        }
+        if out.is_empty() {
+            out.push_str("(no variables)");
+        }
+        out
+    }
+
+    fn show(&self, state: &[bool]) -> String {
+        self.show_part(state, 0)
+    }
+
+    fn inputs_of<'s>(&self, state: &'s [bool]) -> &'s [bool] {
+        &state[..self.ni]
+    }
+
+    /// A fresh assignment: current state `state` (or unknown), next state unknown.
+    fn assignment(&self, state: Option<&[bool]>) -> Vec<u8> {
+        let mut asg = vec![UNKNOWN; 2 * self.n];
+        if let Some(state) = state {
+            self.set(&mut asg, 0, state);
+        }
+        asg
+    }
+
+    fn set(&self, asg: &mut [u8], offset: usize, values: &[bool]) {
+        for (k, &b) in values.iter().enumerate() {
+            asg[offset + k] = b as u8;
+        }
+    }
+
+    fn read(asg: &[u8], slots: std::ops::Range<usize>) -> Vec<bool> {
+        asg[slots].iter().map(|&v| v == TRUE).collect()
+    }
+
+    fn slots(range: std::ops::Range<usize>) -> Vec<u32> {
+        range.map(|s| s as u32).collect()
+    }
+
+    fn explore(&self, nodes: &[(&[bool], &[usize])], initial: &[usize]) -> Graph {
+        let mut local = vec![usize::MAX; nodes.len()];
+        let mut order = Vec::new();
+        let mut queue = VecDeque::new();
+        for &i in initial {
+            if local[i] == usize::MAX {
+                local[i] = order.len();
+                order.push(i);
+                queue.push_back(i);
+            }
+        }
+        while let Some(u) = queue.pop_front() {
+            for &v in nodes[u].1 {
+                if local[v] == usize::MAX {
+                    local[v] = order.len();
+                    order.push(v);
+                    queue.push_back(v);
+                }
+            }
+        }
+        let mut adj = vec![Vec::new(); order.len()];
+        let mut edges = Vec::new();
+        for (lu, &u) in order.iter().enumerate() {
+            for &v in nodes[u].1 {
+                adj[lu].push((local[v], edges.len()));
+                edges.push((lu, local[v]));
+            }
+        }
+        Graph { order, adj, edges }
+    }
+
+    /// Per liveness, per edge: whether the transition satisfies it.
+    fn edge_labels(
+        &self,
+        nodes: &[(&[bool], &[usize])],
+        graph: &Graph,
+        livenesses: &[Liveness],
+    ) -> Vec<Vec<bool>> {
+        let mut labels = vec![Vec::with_capacity(graph.edges.len()); livenesses.len()];
+        let mut asg = self.assignment(None);
+        let mut buf = Vec::new();
+        for &(u, v) in &graph.edges {
+            self.set(&mut asg, 0, nodes[graph.order[u]].0);
+            self.set(&mut asg, self.n, nodes[graph.order[v]].0);
+            for (l, live) in labels.iter_mut().zip(livenesses) {
+                l.push(live.prog.eval(&asg, &mut buf) == TRUE);
+            }
+        }
+        labels
+    }
+
+    fn describe_nodes(&self, nodes: &[(&[bool], &[usize])], cycle: &[usize]) -> String {
+        const SHOWN: usize = 12;
+        let mut out = String::new();
+        for (k, &id) in cycle.iter().enumerate() {
+            if k == SHOWN {
+                let _ = write!(out, " → … ({} more)", cycle.len() - SHOWN);
+                break;
+            }
+            if k > 0 {
+                out.push_str(" → ");
+            }
+            let _ = write!(out, "{id} ({})", self.show(nodes[id].0));
+        }
+        out
+    }
+
+    // --- strategies ---------------------------------------------------------------------------
+
+    fn check_strategy_initial(
+        &self,
+        nodes: &[(&[bool], &[usize])],
+        initial: &[usize],
+        semantics: InitSemantics,
+        report: &mut CheckReport,
+    ) -> Result<(), CheckFailure> {
+        let mut buf = Vec::new();
+        for &i in initial {
+            let state = nodes[i].0;
+            let asg = self.assignment(Some(state));
+            for conj in [&self.env_init, &self.sys_init] {
+                if let Some(c) = conj.first_false(&asg, &mut buf) {
+                    return Err(CheckFailure::Initial {
+                        node: Some(i),
+                        message: format!("initial node {i} ({}) violates {c}", self.show(state)),
+                    });
+                }
+            }
+        }
+        let mut missing = None;
+        let mut count = 0;
+        match semantics {
+            InitSemantics::Default => {
+                let have: HashSet<&[bool]> = initial
+                    .iter()
+                    .map(|&i| self.inputs_of(nodes[i].0))
+                    .collect();
+                let mut asg = self.assignment(None);
+                self.env_init.for_each_model(
+                    &mut asg,
+                    &Self::slots(0..self.ni),
+                    &mut buf,
+                    &mut |a| {
+                        count += 1;
+                        let x = Self::read(a, 0..self.ni);
+                        if have.contains(&x[..]) {
+                            return true;
+                        }
+                        missing = Some(format!(
+                            "the environment may start with {} (allowed by ENV_INIT), but no \
+                             initial node has these inputs",
+                            self.show_part(&x, 0)
+                        ));
+                        false
+                    },
+                );
+            }
+            InitSemantics::Robotics => {
+                let have: HashSet<&[bool]> = initial.iter().map(|&i| nodes[i].0).collect();
+                let mut asg = self.assignment(None);
+                self.both_init.for_each_model(
+                    &mut asg,
+                    &Self::slots(0..self.n),
+                    &mut buf,
+                    &mut |a| {
+                        count += 1;
+                        let s = Self::read(a, 0..self.n);
+                        if have.contains(&s[..]) {
+                            return true;
+                        }
+                        missing = Some(format!(
+                            "the state {} is allowed by ENV_INIT and SYS_INIT, but no initial \
+                             node has it (robotics semantics: every such state must be covered)",
+                            self.show(&s)
+                        ));
+                        false
+                    },
+                );
+            }
+        }
+        report.moves_enumerated += count;
+        match missing {
+            Some(message) => Err(CheckFailure::Initial {
+                node: None,
+                message,
+            }),
+            None => Ok(()),
+        }
+    }
+
+    fn check_strategy_moves(
+        &self,
+        nodes: &[(&[bool], &[usize])],
+        graph: &Graph,
+        report: &mut CheckReport,
+    ) -> Result<(), CheckFailure> {
+        let (n, ni) = (self.n, self.ni);
+        let mut buf = Vec::new();
+        let next_inputs = Self::slots(n..n + ni);
+        for &u in &graph.order {
+            let (state, succ) = nodes[u];
+            let mut asg = self.assignment(Some(state));
+            let fail = |message: String| Err(CheckFailure::Transition { node: u, message });
+            let mut inputs = HashSet::new();
+            for &v in succ {
+                let next = nodes[v].0;
+                self.set(&mut asg, n, next);
+                if let Some(c) = self.env_trans.first_false(&asg, &mut buf) {
+                    return fail(format!(
+                        "({}) has successor {v} ({}) whose inputs violate {c}: the environment \
+                         cannot make that move",
+                        self.show(state),
+                        self.show(next)
+                    ));
+                }
+                if let Some(c) = self.sys_trans.first_false(&asg, &mut buf) {
+                    return fail(format!(
+                        "({}) has successor {v} ({}), a move that violates {c}",
+                        self.show(state),
+                        self.show(next)
+                    ));
+                }
+                inputs.insert(self.inputs_of(next));
+            }
+            // Every environment move allowed by ρe must be answered.
+            asg[n..].fill(FALSE);
+            asg[n..n + ni].fill(UNKNOWN);
+            let mut missing = None;
+            self.env_trans
+                .for_each_model(&mut asg, &next_inputs, &mut buf, &mut |a| {
+                    report.moves_enumerated += 1;
+                    let x = Self::read(a, n..n + ni);
+                    if inputs.contains(&x[..]) {
+                        return true;
+                    }
+                    missing = Some(x);
+                    false
+                });
+            if let Some(x) = missing {
+                return fail(format!(
+                    "({}) has no successor for the environment's move to {} (allowed by \
+                     ENV_TRANS)",
+                    self.show(state),
+                    self.show_part(&x, 0)
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn check_strategy_liveness(
+        &self,
+        nodes: &[(&[bool], &[usize])],
+        graph: &Graph,
+        report: &mut CheckReport,
+    ) -> Result<(), CheckFailure> {
+        let env = self.edge_labels(nodes, graph, &self.assumptions);
+        let sys = self.edge_labels(nodes, graph, &self.guarantees);
+        for (j, guarantee) in self.guarantees.iter().enumerate() {
+            // Plays that never satisfy guarantee j stay in edges where it is false.
+            let keep = |e: usize| !sys[j][e];
+            let comp = sccs(&graph.adj, &keep);
+            for summary in summarize(graph, &comp, &keep, &env) {
+                report.cyclic_components += 1;
+                // One internal edge per assumption, if the component has them all.
+                let witnesses: Option<Vec<usize>> = summary.labelled.iter().copied().collect();
+                if let Some(witnesses) = witnesses {
+                    let cycle = witness_cycle(graph, &comp, &keep, &witnesses);
+                    let cycle: Vec<usize> = cycle.iter().map(|&l| graph.order[l]).collect();
+                    let message = format!(
+                        "{} is never satisfied on the reachable cycle {}, on which every \
+                         environment assumption holds infinitely often",
+                        guarantee.name,
+                        self.describe_nodes(nodes, &cycle)
+                    );
+                    return Err(CheckFailure::Liveness { cycle, message });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    // --- counter-strategies -------------------------------------------------------------------
+
+    fn check_counter_initial(
+        &self,
+        nodes: &[(&[bool], &[usize])],
+        initial: &[usize],
+        semantics: InitSemantics,
+        report: &mut CheckReport,
+    ) -> Result<(), CheckFailure> {
+        let (n, ni) = (self.n, self.ni);
+        let mut buf = Vec::new();
+        for &i in initial {
+            let state = nodes[i].0;
+            let asg = self.assignment(Some(state));
+            if let Some(c) = self.env_init.first_false(&asg, &mut buf) {
+                return Err(CheckFailure::Initial {
+                    node: Some(i),
+                    message: format!(
+                        "initial node {i} ({}): the environment may not start with these \
+                         inputs, they violate {c}",
+                        self.show(state)
+                    ),
+                });
+            }
+            if let Some(c) = self.sys_init.first_false(&asg, &mut buf) {
+                return Err(CheckFailure::Initial {
+                    node: Some(i),
+                    message: format!(
+                        "initial node {i} ({}) violates {c}: the system cannot start there",
+                        self.show(state)
+                    ),
+                });
+            }
+        }
+        match semantics {
+            InitSemantics::Robotics if initial.is_empty() => Err(CheckFailure::Initial {
+                node: None,
+                message: "there is no initial node (robotics semantics: the environment must \
+                          show an initial state allowed by ENV_INIT and SYS_INIT that it wins)"
+                    .into(),
+            }),
+            InitSemantics::Robotics => Ok(()),
+            InitSemantics::Default if initial.is_empty() => {
+                // The environment wins at once iff some θe input admits no θs output.
+                let mut asg = self.assignment(None);
+                let mut found = false;
+                self.env_init
+                    .for_each_model(&mut asg, &Self::slots(0..ni), &mut buf, &mut |a| {
+                        report.moves_enumerated += 1;
+                        let mut inner = a.to_vec();
+                        let complete_run = self.sys_init.for_each_model(
+                            &mut inner,
+                            &Self::slots(ni..n),
+                            &mut Vec::new(),
+                            &mut |_| false,
+                        );
+                        found = complete_run;
+                        !found
+                    });
+                if found {
+                    Ok(())
+                } else {
+                    Err(CheckFailure::Initial {
+                        node: None,
+                        message: "there is no initial node, but every initial input allowed \
+                                  by ENV_INIT admits an initial output allowed by SYS_INIT"
+                            .into(),
+                    })
+                }
+            }
+            InitSemantics::Default => {
+                let mut groups: HashMap<&[bool], HashSet<&[bool]>> = HashMap::new();
+                for &i in initial {
+                    let state = nodes[i].0;
+                    groups.entry(&state[..ni]).or_default().insert(&state[ni..]);
+                }
+                let mut groups: Vec<_> = groups.into_iter().collect();
+                groups.sort_by(|a, b| a.0.cmp(b.0));
+                for (x, ys) in groups {
+                    let mut asg = self.assignment(None);
+                    self.set(&mut asg, 0, x);
+                    let mut missing = None;
+                    self.sys_init.for_each_model(
+                        &mut asg,
+                        &Self::slots(ni..n),
+                        &mut buf,
+                        &mut |a| {
+                            report.moves_enumerated += 1;
+                            let y = Self::read(a, ni..n);
+                            if ys.contains(&y[..]) {
+                                return true;
+                            }
+                            missing = Some(y);
+                            false
+                        },
+                    );
+                    if let Some(y) = missing {
+                        return Err(CheckFailure::Initial {
+                            node: None,
+                            message: format!(
+                                "when the environment starts with {}, the system may start \
+                                 with {} (allowed by SYS_INIT), but no initial node has this \
+                                 state",
+                                self.show_part(x, 0),
+                                self.show_part(&y, ni)
+                            ),
+                        });
+                    }
+                }
+                Ok(())
+            }
+        }
+    }
+
+    fn check_counter_moves(
+        &self,
+        nodes: &[(&[bool], &[usize])],
+        graph: &Graph,
+        report: &mut CheckReport,
+    ) -> Result<(), CheckFailure> {
+        let (n, ni) = (self.n, self.ni);
+        let mut buf = Vec::new();
+        let next_outputs = Self::slots(n + ni..2 * n);
+        for &u in &graph.order {
+            let (state, succ) = nodes[u];
+            let mut asg = self.assignment(Some(state));
+            let fail = |message: String| Err(CheckFailure::Transition { node: u, message });
+            let Some(&first) = succ.first() else {
+                if self.env_can_trap(&asg) {
+                    continue;
+                }
+                return fail(format!(
+                    "({}) has no successor, but after every environment move allowed by \
+                     ENV_TRANS the system has a response allowed by SYS_TRANS (or the \
+                     environment has no move at all)",
+                    self.show(state)
+                ));
+            };
+            let x = self.inputs_of(nodes[first].0);
+            let mut outputs = HashSet::new();
+            for &v in succ {
+                let next = nodes[v].0;
+                if self.inputs_of(next) != x {
+                    return fail(format!(
+                        "({}) has successors {first} ({}) and {v} ({}) with different inputs: \
+                         the environment must fix one move",
+                        self.show(state),
+                        self.show(nodes[first].0),
+                        self.show(next)
+                    ));
+                }
+                self.set(&mut asg, n, next);
+                if let Some(c) = self.env_trans.first_false(&asg, &mut buf) {
+                    return fail(format!(
+                        "({}): the environment's move to {} violates {c}",
+                        self.show(state),
+                        self.show_part(x, 0)
+                    ));
+                }
+                if let Some(c) = self.sys_trans.first_false(&asg, &mut buf) {
+                    return fail(format!(
+                        "({}) has successor {v} ({}), a system response that violates {c}",
+                        self.show(state),
+                        self.show(next)
+                    ));
+                }
+                outputs.insert(&next[ni..]);
+            }
+            asg[n + ni..].fill(UNKNOWN);
+            let mut missing = None;
+            self.sys_trans
+                .for_each_model(&mut asg, &next_outputs, &mut buf, &mut |a| {
+                    report.moves_enumerated += 1;
+                    let y = Self::read(a, n + ni..2 * n);
+                    if outputs.contains(&y[..]) {
+                        return true;
+                    }
+                    missing = Some(y);
+                    false
+                });
+            if let Some(y) = missing {
+                return fail(format!(
+                    "({}): after the environment's move to {}, the system may respond with {} \
+                     (allowed by SYS_TRANS), but no successor has these outputs",
+                    self.show(state),
+                    self.show_part(x, 0),
+                    self.show_part(&y, ni)
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether, from the current state of `asg`, the environment has a move allowed by ρe
+    /// after which ρs allows no response.
+    fn env_can_trap(&self, asg: &[u8]) -> bool {
+        let (n, ni) = (self.n, self.ni);
+        let mut asg = asg.to_vec();
+        asg[n..].fill(FALSE);
+        asg[n..n + ni].fill(UNKNOWN);
+        let outputs = Self::slots(n + ni..2 * n);
+        let mut trapped = false;
+        self.env_trans.for_each_model(
+            &mut asg,
+            &Self::slots(n..n + ni),
+            &mut Vec::new(),
+            &mut |a| {
+                let mut inner = a.to_vec();
+                inner[n + ni..].fill(UNKNOWN);
+                trapped = self.sys_trans.for_each_model(
+                    &mut inner,
+                    &outputs,
+                    &mut Vec::new(),
+                    &mut |_| false,
+                );
+                !trapped
+            },
+        );
+        trapped
+    }
+
+    fn check_counter_liveness(
+        &self,
+        nodes: &[(&[bool], &[usize])],
+        graph: &Graph,
+        report: &mut CheckReport,
+    ) -> Result<(), CheckFailure> {
+        let env = self.edge_labels(nodes, graph, &self.assumptions);
+        let sys = self.edge_labels(nodes, graph, &self.guarantees);
+        // (1) A cycle that satisfies every guarantee: the union of a component's internal
+        // edges is itself a cycle, so look for a component with an edge for each guarantee.
+        let all = |_: usize| true;
+        let comp = sccs(&graph.adj, &all);
+        for summary in summarize(graph, &comp, &all, &sys) {
+            report.cyclic_components += 1;
+            let witnesses: Option<Vec<usize>> = summary.labelled.iter().copied().collect();
+            if let Some(witnesses) = witnesses {
+                let cycle = witness_cycle(graph, &comp, &all, &witnesses);
+                let cycle: Vec<usize> = cycle.iter().map(|&l| graph.order[l]).collect();
+                let message = format!(
+                    "the system can satisfy every guarantee by looping through {}",
+                    self.describe_nodes(nodes, &cycle)
+                );
+                return Err(CheckFailure::Liveness { cycle, message });
+            }
+        }
+        // (2) A cycle on which some assumption never holds.
+        for (i, assumption) in self.assumptions.iter().enumerate() {
+            let keep = |e: usize| !env[i][e];
+            let comp = sccs(&graph.adj, &keep);
+            if let Some(summary) = summarize(graph, &comp, &keep, &[]).first() {
+                report.cyclic_components += 1;
+                let first = summary.first_edge;
+                let cycle = witness_cycle(graph, &comp, &keep, &[first]);
+                let cycle: Vec<usize> = cycle.iter().map(|&l| graph.order[l]).collect();
+                let message = format!(
+                    "the environment violates {} forever on the reachable cycle {}",
+                    assumption.name,
+                    self.describe_nodes(nodes, &cycle)
+                );
+                return Err(CheckFailure::Liveness { cycle, message });
+            }
+        }
+        Ok(())
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Graph algorithms (iterative, no recursion).
+
+/// Strongly connected components of the graph restricted to the edges `keep` accepts
+/// (iterative Tarjan). Returns the component of each node.
+fn sccs(adj: &[Vec<(usize, usize)>], keep: &dyn Fn(usize) -> bool) -> Vec<usize> {
+    const NONE: usize = usize::MAX;
+    let n = adj.len();
+    let mut index = vec![NONE; n];
+    let mut low = vec![0; n];
+    let mut on_stack = vec![false; n];
+    let mut stack = Vec::new();
+    let mut comp = vec![NONE; n];
+    let mut next_index = 0;
+    let mut next_comp = 0;
+    // The explicit call stack: (node, position in its adjacency list).
+    let mut calls: Vec<(usize, usize)> = Vec::new();
+    for root in 0..n {
+        if index[root] != NONE {
+            continue;
+        }
+        index[root] = next_index;
+        low[root] = next_index;
+        next_index += 1;
+        stack.push(root);
+        on_stack[root] = true;
+        calls.push((root, 0));
+        while let Some(&(v, pos)) = calls.last() {
+            if pos < adj[v].len() {
+                calls.last_mut().expect("non-empty").1 += 1;
+                let (w, e) = adj[v][pos];
+                if !keep(e) {
+                    continue;
+                }
+                if index[w] == NONE {
+                    index[w] = next_index;
+                    low[w] = next_index;
+                    next_index += 1;
+                    stack.push(w);
+                    on_stack[w] = true;
+                    calls.push((w, 0));
+                } else if on_stack[w] {
+                    low[v] = low[v].min(index[w]);
+                }
+            } else {
+                calls.pop();
+                if let Some(&(parent, _)) = calls.last() {
+                    low[parent] = low[parent].min(low[v]);
+                }
+                if low[v] == index[v] {
+                    loop {
+                        let w = stack.pop().expect("Tarjan stack holds v");
+                        on_stack[w] = false;
+                        comp[w] = next_comp;
+                        if w == v {
+                            break;
+                        }
+                    }
+                    next_comp += 1;
+                }
+            }
+        }
+    }
+    comp
+}
+
+/// Whether edge `e` is kept and inside one component.
+fn internal(graph: &Graph, comp: &[usize], keep: &dyn Fn(usize) -> bool, e: usize) -> bool {
+    let (u, v) = graph.edges[e];
+    keep(e) && comp[u] == comp[v]
+}
+
+/// A component with at least one internal kept edge.
+struct Summary {
+    /// Its first internal kept edge.
+    first_edge: usize,
+    /// For each label, its first internal kept edge carrying the label.
+    labelled: Vec<Option<usize>>,
+}
+
+/// One pass over the edges: the components that contain a cycle of kept edges, in order of
+/// their first internal edge, with which labels their internal edges carry.
+fn summarize(
+    graph: &Graph,
+    comp: &[usize],
+    keep: &dyn Fn(usize) -> bool,
+    labels: &[Vec<bool>],
+) -> Vec<Summary> {
+    let mut position = vec![usize::MAX; graph.order.len()];
+    let mut out: Vec<Summary> = Vec::new();
+    for e in 0..graph.edges.len() {
+        if !internal(graph, comp, keep, e) {
+            continue;
+        }
+        let c = comp[graph.edges[e].0];
+        if position[c] == usize::MAX {
+            position[c] = out.len();
+            out.push(Summary {
+                first_edge: e,
+                labelled: vec![None; labels.len()],
+            });
+        }
+        let summary = &mut out[position[c]];
+        for (slot, hits) in summary.labelled.iter_mut().zip(labels) {
+            if slot.is_none() && hits[e] {
+                *slot = Some(e);
+            }
+        }
+    }
+    out
+}
+
+/// A cycle (local node ids, first = last) through the given internal edges of one component,
+/// joined by shortest paths of internal kept edges.
+fn witness_cycle(
+    graph: &Graph,
+    comp: &[usize],
+    keep: &dyn Fn(usize) -> bool,
+    through: &[usize],
+) -> Vec<usize> {
+    let start = graph.edges[through[0]].0;
+    let mut cycle = vec![start];
+    let mut at = start;
+    for &e in through {
+        let (u, v) = graph.edges[e];
+        cycle.extend(path(graph, comp, keep, at, u));
+        cycle.push(v);
+        at = v;
+    }
+    cycle.extend(path(graph, comp, keep, at, start));
+    cycle
+}
+
+/// A shortest path from `from` to `to` over internal kept edges, without `from` itself.
+fn path(
+    graph: &Graph,
+    comp: &[usize],
+    keep: &dyn Fn(usize) -> bool,
+    from: usize,
+    to: usize,
+) -> Vec<usize> {
+    if from == to {
+        return Vec::new();
+    }
+    let mut parent: HashMap<usize, usize> = HashMap::new();
+    let mut queue = VecDeque::from([from]);
+    while let Some(u) = queue.pop_front() {
+        for &(v, e) in &graph.adj[u] {
+            if !internal(graph, comp, keep, e) || v == from || parent.contains_key(&v) {
+                continue;
+            }
+            parent.insert(v, u);
+            if v == to {
+                let mut out = vec![to];
+                let mut at = to;
+                while let Some(&p) = parent.get(&at) {
+                    if p == from {
+                        break;
+                    }
+                    out.push(p);
+                    at = p;
+                }
+                out.reverse();
+                return out;
+            }
+            queue.push_back(v);
+        }
+    }
+    unreachable!("nodes of one strongly connected component are connected")
+}
