@@ -34,6 +34,13 @@
 //! compiler passes such lines through; a line starting with a lone `!` is read as Polish when it
 //! is valid Polish (then both readings agree) and as infix otherwise.
 //!
+//! Integer expressions are sums of integer variables and constants, computed exactly (every sum
+//! gets as many bits as its largest value needs, so `x + y` never wraps, like slugs' compiler);
+//! constants are up to 127 bits, and an out-of-range constant or sum is a parse error. There is
+//! no subtraction (write `x' + 1 = x`), and Boolean variables are not numbers: `a = 1` or
+//! `x & a` (x an integer) are type errors. The bits of an integer (`x@1`) may be used as Boolean
+//! variables, as Polish lines do.
+//!
 //! The parser is iterative (shunting-yard with explicit stacks): 100,000 nested parentheses or
 //! negations do not grow the call stack.
 //!
@@ -278,6 +285,13 @@ impl Parser<'_> {
             let t = s.trim();
             let lead = s.len() - s.trim_start().len();
             let l = col_of(colon + 1 + at + lead);
+            if t.is_empty() {
+                return Err(ParseError::new(
+                    self.file,
+                    l,
+                    format!("missing integer bound (expected `{name}:MIN...MAX`)"),
+                ));
+            }
             let digits = t.strip_prefix('-').unwrap_or(t);
             if digits.is_empty() || !digits.chars().all(|c| c.is_ascii_digit()) {
                 return Err(ParseError::new(
@@ -355,9 +369,17 @@ impl Parser<'_> {
     fn parse_line(&mut self, text: &str, loc: SourceLoc) -> Result<NodeId, ParseError> {
         match text.split_whitespace().next().unwrap_or("") {
             "|" | "&" | "^" | "$" => slugsin::parse_formula(self.file, &mut self.spec, text, loc),
+            // `! f` means the same in both notations when both can read it.
             "!" => match slugsin::parse_formula(self.file, &mut self.spec, text, loc) {
                 Ok(root) => Ok(root),
-                Err(_) => self.parse_infix(text, loc),
+                Err(polish) => self.parse_infix(text, loc).map_err(|infix| {
+                    // Neither reading works: blame the one that got further.
+                    if polish.loc.col > infix.loc.col {
+                        polish
+                    } else {
+                        infix
+                    }
+                }),
             },
             _ => self.parse_infix(text, loc),
         }
@@ -578,7 +600,7 @@ impl Parser<'_> {
         }
         let (v, vloc) = vals.pop().expect("a complete formula leaves one value");
         debug_assert!(vals.is_empty());
-        self.to_bool(v, vloc, "the formula")
+        self.as_formula(v, vloc, "the formula")
     }
 
     /// A variable occurrence.
@@ -621,7 +643,7 @@ impl Parser<'_> {
         }
     }
 
-    fn to_bool(&mut self, v: Val, loc: SourceLoc, what: &str) -> Result<NodeId, ParseError> {
+    fn as_formula(&mut self, v: Val, loc: SourceLoc, what: &str) -> Result<NodeId, ParseError> {
         match v {
             Val::Bool(n) => Ok(n),
             Val::Num(0) => Ok(self.spec.exprs.constant(false)),
@@ -637,7 +659,7 @@ impl Parser<'_> {
         }
     }
 
-    fn to_int(&self, v: Val, loc: SourceLoc, what: &str) -> Result<IntVal, ParseError> {
+    fn as_integer(&self, v: Val, loc: SourceLoc, what: &str) -> Result<IntVal, ParseError> {
         match v {
             Val::Int(i) => Ok(i),
             Val::Num(n) => Ok(IntVal {
@@ -656,7 +678,7 @@ impl Parser<'_> {
         match op {
             Op::Not(l) => {
                 let (v, vl) = vals.pop().expect("`!` has its operand");
-                let b = self.to_bool(v, vl, "the operand of `!`")?;
+                let b = self.as_formula(v, vl, "the operand of `!`")?;
                 let n = self.spec.exprs.not(b);
                 vals.push((Val::Bool(n), l));
             }
@@ -695,8 +717,8 @@ impl Parser<'_> {
                         .map(Val::Num)
                         .ok_or_else(|| overflow(self));
                 }
-                let x = self.to_int(lv, ll, &format!("the left operand of `{sym}`"))?;
-                let y = self.to_int(rv, rl, &format!("the right operand of `{sym}`"))?;
+                let x = self.as_integer(lv, ll, &format!("the left operand of `{sym}`"))?;
+                let y = self.as_integer(rv, rl, &format!("the right operand of `{sym}`"))?;
                 let offset = x
                     .offset
                     .checked_add(y.offset)
@@ -706,8 +728,8 @@ impl Parser<'_> {
                 Ok(Val::Int(IntVal { bits, max, offset }))
             }
             BinOp::Cmp(c) => {
-                let x = self.to_int(lv, ll, &format!("the left operand of `{sym}`"))?;
-                let y = self.to_int(rv, rl, &format!("the right operand of `{sym}`"))?;
+                let x = self.as_integer(lv, ll, &format!("the left operand of `{sym}`"))?;
+                let y = self.as_integer(rv, rl, &format!("the right operand of `{sym}`"))?;
                 // x.offset + X  c  y.offset + Y  ⟺  X  c  Y + d  with d = y.offset − x.offset.
                 let d = y
                     .offset
@@ -730,8 +752,8 @@ impl Parser<'_> {
                 Ok(Val::Bool(cmp_bits(&mut self.spec.exprs, c, &l, &r)))
             }
             _ => {
-                let x = self.to_bool(lv, ll, &format!("the left operand of `{sym}`"))?;
-                let y = self.to_bool(rv, rl, &format!("the right operand of `{sym}`"))?;
+                let x = self.as_formula(lv, ll, &format!("the left operand of `{sym}`"))?;
+                let y = self.as_formula(rv, rl, &format!("the right operand of `{sym}`"))?;
                 let a = &mut self.spec.exprs;
                 Ok(Val::Bool(match b {
                     BinOp::Iff => a.iff(x, y),
@@ -871,5 +893,395 @@ fn cmp_bits(a: &mut ExprArena, c: Cmp, x: &[NodeId], y: &[NodeId]) -> NodeId {
             let l = less_than(a, x, y);
             k_not(a, l)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spec::eval;
+
+    const FILE: &str = "t.structuredslugs";
+
+    fn parse(text: &str) -> Spec {
+        parse_str(FILE, text).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    fn err(text: &str) -> ParseError {
+        match parse_str(FILE, text) {
+            Ok(_) => panic!("expected an error for {text:?}"),
+            Err(e) => e,
+        }
+    }
+
+    /// An assignment of every (variable, primed) pair: bit `2 * var + primed` of `mask`.
+    struct Env<'a> {
+        spec: &'a Spec,
+        mask: u64,
+    }
+
+    impl Env<'_> {
+        fn bit(&self, var: VarId, primed: bool) -> bool {
+            (self.mask >> (2 * var + primed as usize)) & 1 == 1
+        }
+        /// A Boolean variable, `a` or `a'`.
+        fn b(&self, name: &str) -> bool {
+            let (n, p) = name.strip_suffix('\'').map_or((name, false), |n| (n, true));
+            self.bit(self.spec.variable(n).expect("declared"), p)
+        }
+        /// An integer variable `x` (or `x'`) decoded like slugs: MIN + Σ bitᵢ·2ⁱ.
+        fn i(&self, name: &str) -> i128 {
+            let (n, p) = name.strip_suffix('\'').map_or((name, false), |n| (n, true));
+            let mut min = None;
+            let mut value = 0i128;
+            for (v, var) in self.spec.variables.iter().enumerate() {
+                let Some(rest) = var.name.strip_prefix(&format!("{n}@")) else {
+                    continue;
+                };
+                let mut parts = rest.split('.');
+                let i: u32 = parts.next().unwrap().parse().unwrap();
+                if i == 0 {
+                    min = Some(parts.next().unwrap().parse::<i128>().unwrap());
+                }
+                if self.bit(v, p) {
+                    value += 1 << i;
+                }
+            }
+            min.expect("an integer with bits") + value
+        }
+    }
+
+    /// Checks `formula` (in `[SYS_TRANS]`) against `expected` on every assignment.
+    fn check(decls: &str, formula: &str, expected: impl Fn(&Env) -> bool) {
+        let spec = parse(&format!("{decls}\n[SYS_TRANS]\n{formula}\n"));
+        let root = spec.sys_trans[0].root;
+        let n = spec.variables.len();
+        assert!(2 * n <= 16, "too many variables for an exhaustive check");
+        for mask in 0..1u64 << (2 * n) {
+            let env = Env { spec: &spec, mask };
+            let got = eval(&spec.exprs, root, |v, p| env.bit(v, p));
+            assert_eq!(got, expected(&env), "`{formula}` on assignment {mask:#b}");
+        }
+    }
+
+    const ABC: &str = "[OUTPUT]\na\nb\nc";
+
+    #[test]
+    fn boolean_operators_mean_what_they_say() {
+        type Case = (&'static str, fn(&Env) -> bool);
+        let cases: &[Case] = &[
+            ("a & b", |e| e.b("a") && e.b("b")),
+            ("a && b", |e| e.b("a") && e.b("b")),
+            ("a | b", |e| e.b("a") || e.b("b")),
+            ("a || b", |e| e.b("a") || e.b("b")),
+            ("a ^ b", |e| e.b("a") ^ e.b("b")),
+            ("a -> b", |e| !e.b("a") || e.b("b")),
+            ("a <-> b", |e| e.b("a") == e.b("b")),
+            ("!a", |e| !e.b("a")),
+            ("~a", |e| !e.b("a")),
+            ("TRUE", |_| true),
+            ("FALSE", |_| false),
+            ("1", |_| true),
+            ("0 | a", |e| e.b("a")),
+            ("a'", |e| e.b("a'")),
+            ("(a)", |e| e.b("a")),
+            ("X(a & !b)", |e| e.b("a'") && !e.b("b'")),
+            ("next( a ) | b", |e| e.b("a'") || e.b("b")),
+        ];
+        for (f, want) in cases {
+            check(ABC, f, want);
+        }
+    }
+
+    #[test]
+    fn precedence_and_associativity() {
+        type Case = (&'static str, fn(&Env) -> bool);
+        let cases: &[Case] = &[
+            ("a | b & c", |e| e.b("a") || (e.b("b") && e.b("c"))),
+            ("a & b | c", |e| (e.b("a") && e.b("b")) || e.b("c")),
+            ("!a & b", |e| !e.b("a") && e.b("b")),
+            ("!a | b", |e| !e.b("a") || e.b("b")),
+            ("! a & b", |e| !e.b("a") && e.b("b")),
+            ("!(a & b)", |e| !(e.b("a") && e.b("b"))),
+            ("a ^ b | c", |e| (e.b("a") ^ e.b("b")) || e.b("c")),
+            ("a | b ^ c", |e| e.b("a") || (e.b("b") ^ e.b("c"))),
+            ("a ^ b & c", |e| e.b("a") ^ (e.b("b") && e.b("c"))),
+            ("a -> b -> c", |e| !e.b("a") || !e.b("b") || e.b("c")),
+            ("a -> b <-> c", |e| (!e.b("a") || e.b("b")) == e.b("c")),
+            ("a <-> b -> c", |e| e.b("a") == (!e.b("b") || e.b("c"))),
+            ("a | b -> c", |e| !(e.b("a") || e.b("b")) || e.b("c")),
+            ("a -> b & c", |e| !e.b("a") || (e.b("b") && e.b("c"))),
+            ("a ^ b ^ c", |e| e.b("a") ^ e.b("b") ^ e.b("c")),
+            ("! ! a", |e| e.b("a")),
+            // Polish lines pass through.
+            ("| a & b c", |e| e.b("a") || (e.b("b") && e.b("c"))),
+            ("! | a b", |e| !(e.b("a") || e.b("b"))),
+            ("& a' ! b", |e| e.b("a'") && !e.b("b")),
+            ("^ a 1", |e| !e.b("a")),
+            ("$ 2 | a b & ? 0 c", |e| (e.b("a") || e.b("b")) && e.b("c")),
+            ("! a", |e| !e.b("a")),
+        ];
+        for (f, want) in cases {
+            check(ABC, f, want);
+        }
+    }
+
+    const XY: &str = "[OUTPUT]\nx:0...5\ny : 2 ... 9";
+
+    #[test]
+    fn integer_expressions_are_exact() {
+        type Case = (&'static str, fn(&Env) -> bool);
+        let cases: &[Case] = &[
+            ("x + y = 7", |e| e.i("x") + e.i("y") == 7),
+            ("x' <= x + 1", |e| e.i("x'") <= e.i("x") + 1),
+            ("x + 3 > y", |e| e.i("x") + 3 > e.i("y")),
+            ("x != y", |e| e.i("x") != e.i("y")),
+            ("x < y'", |e| e.i("x") < e.i("y'")),
+            ("x >= 4", |e| e.i("x") >= 4),
+            ("y == 2", |e| e.i("y") == 2),
+            // Beyond the declared ranges: x's bits reach 7, y's 9; sums never overflow.
+            ("x + y + 1 >= 16", |e| e.i("x") + e.i("y") + 1 >= 16),
+            ("x + x + y' + y = 37", |e| {
+                2 * e.i("x") + e.i("y'") + e.i("y") == 37
+            }),
+            ("x' + 1 = x", |e| e.i("x'") + 1 == e.i("x")),
+            ("3 = x", |e| e.i("x") == 3),
+            ("x + 1 = 2 + y", |e| e.i("x") + 1 == 2 + e.i("y")),
+            ("(x + 1) + (y + 2) < 3 + 4 + x'", |e| {
+                e.i("x") + e.i("y") + 3 < 7 + e.i("x'")
+            }),
+            ("!x = 3", |e| e.i("x") != 3),
+            ("!x = 3 & y = 4", |e| e.i("x") != 3 && e.i("y") == 4),
+            ("x = 1 | y > 5 -> x' = y", |e| {
+                !(e.i("x") == 1 || e.i("y") > 5) || e.i("x'") == e.i("y")
+            }),
+            ("X(x = y + 1)", |e| e.i("x'") == e.i("y'") + 1),
+            ("2 + 3 = 5", |_| true),
+            ("x = 100", |_| false),
+            ("x < 100000000000000000000000000000", |_| true),
+            ("y > 1", |_| true),
+            ("x + 170141183460469231731687303715884105000 > 0", |_| true),
+        ];
+        for (f, want) in cases {
+            check(XY, f, want);
+        }
+    }
+
+    #[test]
+    fn negative_ranges() {
+        let d = "[OUTPUT]\nx:-3...3";
+        check(d, "x = -3", |e| e.i("x") == -3);
+        check(d, "x + 3 = 0", |e| e.i("x") == -3);
+        check(d, "x < -1", |e| e.i("x") < -1);
+        check(d, "x + x = -6 + x'", |e| 2 * e.i("x") == -6 + e.i("x'"));
+        let s = parse(d);
+        assert_eq!(s.variables[0].name, "x@0.-3.3");
+    }
+
+    #[test]
+    fn integer_encoding_and_names() {
+        let s = parse("[OUTPUT]\nroom:0...2\nlevel: 3...107\none:5...5\nquad:0...3\n[INPUT]\nb\n");
+        let names: Vec<&str> = s.variables.iter().map(|v| v.name.as_str()).collect();
+        // Inputs come first (slugs' order), then outputs in declaration order.
+        assert_eq!(
+            names,
+            [
+                "b",
+                "room@0.0.2",
+                "room@1",
+                "level@0.3.107",
+                "level@1",
+                "level@2",
+                "level@3",
+                "level@4",
+                "level@5",
+                "level@6",
+                "quad@0.0.3",
+                "quad@1"
+            ]
+        );
+        assert_eq!(s.variables[0].kind, VarKind::Input);
+        assert!(s.variables[1..].iter().all(|v| v.kind == VarKind::Output));
+        // A one-value range has no bits: x is the constant MIN.
+        check("[OUTPUT]\none:5...5\na", "one = 5", |_| true);
+        check("[OUTPUT]\none:5...5\na", "one' + 1 = 5 | a", |e| e.b("a"));
+        check("[OUTPUT]\none:0...0\na", "one < 1 & a", |e| e.b("a"));
+    }
+
+    #[test]
+    fn variable_limits_go_where_slugs_puts_them() {
+        let s = parse("[INPUT]\ni:0...4\nj:0...3\n[OUTPUT]\no:2...4\n");
+        // i (5 values) and o (3 values) need limits, j (4 values) does not.
+        assert_eq!(s.env_init.len(), 1);
+        assert_eq!(s.env_trans.len(), 1);
+        assert_eq!(s.sys_init.len(), 1);
+        assert_eq!(s.sys_trans.len(), 1);
+        assert!(s.env_liveness.is_empty() && s.sys_liveness.is_empty());
+        assert_eq!(s.env_init[0].loc.line, 2);
+        let i_bits: Vec<VarId> = (0..3).collect();
+        let o_bits: Vec<VarId> = vec![5, 6];
+        for mask in 0..1u64 << (2 * s.variables.len()) {
+            let bit = |v: VarId, p: bool| (mask >> (2 * v + p as usize)) & 1 == 1;
+            let value = |bits: &[VarId], p: bool| {
+                bits.iter()
+                    .enumerate()
+                    .map(|(k, &v)| (bit(v, p) as u32) << k)
+                    .sum::<u32>()
+            };
+            let ev = |c: &[crate::spec::Clause]| eval(&s.exprs, c[0].root, bit);
+            assert_eq!(ev(&s.env_init), value(&i_bits, false) <= 4);
+            assert_eq!(ev(&s.env_trans), value(&i_bits, true) <= 4);
+            assert_eq!(ev(&s.sys_init), value(&o_bits, false) <= 2);
+            assert_eq!(ev(&s.sys_trans), value(&o_bits, true) <= 2);
+        }
+        assert_eq!(
+            s.first_disallowed_occurrence(),
+            None,
+            "limits respect the sections' variable rules"
+        );
+    }
+
+    #[test]
+    fn declarations_may_follow_the_formulas() {
+        let s = parse("[SYS_TRANS]\ng' -> x = 1\n[OUTPUT]\ng\n[INPUT]\nx:0...1\n");
+        assert_eq!(s.variables.len(), 2);
+        assert_eq!(s.variables[0].name, "x@0.0.1");
+        assert_eq!(s.sys_trans.len(), 1);
+    }
+
+    /// The error of `formula` in `[SYS_TRANS]` on line 4 (after a, b outputs, x, y integers).
+    fn formula_err(formula: &str) -> ParseError {
+        err(&format!(
+            "[OUTPUT]\na\nb\nx:0...5\ny:0...3\n[SYS_TRANS]\n{formula}\n"
+        ))
+    }
+
+    #[test]
+    fn errors_name_line_and_column() {
+        let cases: &[(&str, u32, &str)] = &[
+            ("a & zz", 5, "unknown variable `zz`"),
+            ("  (a & b", 3, "unclosed `(`"),
+            ("X(a & b", 1, "unclosed `X(`"),
+            ("a & b)", 6, "unmatched `)`"),
+            ("a &", 4, "missing operand after `&`"),
+            ("a & | b", 5, "missing operand before `|`"),
+            ("()", 2, "missing operand before `)`"),
+            ("a b", 3, "expected an operator before `b`"),
+            ("a (b)", 3, "expected an operator before `(`"),
+            ("a * b", 3, "unknown operator `*`"),
+            ("x - 1 = y", 3, "subtraction is not supported"),
+            ("(a & b)' ", 8, "only variables can be primed"),
+            ("a = b", 1, "left operand of `=` is a Boolean formula"),
+            ("x = a", 5, "right operand of `=` is a Boolean formula"),
+            ("x + a' = 1", 5, "right operand of `+` is a Boolean formula"),
+            ("x & a", 1, "left operand of `&` is an integer expression"),
+            ("!x", 2, "operand of `!` is an integer expression"),
+            ("x + 1", 1, "the formula is an integer expression"),
+            ("2 | a", 1, "the number 2, not a formula"),
+            ("x < y < 3", 7, "comparisons cannot be chained"),
+            ("x < y + 1 >= 3", 11, "comparisons cannot be chained"),
+            ("X(a')", 3, "primed twice"),
+            ("X(x' = 1)", 3, "primed twice"),
+            (
+                "x = 1000000000000000000000000000000000000000000",
+                5,
+                "out of range",
+            ),
+            ("x = 3y", 5, "malformed number"),
+            (
+                "x + 170141183460469231731687303715884105727 + 1 = 0",
+                45,
+                "integer overflow in `+`",
+            ),
+            (
+                "x < -170141183460469231731687303715884105727 + -2 + y",
+                46,
+                "integer overflow in `+`",
+            ),
+            ("& a", 4, "1 more operand"),
+            ("! | a zz", 7, "unknown variable `zz`"),
+            ("! a & zz", 7, "unknown variable `zz`"),
+            ("! a b", 5, "expected an operator before `b`"),
+            ("| a zz", 5, "unknown variable `zz`"),
+        ];
+        for &(formula, col, msg) in cases {
+            let e = formula_err(formula);
+            assert_eq!((e.loc.line, e.loc.col), (7, col), "`{formula}`: {e}");
+            assert!(e.message.contains(msg), "`{formula}`: {e}");
+            assert!(
+                e.to_string().starts_with(&format!("{FILE}:7:{col}: ")),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn declaration_errors() {
+        let cases: &[(&str, u32, &str)] = &[
+            ("[INPUT]\nx:5...3\n", 1, "empty integer range `x:5...3`"),
+            ("[INPUT]\nx:0..3\n", 2, "malformed integer declaration"),
+            ("[INPUT]\nx:a...3\n", 3, "`a` is not an integer bound"),
+            (
+                "[INPUT]\nx: 0 ... 9999999999999999999999\n",
+                10,
+                "out of range",
+            ),
+            ("[INPUT]\n  x:0...\n", 9, "missing integer bound"),
+            ("[INPUT]\n3x\n", 1, "not a valid variable name"),
+            ("[INPUT]\nTRUE\n", 1, "not a valid variable name"),
+            ("[INPUT]\na b\n", 1, "not a valid variable name"),
+            ("[INPUT]\nx\n[OUTPUT]\nx:0...3\n", 1, "declared twice"),
+            ("[INPUT]\nx:0...1\n[OUTPUT]\nx\n", 1, "declared twice"),
+            ("[INPUT]\nx@1\n[OUTPUT]\nx:0...3\n", 1, "declared twice"),
+        ];
+        for &(text, col, msg) in cases {
+            let e = err(text);
+            assert_eq!(e.loc.col, col, "{text:?}: {e}");
+            assert!(e.message.contains(msg), "{text:?}: {e}");
+        }
+    }
+
+    #[test]
+    fn section_rules_apply() {
+        let e = err("[INPUT]\ni\n[OUTPUT]\no:0...3\n[ENV_TRANS]\ni' -> o' = 1\n");
+        assert_eq!(e.loc.line, 6);
+        assert!(e.message.contains("primed output"), "{e}");
+        let e = err("[INPUT]\ni:0...3\n[ENV_INIT]\nX(i = 1)\n");
+        assert!(e.message.contains("primed input"), "{e}");
+        let e = err("[BOGUS]\n");
+        assert!(e.message.contains("unknown section"), "{e}");
+        let s = parse("[INPUT]\ni\n[ENV_LIVENESS]\ni'\n[SYS_LIVENESS]\n! i\n");
+        assert_eq!((s.env_liveness.len(), s.sys_liveness.len()), (1, 1));
+    }
+
+    #[test]
+    fn deep_formulas_do_not_overflow_the_stack() {
+        const N: usize = 100_000;
+        let decls = "[OUTPUT]\na\nx:0...3";
+        let mut infix_nots = "!".repeat(N);
+        infix_nots.push('a');
+        let mut polish_nots = "! ".repeat(N);
+        polish_nots.push('a');
+        let parens = format!("{}a & x' = 2{}", "(".repeat(N), ")".repeat(N));
+        let mixed = format!("{}a{}", "!(".repeat(N), ")".repeat(N));
+        let nexts = format!("X({}x < 2 & a{})", "(".repeat(N), ")".repeat(N));
+        for (f, want) in [
+            (&infix_nots, true),
+            (&polish_nots, true),
+            (&parens, true),
+            (&mixed, true),
+            (&nexts, false),
+        ] {
+            let s = parse(&format!("{decls}\n[SYS_TRANS]\n{f}\n"));
+            let root = s.sys_trans[0].root;
+            // a = 1, x = 2 (bit 1), a' = 1, x' = 2.
+            let v = eval(&s.exprs, root, |v, _| v != 1);
+            assert_eq!(v, want, "{}…", &f[..20]);
+        }
+        // A long sum: widths grow with the bound of the sum, not with the number of terms.
+        let sum = format!("{} = {}", vec!["x"; 300].join(" + "), 2 * 300);
+        check(decls, &sum, |e| e.i("x") == 2);
+        let e = formula_err(&format!("{}a", "(".repeat(N)));
+        assert!(e.message.contains("unclosed"), "{e}");
     }
 }
