@@ -1304,3 +1304,365 @@ fn path(
     }
     unreachable!("nodes of one strongly connected component are connected")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::parse::slugsin::parse_str;
+    use crate::strategy::{CounterNode, StrategyNode};
+
+    fn spec(text: &str) -> Spec {
+        parse_str("test.slugsin", text).expect("test spec parses")
+    }
+
+    fn bits(s: &str) -> Vec<bool> {
+        s.chars().map(|c| c == '1').collect()
+    }
+
+    /// A strategy over inputs r, outputs g; nodes are (state bits, successors).
+    fn strategy(nodes: &[(&str, &[usize])], initial: &[usize]) -> Strategy {
+        Strategy {
+            variables: vec!["r".into(), "g".into()],
+            num_inputs: 1,
+            nodes: nodes
+                .iter()
+                .map(|&(s, succ)| StrategyNode {
+                    rank: 0,
+                    state: bits(s),
+                    successors: succ.to_vec(),
+                })
+                .collect(),
+            initial: initial.to_vec(),
+        }
+    }
+
+    fn counter(nodes: &[(&str, &[usize])], initial: &[usize]) -> CounterStrategy {
+        CounterStrategy {
+            variables: vec!["r".into(), "g".into()],
+            num_inputs: 1,
+            nodes: nodes
+                .iter()
+                .map(|&(s, succ)| CounterNode {
+                    goal: 0,
+                    assumption: 0,
+                    state: bits(s),
+                    successors: succ.to_vec(),
+                })
+                .collect(),
+            initial: initial.to_vec(),
+        }
+    }
+
+    /// Grant exactly when requested; the grant must drop infinitely often, and the
+    /// environment promises to drop the request infinitely often.
+    const FOLLOW: &str = "[INPUT]\nr\n[OUTPUT]\ng\n[ENV_LIVENESS]\n! r'\n[SYS_TRANS]\n| ! r' g'\n\
+                          [SYS_LIVENESS]\n! g'\n";
+
+    /// g' = r': node 0 = (r=0, g=0), node 1 = (r=1, g=1).
+    fn follow() -> Strategy {
+        strategy(&[("00", &[0, 1]), ("11", &[0, 1])], &[0, 1])
+    }
+
+    fn message(e: CheckFailure) -> String {
+        e.to_string()
+    }
+
+    #[test]
+    fn accepts_a_winning_strategy() {
+        let s = spec(FOLLOW);
+        let report = check_strategy(&s, &follow(), InitSemantics::Default).unwrap();
+        assert_eq!(report.nodes, 2);
+        assert_eq!(report.reachable_nodes, 2);
+        assert_eq!(report.edges, 4);
+        // Two initial inputs plus two moves at each node.
+        assert_eq!(report.moves_enumerated, 6);
+        // The self-loop at node 1 misses the guarantee but also the assumption: allowed.
+        assert_eq!(report.cyclic_components, 1);
+        assert!(crate::explicit::solve(&s, InitSemantics::Default).unwrap());
+    }
+
+    #[test]
+    fn rejects_a_dropped_successor() {
+        let mut st = follow();
+        st.nodes[0].successors = vec![0];
+        let e = check_strategy(&spec(FOLLOW), &st, InitSemantics::Default).unwrap_err();
+        assert!(matches!(e, CheckFailure::Transition { node: 0, .. }), "{e}");
+        assert!(message(e).contains("no successor for the environment's move to r=1"));
+    }
+
+    #[test]
+    fn rejects_a_successor_violating_sys_trans() {
+        // Node 2 = (r=1, g=0): a request left unanswered.
+        let st = strategy(
+            &[("00", &[0, 2]), ("11", &[0, 1]), ("10", &[0, 1])],
+            &[0, 1],
+        );
+        let e = check_strategy(&spec(FOLLOW), &st, InitSemantics::Default).unwrap_err();
+        assert!(matches!(e, CheckFailure::Transition { node: 0, .. }), "{e}");
+        let m = message(e);
+        assert!(m.contains("successor 2 (r=1, g=0)"), "{m}");
+        assert!(m.contains("SYS_TRANS clause #1 (line 8)"), "{m}");
+    }
+
+    #[test]
+    fn rejects_a_move_the_environment_cannot_make() {
+        // The environment must drop a request right after making it.
+        let text = format!("{FOLLOW}[ENV_TRANS]\n| ! r ! r'\n");
+        let s = spec(&text);
+        let e = check_strategy(&s, &follow(), InitSemantics::Default).unwrap_err();
+        assert!(matches!(e, CheckFailure::Transition { node: 1, .. }), "{e}");
+        assert!(message(e).contains("ENV_TRANS clause #1 (line 12)"));
+        let fixed = strategy(&[("00", &[0, 1]), ("11", &[0])], &[0, 1]);
+        check_strategy(&s, &fixed, InitSemantics::Default).unwrap();
+    }
+
+    #[test]
+    fn rejects_a_cycle_that_avoids_a_guarantee() {
+        // Always grant: the guarantee ¬g' never holds although ¬r' does.
+        let st = strategy(&[("01", &[0, 1]), ("11", &[0, 1])], &[0, 1]);
+        let e = check_strategy(&spec(FOLLOW), &st, InitSemantics::Default).unwrap_err();
+        let CheckFailure::Liveness { cycle, message } = e else {
+            panic!("expected a liveness failure, got {e}");
+        };
+        assert!(
+            message.contains("guarantee SYS_LIVENESS clause #1 (line 10)"),
+            "{message}"
+        );
+        assert_eq!(cycle.first(), cycle.last());
+        assert!(
+            cycle.contains(&0),
+            "the cycle must reach the node with r=0: {cycle:?}"
+        );
+    }
+
+    #[test]
+    fn initial_coverage() {
+        let s = spec(FOLLOW);
+        let mut st = follow();
+        st.initial = vec![0];
+        let e = check_strategy(&s, &st, InitSemantics::Default).unwrap_err();
+        assert!(matches!(e, CheckFailure::Initial { node: None, .. }), "{e}");
+        assert!(message(e).contains("start with r=1"));
+        // Robotics semantics needs every state, e.g. (r=1, g=0), as an initial node.
+        let e = check_strategy(&s, &follow(), InitSemantics::Robotics).unwrap_err();
+        assert!(message(e).contains("the state r=0, g=1"));
+        let all = strategy(
+            &[
+                ("00", &[0, 1]),
+                ("11", &[0, 1]),
+                ("01", &[0, 1]),
+                ("10", &[0, 1]),
+            ],
+            &[0, 1, 2, 3],
+        );
+        check_strategy(&s, &all, InitSemantics::Robotics).unwrap();
+        // An initial node must satisfy SYS_INIT.
+        let init = spec(&format!("{FOLLOW}[SYS_INIT]\n! g\n"));
+        let e = check_strategy(&init, &all, InitSemantics::Robotics).unwrap_err();
+        assert!(
+            matches!(e, CheckFailure::Initial { node: Some(1), .. }),
+            "{e}"
+        );
+        assert!(message(e).contains("SYS_INIT clause #1 (line 12)"));
+    }
+
+    #[test]
+    fn rejects_a_wrong_shape() {
+        let s = spec(FOLLOW);
+        let mut st = follow();
+        st.variables.swap(0, 1);
+        assert!(matches!(
+            check_strategy(&s, &st, InitSemantics::Default),
+            Err(CheckFailure::Shape(_))
+        ));
+        let mut st = follow();
+        st.nodes[1].successors.push(7);
+        assert!(matches!(
+            check_strategy(&s, &st, InitSemantics::Default),
+            Err(CheckFailure::Shape(_))
+        ));
+        let mut st = follow();
+        st.num_inputs = 2;
+        assert!(matches!(
+            check_strategy(&s, &st, InitSemantics::Default),
+            Err(CheckFailure::Shape(_))
+        ));
+    }
+
+    #[test]
+    fn environment_deadlock_and_unreachable_nodes() {
+        // No legal environment move: nodes without successors win.
+        let s = spec("[INPUT]\nr\n[OUTPUT]\ng\n[ENV_TRANS]\n0\n[SYS_LIVENESS]\n0\n");
+        // Node 2 is unreachable garbage and is not checked.
+        let st = strategy(&[("00", &[]), ("10", &[]), ("11", &[2])], &[0, 1]);
+        let report = check_strategy(&s, &st, InitSemantics::Default).unwrap();
+        assert_eq!((report.reachable_nodes, report.edges), (2, 0));
+        // With legal moves, a node without successors misses them.
+        let e = check_strategy(&spec(FOLLOW), &st, InitSemantics::Default).unwrap_err();
+        assert!(matches!(e, CheckFailure::Transition { node: 0, .. }), "{e}");
+    }
+
+    #[test]
+    fn many_inputs_are_enumerated_lazily() {
+        // 40 inputs, but ENV_TRANS pins all of them to the output: one legal move per node.
+        let n = 40;
+        let mut text = String::from("[INPUT]\n");
+        for k in 0..n {
+            text.push_str(&format!("x{k}\n"));
+        }
+        text.push_str("[OUTPUT]\ny\n[ENV_INIT]\n");
+        for k in 0..n {
+            text.push_str(&format!("! x{k}\n"));
+        }
+        text.push_str("[ENV_TRANS]\n");
+        for k in 0..n {
+            text.push_str(&format!("! ^ x{k}' y\n"));
+        }
+        text.push_str("[SYS_TRANS]\n! ^ y' ! y\n[SYS_LIVENESS]\ny'\n");
+        let s = spec(&text);
+        let mut variables: Vec<String> = (0..n).map(|k| format!("x{k}")).collect();
+        variables.push("y".into());
+        let node = |v: bool, succ: usize| StrategyNode {
+            rank: 0,
+            state: vec![v; n + 1],
+            successors: vec![succ],
+        };
+        // (x = 0, y = 0) → (x = 0, y = 1) → (x = 1, y = 0)?? No: x' = y, y' = ¬y.
+        let st = Strategy {
+            variables,
+            num_inputs: n,
+            nodes: vec![
+                node(false, 1),
+                StrategyNode {
+                    rank: 0,
+                    state: [vec![false; n], vec![true]].concat(),
+                    successors: vec![2],
+                },
+                StrategyNode {
+                    rank: 0,
+                    state: [vec![true; n], vec![false]].concat(),
+                    successors: vec![0],
+                },
+            ],
+            initial: vec![0],
+        };
+        // From (0…0, y=1) the environment must move to x = 1…1, then y' = 0; from
+        // (1…1, y=0) to x = 0…0 and y' = 1 — which is node 1, not node 0.
+        let e = check_strategy(&s, &st, InitSemantics::Default).unwrap_err();
+        assert!(matches!(e, CheckFailure::Transition { node: 2, .. }), "{e}");
+        let mut fixed = st.clone();
+        fixed.nodes[2].successors = vec![1];
+        let report = check_strategy(&s, &fixed, InitSemantics::Default).unwrap();
+        assert_eq!(report.moves_enumerated, 1 + 3);
+        let _ = node(true, 0);
+    }
+
+    // --- counter-strategies ---------------------------------------------------------------
+
+    /// Grant every request, and drop the grant infinitely often: the environment requests
+    /// forever.
+    const GREEDY: &str = "[INPUT]\nr\n[OUTPUT]\ng\n[SYS_TRANS]\n| ! r' g'\n[SYS_LIVENESS]\n! g'\n";
+
+    fn request_forever() -> CounterStrategy {
+        counter(&[("10", &[1]), ("11", &[1])], &[0, 1])
+    }
+
+    #[test]
+    fn accepts_a_winning_counterstrategy() {
+        let s = spec(GREEDY);
+        let report = check_counterstrategy(&s, &request_forever(), InitSemantics::Default).unwrap();
+        assert_eq!((report.reachable_nodes, report.edges), (2, 2));
+        assert!(!crate::explicit::solve(&s, InitSemantics::Default).unwrap());
+        // Robotics semantics: one losing initial state suffices.
+        let mut one = request_forever();
+        one.initial = vec![1];
+        check_counterstrategy(&s, &one, InitSemantics::Robotics).unwrap();
+        // Default semantics: the system picks the initial output, so both must be there.
+        let e = check_counterstrategy(&s, &one, InitSemantics::Default).unwrap_err();
+        assert!(message(e).contains("may start with g=0"));
+    }
+
+    #[test]
+    fn rejects_a_counterstrategy_the_system_escapes() {
+        // The environment sometimes drops the request: the system drops the grant then.
+        let cs = counter(
+            &[("10", &[1]), ("11", &[2, 3]), ("00", &[1]), ("01", &[1])],
+            &[0, 1],
+        );
+        let e = check_counterstrategy(&spec(GREEDY), &cs, InitSemantics::Default).unwrap_err();
+        let CheckFailure::Liveness { cycle, message } = e else {
+            panic!("expected a liveness failure, got {e}");
+        };
+        assert!(message.contains("satisfy every guarantee"), "{message}");
+        assert!(cycle.contains(&2), "{cycle:?}");
+    }
+
+    #[test]
+    fn rejects_a_counterstrategy_violating_an_assumption() {
+        let s = spec(&format!("{GREEDY}[ENV_LIVENESS]\n! r'\n"));
+        let e = check_counterstrategy(&s, &request_forever(), InitSemantics::Default).unwrap_err();
+        let CheckFailure::Liveness { message, .. } = e else {
+            panic!("expected a liveness failure, got {e}");
+        };
+        assert!(
+            message.contains("assumption ENV_LIVENESS clause #1 (line 10)"),
+            "{message}"
+        );
+        assert!(crate::explicit::solve(&s, InitSemantics::Default).unwrap());
+    }
+
+    #[test]
+    fn counterstrategy_moves() {
+        let s = spec(GREEDY);
+        // After r' = 0 the system may answer g' = 0 or g' = 1: both must be successors.
+        let cs = counter(&[("10", &[1]), ("11", &[2]), ("00", &[1])], &[0, 1]);
+        let e = check_counterstrategy(&s, &cs, InitSemantics::Default).unwrap_err();
+        assert!(matches!(e, CheckFailure::Transition { node: 1, .. }), "{e}");
+        assert!(message(e).contains("respond with g=1"));
+        // Successors with different inputs.
+        let cs = counter(&[("10", &[1]), ("11", &[1, 2]), ("01", &[1])], &[0, 1]);
+        let e = check_counterstrategy(&s, &cs, InitSemantics::Default).unwrap_err();
+        assert!(message(e).contains("different inputs"));
+        // A successor the system may not choose.
+        let cs = counter(&[("10", &[0, 1]), ("11", &[1])], &[0, 1]);
+        let e = check_counterstrategy(&s, &cs, InitSemantics::Default).unwrap_err();
+        assert!(matches!(e, CheckFailure::Transition { node: 0, .. }), "{e}");
+        assert!(message(e).contains("violates SYS_TRANS clause #1 (line 6)"));
+        // A node without successors is only fine if the system can be trapped.
+        let cs = counter(&[("10", &[]), ("11", &[])], &[0, 1]);
+        assert!(check_counterstrategy(&s, &cs, InitSemantics::Default).is_err());
+        let trap = spec("[INPUT]\nr\n[OUTPUT]\ng\n[SYS_TRANS]\n! r'\n");
+        check_counterstrategy(&trap, &cs, InitSemantics::Default).unwrap();
+        assert!(!crate::explicit::solve(&trap, InitSemantics::Default).unwrap());
+    }
+
+    #[test]
+    fn counterstrategy_initial_nodes() {
+        // No initial output exists: the environment wins without moving.
+        let s = spec("[INPUT]\nr\n[OUTPUT]\ng\n[SYS_INIT]\n& g ! r\n");
+        let empty = counter(&[], &[]);
+        check_counterstrategy(&s, &empty, InitSemantics::Default).unwrap();
+        assert!(check_counterstrategy(&spec(GREEDY), &empty, InitSemantics::Default).is_err());
+        assert!(check_counterstrategy(&s, &empty, InitSemantics::Robotics).is_err());
+        // The environment's initial input must satisfy ENV_INIT.
+        let s = spec(&format!("{GREEDY}[ENV_INIT]\n! r\n"));
+        let e = check_counterstrategy(&s, &request_forever(), InitSemantics::Default).unwrap_err();
+        assert!(
+            matches!(e, CheckFailure::Initial { node: Some(0), .. }),
+            "{e}"
+        );
+        assert!(message(e).contains("ENV_INIT clause #1 (line 10)"));
+    }
+
+    #[test]
+    fn rejects_specs_breaking_section_rules() {
+        let mut s = spec(GREEDY);
+        let g = s.variable("g").unwrap();
+        let bad = s.exprs.var(g, true);
+        s.push(Section::EnvTrans, bad, SourceLoc { line: 3, col: 1 });
+        assert!(matches!(
+            check_strategy(&s, &follow(), InitSemantics::Default),
+            Err(CheckFailure::Spec(_))
+        ));
+    }
+}

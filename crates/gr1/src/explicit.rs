@@ -23,6 +23,7 @@
 //! parsers enforce this).
 
 use crate::spec::{InitSemantics, Node, NodeId, Spec};
+use crate::strategy::{CounterNode, CounterStrategy, Strategy, StrategyNode};
 
 /// The largest number of Boolean variables [`solve`] accepts.
 pub const MAX_VARIABLES: usize = 16;
@@ -51,27 +52,41 @@ pub struct TooLarge(pub String);
 pub fn solve(spec: &Spec, semantics: InitSemantics) -> Result<bool, TooLarge> {
     let game = Game::build(spec)?;
     let win = game.winning();
-    let ni = game.ni;
-    let outputs = 1usize << (game.n - ni);
-    Ok(match semantics {
-        InitSemantics::Default => (0..1usize << ni).all(|x| {
-            // θe reads only inputs: evaluate it at (x, y = 0).
-            !game.env_init[x]
-                || (0..outputs).any(|y| {
-                    let s = x | (y << ni);
-                    game.sys_init[s] && win[s]
-                })
-        }),
-        InitSemantics::Robotics => {
-            (0..game.states).all(|s| !(game.env_init[s] && game.sys_init[s]) || win[s])
-        }
-    })
+    Ok(game.initial_states(&win, semantics).is_some())
 }
 
 /// The system's winning region: entry s is whether the system wins from state s (bit k of s
 /// = the k-th variable of [`Spec::state_order`]), regardless of the initial conditions.
 pub fn winning_states(spec: &Spec) -> Result<Vec<bool>, TooLarge> {
     Ok(Game::build(spec)?.winning())
+}
+
+/// A winning strategy of the environment (a proof of unrealizability), built from the dual
+/// fixpoint μZ̄. ∨ⱼ νȲ. ∧ᵢ μX̄. epre((¬Jˢⱼ ∨ Z̄') ∧ Ȳ' ∧ (Jᵉᵢ ∨ X̄')) (memory: the guarantee
+/// kept false and the assumption pursued), or `None` if `spec` is realizable under
+/// `semantics`. Meant to cross-check [`crate::check::check_counterstrategy`].
+pub fn counter_synthesize(
+    spec: &Spec,
+    semantics: InitSemantics,
+) -> Result<Option<CounterStrategy>, TooLarge> {
+    Ok(Game::build(spec)?.extract_counter(spec, semantics))
+}
+
+/// The environment's winning region by the dual fixpoint (see [`counter_synthesize`]); it
+/// must be the complement of [`winning_states`].
+pub fn losing_states(spec: &Spec) -> Result<Vec<bool>, TooLarge> {
+    let game = Game::build(spec)?;
+    let levels = game.env_levels();
+    Ok((0..game.states)
+        .map(|s| levels.last().is_some_and(|ys| ys.iter().any(|y| y[s])))
+        .collect())
+}
+
+/// A winning strategy of the system, built from the fixpoint's layers (memory: the index of
+/// the guarantee pursued, in [`StrategyNode::rank`]), or `None` if `spec` is unrealizable
+/// under `semantics`. Meant to cross-check [`crate::check::check_strategy`].
+pub fn synthesize(spec: &Spec, semantics: InitSemantics) -> Result<Option<Strategy>, TooLarge> {
+    Ok(Game::build(spec)?.extract(spec, semantics))
 }
 
 /// All states and transitions of a spec.
@@ -222,38 +237,53 @@ impl Game {
             .collect()
     }
 
+    /// νX. cpre((Jˢⱼ ∧ Z') ∨ Y' ∨ (¬Jᵉᵢ ∧ X')).
+    fn x_fixpoint(&self, z: &[bool], y: &[bool], j: usize, i: usize) -> Vec<bool> {
+        let mut x = vec![true; self.states];
+        loop {
+            let x_next = self.cpre(|t| {
+                (t.sys >> j & 1 == 1 && z[t.target])
+                    || y[t.target]
+                    || (t.env >> i & 1 == 0 && x[t.target])
+            });
+            if x_next == x {
+                return x;
+            }
+            x = x_next;
+        }
+    }
+
+    /// The iterations of μY for guarantee j under `z`: layer r holds, per assumption i, the
+    /// set X computed with Y = the union of layer r − 1 (empty for r = 0). The unions grow
+    /// strictly; the last one is μY.
+    fn layers(&self, z: &[bool], j: usize) -> Vec<Vec<Vec<bool>>> {
+        let mut layers = Vec::new();
+        let mut y = vec![false; self.states];
+        loop {
+            let xs: Vec<Vec<bool>> = (0..self.assumptions)
+                .map(|i| self.x_fixpoint(z, &y, j, i))
+                .collect();
+            let y_next: Vec<bool> = (0..self.states).map(|s| xs.iter().any(|x| x[s])).collect();
+            if y_next == y {
+                return layers;
+            }
+            layers.push(xs);
+            y = y_next;
+        }
+    }
+
+    fn union(layer: Option<&Vec<Vec<bool>>>, s: usize) -> bool {
+        layer.is_some_and(|xs| xs.iter().any(|x| x[s]))
+    }
+
     fn winning(&self) -> Vec<bool> {
         let mut z = vec![true; self.states];
         loop {
             let mut z_next = vec![true; self.states];
             for j in 0..self.guarantees {
-                let mut y = vec![false; self.states];
-                loop {
-                    let mut y_next = vec![false; self.states];
-                    for i in 0..self.assumptions {
-                        let mut x = vec![true; self.states];
-                        loop {
-                            let x_next = self.cpre(|t| {
-                                (t.sys >> j & 1 == 1 && z[t.target])
-                                    || y[t.target]
-                                    || (t.env >> i & 1 == 0 && x[t.target])
-                            });
-                            if x_next == x {
-                                break;
-                            }
-                            x = x_next;
-                        }
-                        for (a, b) in y_next.iter_mut().zip(&x) {
-                            *a |= *b;
-                        }
-                    }
-                    if y_next == y {
-                        break;
-                    }
-                    y = y_next;
-                }
-                for (a, b) in z_next.iter_mut().zip(&y) {
-                    *a &= *b;
+                let layers = self.layers(&z, j);
+                for (s, w) in z_next.iter_mut().enumerate() {
+                    *w &= Self::union(layers.last(), s);
                 }
             }
             if z_next == z {
@@ -261,6 +291,270 @@ impl Game {
             }
             z = z_next;
         }
+    }
+
+    /// The initial states the system must be able to start from, or `None` if it cannot.
+    fn initial_states(&self, win: &[bool], semantics: InitSemantics) -> Option<Vec<usize>> {
+        let ni = self.ni;
+        match semantics {
+            InitSemantics::Default => (0..1usize << ni)
+                .filter(|&x| self.env_init[x])
+                .map(|x| {
+                    (0..1usize << (self.n - ni))
+                        .map(|y| x | (y << ni))
+                        .find(|&s| self.sys_init[s] && win[s])
+                })
+                .collect(),
+            InitSemantics::Robotics => (0..self.states)
+                .filter(|&s| self.env_init[s] && self.sys_init[s])
+                .map(|s| win[s].then_some(s))
+                .collect(),
+        }
+    }
+
+    /// epre(T): the states from which the environment can force one step into T: some next
+    /// input allowed by ρe after which every response allowed by ρs is in T (vacuously if
+    /// there is none).
+    fn epre(&self, t: impl Fn(&Transition) -> bool) -> Vec<bool> {
+        self.moves
+            .iter()
+            .map(|moves| moves.iter().any(|responses| responses.iter().all(&t)))
+            .collect()
+    }
+
+    /// The layers of μX̄. epre((¬Jˢⱼ ∨ Z̄') ∧ Ȳ' ∧ (Jᵉᵢ ∨ X̄')), each cumulative; the last is
+    /// the fixpoint (no layer if it is empty).
+    fn env_x_layers(&self, zbar: &[bool], ybar: &[bool], j: usize, i: usize) -> Vec<Vec<bool>> {
+        let mut layers: Vec<Vec<bool>> = Vec::new();
+        loop {
+            let below = layers.last();
+            let next = self.epre(|t| {
+                (t.sys >> j & 1 == 0 || zbar[t.target])
+                    && ybar[t.target]
+                    && (t.env >> i & 1 == 1 || below.is_some_and(|x| x[t.target]))
+            });
+            if Some(&next) == layers.last() || (layers.is_empty() && next.iter().all(|&b| !b)) {
+                return layers;
+            }
+            layers.push(next);
+        }
+    }
+
+    /// νȲ. ∧ᵢ μX̄. …: where the environment can keep guarantee j false forever (or reach
+    /// `zbar`) while satisfying every assumption.
+    fn env_y(&self, zbar: &[bool], j: usize) -> Vec<bool> {
+        let mut ybar = vec![true; self.states];
+        loop {
+            let mut next = vec![true; self.states];
+            for i in 0..self.assumptions {
+                let layers = self.env_x_layers(zbar, &ybar, j, i);
+                for (s, w) in next.iter_mut().enumerate() {
+                    *w &= layers.last().is_some_and(|x| x[s]);
+                }
+            }
+            if next == ybar {
+                return ybar;
+            }
+            ybar = next;
+        }
+    }
+
+    /// The dual fixpoint μZ̄. ∨ⱼ νȲ. ∧ᵢ μX̄. epre(…), by levels: level k holds, per
+    /// guarantee j, Ȳ computed with Z̄ = the union of level k − 1.
+    fn env_levels(&self) -> Vec<Vec<Vec<bool>>> {
+        let mut levels: Vec<Vec<Vec<bool>>> = Vec::new();
+        let mut zbar = vec![false; self.states];
+        loop {
+            let ys: Vec<Vec<bool>> = (0..self.guarantees).map(|j| self.env_y(&zbar, j)).collect();
+            let next: Vec<bool> = (0..self.states).map(|s| ys.iter().any(|y| y[s])).collect();
+            if next == zbar {
+                return levels;
+            }
+            levels.push(ys);
+            zbar = next;
+        }
+    }
+
+    /// A counter-strategy built from the dual fixpoint, or `None` if the system wins.
+    /// Memory: the guarantee j kept false at the current level, the assumption i pursued.
+    fn extract_counter(&self, spec: &Spec, semantics: InitSemantics) -> Option<CounterStrategy> {
+        use std::collections::{HashMap, VecDeque};
+        let levels = self.env_levels();
+        let lost: Vec<bool> = (0..self.states)
+            .map(|s| levels.last().is_some_and(|ys| ys.iter().any(|y| y[s])))
+            .collect();
+        let ni = self.ni;
+        let outputs = 1usize << (self.n - ni);
+        let initial_states: Vec<usize> = match semantics {
+            InitSemantics::Default => {
+                let x = (0..1usize << ni).find(|&x| {
+                    self.env_init[x]
+                        && (0..outputs).all(|y| !self.sys_init[x | y << ni] || lost[x | y << ni])
+                })?;
+                (0..outputs)
+                    .map(|y| x | y << ni)
+                    .filter(|&s| self.sys_init[s])
+                    .collect()
+            }
+            InitSemantics::Robotics => {
+                vec![(0..self.states).find(|&s| self.env_init[s] && self.sys_init[s] && lost[s])?]
+            }
+        };
+        let rank = |s: usize| levels.iter().position(|ys| ys.iter().any(|y| y[s]));
+        let fresh_goal = |s: usize, k: usize| {
+            levels[k]
+                .iter()
+                .position(|y| y[s])
+                .expect("the level contains the state")
+        };
+        let zbar_below = |k: usize| -> Vec<bool> {
+            (0..self.states)
+                .map(|s| k > 0 && levels[k - 1].iter().any(|y| y[s]))
+                .collect()
+        };
+        let mut cache: HashMap<(usize, usize, usize), Vec<Vec<bool>>> = HashMap::new();
+        let mut id: HashMap<(usize, usize, usize), usize> = HashMap::new();
+        let mut nodes: Vec<CounterNode> = Vec::new();
+        let mut queue = VecDeque::new();
+        let mut node_of = |s: usize,
+                           j: usize,
+                           i: usize,
+                           nodes: &mut Vec<CounterNode>,
+                           queue: &mut VecDeque<usize>|
+         -> usize {
+            *id.entry((s, j, i)).or_insert_with(|| {
+                nodes.push(CounterNode {
+                    goal: j,
+                    assumption: i,
+                    state: (0..self.n).map(|k| s >> k & 1 == 1).collect(),
+                    successors: Vec::new(),
+                });
+                queue.push_back(nodes.len() - 1);
+                nodes.len() - 1
+            })
+        };
+        let initial: Vec<usize> = initial_states
+            .iter()
+            .map(|&s| {
+                let k = rank(s).expect("initial states are lost");
+                node_of(s, fresh_goal(s, k), 0, &mut nodes, &mut queue)
+            })
+            .collect();
+        while let Some(u) = queue.pop_front() {
+            let (j, i) = (nodes[u].goal, nodes[u].assumption);
+            let s = (0..self.n).fold(0, |acc, k| acc | (nodes[u].state[k] as usize) << k);
+            let k = rank(s).expect("counter-strategy states are lost");
+            let zbar = zbar_below(k);
+            let ybar = &levels[k][j];
+            let layers = cache
+                .entry((k, j, i))
+                .or_insert_with(|| self.env_x_layers(&zbar, ybar, j, i));
+            let m = layers
+                .iter()
+                .position(|x| x[s])
+                .expect("the state is in every X̄ of its Ȳ");
+            let below = m.checked_sub(1).map(|q| &layers[q]);
+            let step = |t: &Transition| {
+                (t.sys >> j & 1 == 0 || zbar[t.target])
+                    && ybar[t.target]
+                    && (t.env >> i & 1 == 1 || below.is_some_and(|x| x[t.target]))
+            };
+            let responses = self.moves[s]
+                .iter()
+                .find(|responses| responses.iter().all(step))
+                .expect("the layer's states can force the step")
+                .clone();
+            let mut successors = Vec::new();
+            for t in responses {
+                let key = match rank(t.target) {
+                    Some(k2) if k2 < k => (fresh_goal(t.target, k2), 0),
+                    _ if t.env >> i & 1 == 1 => (j, (i + 1) % self.assumptions),
+                    _ => (j, i),
+                };
+                successors.push(node_of(t.target, key.0, key.1, &mut nodes, &mut queue));
+            }
+            nodes[u].successors = successors;
+        }
+        Some(CounterStrategy {
+            variables: spec
+                .state_order()
+                .into_iter()
+                .map(|v| spec.variables[v].name.clone())
+                .collect(),
+            num_inputs: self.ni,
+            nodes,
+            initial,
+        })
+    }
+
+    /// The classic memory-j strategy: at a state of rank r for guarantee j (in X for the
+    /// smallest such assumption i), reach Jˢⱼ inside Z (then pursue j + 1), or lower the rank,
+    /// or stay in the same X on a transition that violates Jᵉᵢ.
+    fn extract(&self, spec: &Spec, semantics: InitSemantics) -> Option<Strategy> {
+        let z = self.winning();
+        let initial_states = self.initial_states(&z, semantics)?;
+        let layers: Vec<_> = (0..self.guarantees).map(|j| self.layers(&z, j)).collect();
+        let mut id = std::collections::HashMap::new();
+        let mut nodes: Vec<StrategyNode> = Vec::new();
+        let mut queue = std::collections::VecDeque::new();
+        let mut node_of = |s: usize,
+                           j: usize,
+                           nodes: &mut Vec<StrategyNode>,
+                           queue: &mut std::collections::VecDeque<usize>|
+         -> usize {
+            *id.entry((s, j)).or_insert_with(|| {
+                nodes.push(StrategyNode {
+                    rank: j,
+                    state: (0..self.n).map(|k| s >> k & 1 == 1).collect(),
+                    successors: Vec::new(),
+                });
+                queue.push_back(nodes.len() - 1);
+                nodes.len() - 1
+            })
+        };
+        let initial: Vec<usize> = initial_states
+            .iter()
+            .map(|&s| node_of(s, 0, &mut nodes, &mut queue))
+            .collect();
+        while let Some(u) = queue.pop_front() {
+            let j = nodes[u].rank;
+            let s = (0..self.n).fold(0, |acc, k| acc | (nodes[u].state[k] as usize) << k);
+            let r = layers[j]
+                .iter()
+                .position(|xs| xs.iter().any(|x| x[s]))
+                .expect("a winning state has a rank for every guarantee");
+            let i = layers[j][r]
+                .iter()
+                .position(|x| x[s])
+                .expect("the rank's layer contains the state");
+            let below = r.checked_sub(1).map(|q| &layers[j][q]);
+            let x = &layers[j][r][i];
+            let mut successors = Vec::new();
+            for responses in &self.moves[s] {
+                let pick = |good: &dyn Fn(&Transition) -> bool| responses.iter().find(|t| good(t));
+                let (t, next_j) = if let Some(t) = pick(&|t| t.sys >> j & 1 == 1 && z[t.target]) {
+                    (t, (j + 1) % self.guarantees)
+                } else if let Some(t) = pick(&|t| Self::union(below, t.target)) {
+                    (t, j)
+                } else {
+                    let t = pick(&|t| t.env >> i & 1 == 0 && x[t.target])
+                        .expect("a state of the layer can force one of the three cases");
+                    (t, j)
+                };
+                successors.push(node_of(t.target, next_j, &mut nodes, &mut queue));
+            }
+            nodes[u].successors = successors;
+        }
+        Some(Strategy {
+            variables: spec
+                .state_order()
+                .into_iter()
+                .map(|v| spec.variables[v].name.clone())
+                .collect(),
+            num_inputs: self.ni,
+            nodes,
+            initial,
+        })
     }
 }
 
@@ -343,7 +637,10 @@ mod tests {
             (true, true)
         );
         // The system has no legal move.
-        assert_eq!(both("[INPUT]\nx\n[OUTPUT]\ny\n[SYS_TRANS]\n0\n"), (false, false));
+        assert_eq!(
+            both("[INPUT]\nx\n[OUTPUT]\ny\n[SYS_TRANS]\n0\n"),
+            (false, false)
+        );
         // ... only after the input x' = 1.
         let text = "[INPUT]\nx\n[OUTPUT]\ny\n[SYS_TRANS]\n! x'\n";
         assert_eq!(both(text), (false, false));
@@ -373,7 +670,10 @@ mod tests {
                    [ENV_LIVENESS]\na'\nb'\n[SYS_LIVENESS]\nu'\nv'\n";
         assert_eq!(both(two), (true, true));
         // The environment may also keep a and b exclusive forever: still fine.
-        assert_eq!(both(&format!("{two}[ENV_TRANS]\n! & a' b'\n")), (true, true));
+        assert_eq!(
+            both(&format!("{two}[ENV_TRANS]\n! & a' b'\n")),
+            (true, true)
+        );
         // But if u needs both inputs at once and the environment keeps them exclusive, no.
         let exclusive = "[INPUT]\na\nb\n[OUTPUT]\nu\n[SYS_TRANS]\n| ! u' & a' b'\n\
                          [ENV_TRANS]\n! & a' b'\n[ENV_LIVENESS]\na'\nb'\n[SYS_LIVENESS]\nu'\n";
@@ -384,7 +684,145 @@ mod tests {
     fn too_large() {
         let names: String = (0..17).map(|k| format!("v{k}\n")).collect();
         let s = spec(&format!("[INPUT]\n{names}"));
-        assert!(matches!(solve(&s, InitSemantics::Default), Err(TooLarge(_))));
+        assert!(matches!(
+            solve(&s, InitSemantics::Default),
+            Err(TooLarge(_))
+        ));
         assert!(winning_states(&s).is_err());
+    }
+
+    /// A random formula over variable indices and primes, fitted to a section afterwards.
+    #[derive(Clone, Debug)]
+    enum E {
+        Const(bool),
+        Var(usize, bool),
+        Not(Box<E>),
+        And(Box<E>, Box<E>),
+        Or(Box<E>, Box<E>),
+        Xor(Box<E>, Box<E>),
+    }
+
+    fn expr() -> impl proptest::strategy::Strategy<Value = E> {
+        use proptest::prelude::*;
+        let leaf = prop_oneof![
+            1 => any::<bool>().prop_map(E::Const),
+            6 => (0..6usize, any::<bool>()).prop_map(|(v, p)| E::Var(v, p)),
+        ];
+        leaf.prop_recursive(3, 12, 2, |inner| {
+            prop_oneof![
+                inner.clone().prop_map(|a| E::Not(Box::new(a))),
+                (inner.clone(), inner.clone()).prop_map(|(a, b)| E::And(Box::new(a), Box::new(b))),
+                (inner.clone(), inner.clone()).prop_map(|(a, b)| E::Or(Box::new(a), Box::new(b))),
+                (inner.clone(), inner).prop_map(|(a, b)| E::Xor(Box::new(a), Box::new(b))),
+            ]
+        })
+    }
+
+    /// Adds `e` to the arena, fitting its variables to what `section` allows.
+    fn build(spec: &mut Spec, section: crate::spec::Section, e: &E) -> NodeId {
+        use crate::spec::{Section, VarKind};
+        match e {
+            E::Const(b) => spec.exprs.constant(*b),
+            E::Var(v, p) => {
+                let (mut v, mut p) = (v % spec.variables.len(), *p);
+                let ni = spec.inputs().len();
+                match section {
+                    Section::EnvInit => (v, p) = (v % ni, false),
+                    Section::SysInit => p = false,
+                    Section::EnvTrans if spec.variables[v].kind == VarKind::Output => p = false,
+                    _ => {}
+                }
+                spec.exprs.var(v, p)
+            }
+            E::Not(a) => {
+                let a = build(spec, section, a);
+                spec.exprs.not(a)
+            }
+            E::And(a, b) | E::Or(a, b) | E::Xor(a, b) => {
+                let (a2, b2) = (build(spec, section, a), build(spec, section, b));
+                match e {
+                    E::And(..) => spec.exprs.and(a2, b2),
+                    E::Or(..) => spec.exprs.or(a2, b2),
+                    _ => spec.exprs.xor(a2, b2),
+                }
+            }
+        }
+    }
+
+    fn random_spec(inputs: usize, outputs: usize, sections: &[Vec<E>; 6]) -> Spec {
+        use crate::spec::{Section, SourceLoc, VarKind};
+        let mut spec = Spec::default();
+        for k in 0..inputs {
+            spec.add_variable(format!("x{k}"), VarKind::Input).unwrap();
+        }
+        for k in 0..outputs {
+            spec.add_variable(format!("y{k}"), VarKind::Output).unwrap();
+        }
+        for (section, clauses) in Section::ALL.into_iter().zip(sections) {
+            for (line, e) in clauses.iter().enumerate() {
+                let root = build(&mut spec, section, e);
+                let loc = SourceLoc {
+                    line: line as u32 + 1,
+                    col: 1,
+                };
+                spec.push(section, root, loc);
+            }
+        }
+        assert!(spec.first_disallowed_occurrence().is_none());
+        spec
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(96))]
+
+        /// The explicit solver and the checker agree: whenever the fixpoint says realizable,
+        /// the strategy built from its layers passes the independent checker, and removing
+        /// one move from it makes the checker fail.
+        #[test]
+        fn extracted_strategies_pass_the_checker(
+            inputs in 1..4usize,
+            outputs in 1..4usize,
+            env_init in proptest::collection::vec(expr(), 0..2),
+            sys_init in proptest::collection::vec(expr(), 0..2),
+            env_trans in proptest::collection::vec(expr(), 0..3),
+            sys_trans in proptest::collection::vec(expr(), 0..3),
+            env_live in proptest::collection::vec(expr(), 0..3),
+            sys_live in proptest::collection::vec(expr(), 0..3),
+        ) {
+            let spec = random_spec(
+                inputs,
+                outputs,
+                &[env_init, sys_init, env_trans, sys_trans, env_live, sys_live],
+            );
+            let win = winning_states(&spec).unwrap();
+            let lost = losing_states(&spec).unwrap();
+            proptest::prop_assert!(win.iter().zip(&lost).all(|(w, l)| w != l), "the dual fixpoint is not the complement");
+            for semantics in [InitSemantics::Default, InitSemantics::Robotics] {
+                let realizable = solve(&spec, semantics).unwrap();
+                let strategy = synthesize(&spec, semantics).unwrap();
+                let counter = counter_synthesize(&spec, semantics).unwrap();
+                proptest::prop_assert_eq!(realizable, strategy.is_some());
+                proptest::prop_assert_eq!(realizable, counter.is_none());
+                if let Some(strategy) = strategy {
+                    let checked = crate::check::check_strategy(&spec, &strategy, semantics);
+                    proptest::prop_assert!(checked.is_ok(), "{:?}: {}", semantics, checked.unwrap_err());
+                    if let Some(u) = (0..strategy.nodes.len()).find(|&u| !strategy.nodes[u].successors.is_empty()) {
+                        let mut broken = strategy.clone();
+                        broken.nodes[u].successors.pop();
+                        proptest::prop_assert!(crate::check::check_strategy(&spec, &broken, semantics).is_err());
+                    }
+                }
+                if let Some(counter) = counter {
+                    let checked = crate::check::check_counterstrategy(&spec, &counter, semantics);
+                    proptest::prop_assert!(checked.is_ok(), "{:?}: {}\n{}", semantics, checked.unwrap_err(), counter.to_text());
+                    // (Removing a node's only response could leave a legitimate trap.)
+                    if let Some(u) = (0..counter.nodes.len()).find(|&u| counter.nodes[u].successors.len() > 1) {
+                        let mut broken = counter.clone();
+                        broken.nodes[u].successors.pop();
+                        proptest::prop_assert!(crate::check::check_counterstrategy(&spec, &broken, semantics).is_err());
+                    }
+                }
+            }
+        }
     }
 }
