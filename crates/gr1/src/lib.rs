@@ -6,9 +6,7 @@
 //!   counter-strategies, with slugs' JSON and text layouts.
 
 pub mod check;
-pub mod check;
 pub mod error;
-pub mod explicit;
 pub mod explicit;
 pub mod parse;
 pub mod spec;
