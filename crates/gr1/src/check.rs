@@ -1522,39 +1522,32 @@ mod tests {
         let s = spec(&text);
         let mut variables: Vec<String> = (0..n).map(|k| format!("x{k}")).collect();
         variables.push("y".into());
-        let node = |v: bool, succ: usize| StrategyNode {
+        // ENV_TRANS forces x' = y (all 40 bits), SYS_TRANS forces y' = ¬y.
+        let node = |x: bool, y: bool, succ: usize| StrategyNode {
             rank: 0,
-            state: vec![v; n + 1],
+            state: [vec![x; n], vec![y]].concat(),
             successors: vec![succ],
         };
-        // (x = 0, y = 0) → (x = 0, y = 1) → (x = 1, y = 0)?? No: x' = y, y' = ¬y.
+        // (x=0…0, y=0) → (0…0, y=1) → (1…1, y=0) → (0…0, y=1): node 2's successor must
+        // be node 1; node 0 (y=0) breaks y' = ¬y.
         let st = Strategy {
             variables,
             num_inputs: n,
             nodes: vec![
-                node(false, 1),
-                StrategyNode {
-                    rank: 0,
-                    state: [vec![false; n], vec![true]].concat(),
-                    successors: vec![2],
-                },
-                StrategyNode {
-                    rank: 0,
-                    state: [vec![true; n], vec![false]].concat(),
-                    successors: vec![0],
-                },
+                node(false, false, 1),
+                node(false, true, 2),
+                node(true, false, 0),
             ],
             initial: vec![0],
         };
-        // From (0…0, y=1) the environment must move to x = 1…1, then y' = 0; from
-        // (1…1, y=0) to x = 0…0 and y' = 1 — which is node 1, not node 0.
         let e = check_strategy(&s, &st, InitSemantics::Default).unwrap_err();
         assert!(matches!(e, CheckFailure::Transition { node: 2, .. }), "{e}");
+        assert!(message(e).contains("SYS_TRANS"));
         let mut fixed = st.clone();
         fixed.nodes[2].successors = vec![1];
         let report = check_strategy(&s, &fixed, InitSemantics::Default).unwrap();
+        // One initial input and one move per node, out of 2^40 assignments.
         assert_eq!(report.moves_enumerated, 1 + 3);
-        let _ = node(true, 0);
     }
 
     // --- counter-strategies ---------------------------------------------------------------
@@ -1664,5 +1657,48 @@ mod tests {
             check_strategy(&s, &follow(), InitSemantics::Default),
             Err(CheckFailure::Spec(_))
         ));
+    }
+
+    /// A shift register of 15 of 20 inputs: 32,768 reachable nodes, 65,536 edges.
+    /// `cargo test -p gr1 --lib check::tests::speed -- --ignored --nocapture`
+    #[test]
+    #[ignore = "timing only"]
+    fn speed() {
+        let (n, shifted) = (20, 15);
+        let mut text = String::from("[INPUT]\n");
+        (0..n).for_each(|k| text.push_str(&format!("x{k}\n")));
+        text.push_str("[OUTPUT]\ny\n[ENV_INIT]\n");
+        (0..n).for_each(|k| text.push_str(&format!("! x{k}\n")));
+        text.push_str("[ENV_TRANS]\n");
+        for k in 1..n {
+            let from = if k < shifted { k - 1 } else { k };
+            text.push_str(&format!("! ^ x{k}' x{from}\n"));
+        }
+        text.push_str("[SYS_TRANS]\n! ^ y' x0'\n[ENV_LIVENESS]\nx0'\n[SYS_LIVENESS]\ny'\n");
+        let s = spec(&text);
+        let mask = (1usize << shifted) - 1;
+        let nodes = (0..1usize << shifted)
+            .map(|v| {
+                let mut state: Vec<bool> = (0..n).map(|k| k < shifted && v >> k & 1 == 1).collect();
+                state.push(v & 1 == 1);
+                StrategyNode {
+                    rank: 0,
+                    state,
+                    successors: vec![(v << 1) & mask, ((v << 1) & mask) | 1],
+                }
+            })
+            .collect();
+        let mut variables: Vec<String> = (0..n).map(|k| format!("x{k}")).collect();
+        variables.push("y".into());
+        let st = Strategy {
+            variables,
+            num_inputs: n,
+            nodes,
+            initial: vec![0],
+        };
+        let start = std::time::Instant::now();
+        let report = check_strategy(&s, &st, InitSemantics::Default).unwrap();
+        eprintln!("{report:?} in {:?}", start.elapsed());
+        assert_eq!(report.edges, 1 << (shifted + 1));
     }
 }

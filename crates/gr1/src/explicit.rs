@@ -14,6 +14,10 @@
 //! therefore winning (the environment is stuck), one where some allowed move has no ρs
 //! response is losing.
 //!
+//! [`synthesize`] and [`counter_synthesize`] build explicit (counter-)strategies from the
+//! fixpoint's layers and from the dual fixpoint; the property tests feed them to
+//! [`crate::check`], so the solver and the checker cross-validate each other.
+//!
 //! States are numbered by their bits: bit k of a state index is the value of the k-th
 //! variable of [`Spec::state_order`] (inputs first, then outputs).
 //!
