@@ -85,7 +85,7 @@ pub enum MapErrorKind {
         reason: String,
     },
     /// A region is not inside the boundary.
-    #[error("region `{name}` is not inside the boundary ({area:.3e} m² outside)")]
+    #[error("region `{name}` is not inside the boundary ({area} m² outside)")]
     OutsideBoundary {
         /// The region.
         name: String,
@@ -93,9 +93,7 @@ pub enum MapErrorKind {
         area: f64,
     },
     /// Two regions overlap by positive area.
-    #[error(
-        "regions `{a}` and `{b}` overlap ({area:.3e} m²); regions must partition the workspace"
-    )]
+    #[error("regions `{a}` and `{b}` overlap ({area} m²); regions must partition the workspace")]
     Overlap {
         /// First region.
         a: String,

@@ -49,7 +49,7 @@ fn line_of(text: &str, offset: usize) -> usize {
 #[serde(deny_unknown_fields)]
 struct TomlMap {
     scale: Option<Spanned<f64>>,
-    boundary: Option<Spanned<Vec<Pt>>>,
+    boundary: Option<Spanned<TomlRing>>,
     #[serde(default)]
     regions: Vec<Spanned<TomlPoly>>,
     #[serde(default)]
@@ -60,9 +60,32 @@ struct TomlMap {
 #[serde(deny_unknown_fields)]
 struct TomlPoly {
     name: Option<Spanned<String>>,
-    points: Spanned<Vec<Pt>>,
+    points: Spanned<TomlRing>,
     #[serde(default)]
-    holes: Vec<Vec<Pt>>,
+    holes: Vec<TomlRing>,
+}
+
+/// A ring as written: each point is checked to have exactly two coordinates.
+type TomlRing = Vec<Spanned<Vec<f64>>>;
+
+fn toml_ring(text: &str, file: &str, what: &str, ring: TomlRing) -> Result<Vec<Pt>, MapError> {
+    ring.into_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let line = line_of(text, p.span().start);
+            match p.into_inner()[..] {
+                [x, y] => Ok([x, y]),
+                ref v => Err(MapError::new(
+                    file,
+                    Some(line),
+                    MapErrorKind::Syntax(format!(
+                        "{what}: point {i} has {} coordinates, expected [x, y]",
+                        v.len()
+                    )),
+                )),
+            }
+        })
+        .collect()
 }
 
 /// Parse the TOML map format into an unvalidated [`MapSpec`] (entries carry their lines).
@@ -95,10 +118,18 @@ pub fn parse_toml(text: &str, file: &str) -> Result<MapSpec, MapError> {
                 ))
             }
         };
+        let what = format!("{kind} `{name}`");
+        let points = toml_ring(text, file, &what, p.points.into_inner())?;
+        let holes = p
+            .holes
+            .into_iter()
+            .enumerate()
+            .map(|(k, h)| toml_ring(text, file, &format!("{what} hole {k}"), h))
+            .collect::<Result<_, _>>()?;
         Ok(PolygonSpec {
             name,
-            points: p.points.into_inner(),
-            holes: p.holes,
+            points,
+            holes,
             line: Some(line),
         })
     };
@@ -109,7 +140,7 @@ pub fn parse_toml(text: &str, file: &str) -> Result<MapSpec, MapError> {
     }
     if let Some(b) = raw.boundary {
         spec.boundary_line = Some(line_of(text, b.span().start));
-        spec.boundary = Some(b.into_inner());
+        spec.boundary = Some(toml_ring(text, file, "boundary", b.into_inner())?);
     }
     for (i, r) in raw.regions.into_iter().enumerate() {
         spec.regions.push(poly(r, "region", i)?);

@@ -215,6 +215,9 @@ impl Ctx<'_> {
                 },
             ));
         }
+        if out.iter().all(|&p| geom::orient(out[0], out[1], p) == 0) {
+            return Err(self.err(line, MapErrorKind::ZeroArea { what: what.into() }));
+        }
         self.check_simple(what, &out, line)?;
         let bb = BBox::of(out.iter().copied());
         let d = bb.diagonal();
