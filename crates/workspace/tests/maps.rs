@@ -491,3 +491,61 @@ fn never_panics_on_garbage() {
         assert!(Map::from_ltlmop_json(text, None).is_err(), "{text}");
     }
 }
+
+#[test]
+fn random_valid_polygons_never_panic() {
+    // star-shaped (hence simple) random polygons at random places: overlapping maps must be
+    // rejected with an error, disjoint ones accepted, and queries must not panic
+    let mut rng = Lcg(11);
+    let (mut ok, mut rejected) = (0, 0);
+    for _ in 0..150 {
+        let scale = [1.0, 1e-3, 1e6][rng.below(3)];
+        let star = |rng: &mut Lcg, name: String| {
+            let c = [rng.f() * 20.0, rng.f() * 20.0];
+            let n = 3 + rng.below(9);
+            let points = (0..n)
+                .map(|k| {
+                    let t = (k as f64 + 0.8 * rng.f()) * std::f64::consts::TAU / n as f64;
+                    let r = 0.5 + 3.0 * rng.f();
+                    [c[0] + r * t.cos(), c[1] + r * t.sin()]
+                })
+                .collect();
+            PolygonSpec {
+                name,
+                points,
+                holes: Vec::new(),
+                line: None,
+            }
+        };
+        let spec = MapSpec {
+            scale: Some(scale),
+            regions: (0..1 + rng.below(4))
+                .map(|i| star(&mut rng, format!("r{i}")))
+                .collect(),
+            obstacles: (0..rng.below(3))
+                .map(|i| star(&mut rng, format!("o{i}")))
+                .collect(),
+            ..Default::default()
+        };
+        match spec.build("stars") {
+            Ok(map) => {
+                ok += 1;
+                let _ = map.adjacency();
+                let e = workspace::Ellipse::new(
+                    [10.0 * scale, 10.0 * scale],
+                    [[1.0 / (scale * scale), 0.0], [0.0, 1.0 / (scale * scale)]],
+                )
+                .unwrap();
+                let _ = map.free_space().contains_ellipse(&e);
+                let _ = map.regions_touched_by_ellipse(&e);
+                let back = Map::from_toml_str(&map.to_toml_string(), "rt").unwrap();
+                assert_eq!(back.adjacency(), map.adjacency());
+            }
+            Err(e) => {
+                rejected += 1;
+                assert!(matches!(e.kind, MapErrorKind::Overlap { .. }), "{e}");
+            }
+        }
+    }
+    assert!(ok > 10 && rejected > 10, "ok {ok}, rejected {rejected}");
+}
