@@ -828,5 +828,48 @@ mod tests {
                 }
             }
         }
+
+        /// The symbolic BDD engine against this brute-force solver: same winning region, same
+        /// verdict under both semantics, and its strategies pass the independent checker.
+        #[test]
+        fn symbolic_engine_agrees_with_brute_force(
+            inputs in 1..4usize,
+            outputs in 1..4usize,
+            env_init in proptest::collection::vec(expr(), 0..2),
+            sys_init in proptest::collection::vec(expr(), 0..2),
+            env_trans in proptest::collection::vec(expr(), 0..3),
+            sys_trans in proptest::collection::vec(expr(), 0..3),
+            env_live in proptest::collection::vec(expr(), 0..3),
+            sys_live in proptest::collection::vec(expr(), 0..3),
+        ) {
+            use crate::symbolic::{Options, Solver};
+            let spec = random_spec(
+                inputs,
+                outputs,
+                &[env_init, sys_init, env_trans, sys_trans, env_live, sys_live],
+            );
+            let win = winning_states(&spec).unwrap();
+            let order = spec.state_order();
+            for semantics in [InitSemantics::Default, InitSemantics::Robotics] {
+                let options = Options { semantics, exact_winning_region: true, ..Options::default() };
+                let solver = Solver::new(&spec, &options).unwrap();
+                proptest::prop_assert_eq!(solver.realizable(), solve(&spec, semantics).unwrap());
+                for (index, &w) in win.iter().enumerate() {
+                    let mut values = vec![false; spec.variables.len()];
+                    for (k, &v) in order.iter().enumerate() {
+                        values[v] = index >> k & 1 == 1;
+                    }
+                    proptest::prop_assert_eq!(solver.is_winning(&values), w, "state {}", index);
+                }
+                if let Some(strategy) = solver.strategy(&spec).unwrap() {
+                    let checked = crate::check::check_strategy(&spec, &strategy, semantics);
+                    proptest::prop_assert!(checked.is_ok(), "{:?}: {}", semantics, checked.unwrap_err());
+                }
+                if let Some(counter) = solver.counter_strategy(&spec).unwrap() {
+                    let checked = crate::check::check_counterstrategy(&spec, &counter, semantics);
+                    proptest::prop_assert!(checked.is_ok(), "{:?}: {}\n{}", semantics, checked.unwrap_err(), counter.to_text());
+                }
+            }
+        }
     }
 }

@@ -131,6 +131,13 @@ impl Solver {
         &self.winning
     }
 
+    /// Whether the state with these variable values (indexed by [`VarId`](crate::spec::VarId))
+    /// is in [`Solver::winning_region`].
+    pub fn is_winning(&self, values: &[bool]) -> bool {
+        self.winning
+            .eval(values.iter().enumerate().map(|(v, &b)| (2 * v as u32, b)))
+    }
+
     /// Whether [`Solver::winning_region`] is exact.
     pub fn winning_region_is_exact(&self) -> bool {
         self.exact
