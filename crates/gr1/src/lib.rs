@@ -12,6 +12,7 @@ pub mod parse;
 pub mod spec;
 pub mod strategy;
 pub mod symbolic;
+pub mod write;
 
 pub use error::ParseError;
 pub use spec::{InitSemantics, Spec};
