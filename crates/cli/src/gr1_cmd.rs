@@ -37,7 +37,8 @@ pub struct Gr1Args {
     /// Write an explicit environment strategy here (when unrealizable), as JSON.
     #[arg(long, value_name = "OUT")]
     pub counterstrategy: Option<PathBuf>,
-    /// Verify the written strategy with the independent explicit-state checker.
+    /// Verify the written strategy (or counter-strategy) with the independent explicit-state
+    /// checker (exit code 4 if it fails: that would be a bug).
     #[arg(long)]
     pub check: bool,
     /// Give up after this many seconds (exit code 3).
@@ -85,28 +86,42 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
             "UNREALIZABLE"
         }
     );
-    if let (true, Some(path)) = (realizable, &args.strategy) {
+    if realizable && (args.strategy.is_some() || args.check) {
         let strategy = solver.strategy(&spec)?.expect("realizable");
-        let text = match args.strategy_format {
-            StrategyFormat::Json => strategy.to_json(),
-            StrategyFormat::Text => strategy.to_text(),
-            StrategyFormat::Dot => viz::dot::strategy_dot(&strategy, &|_, _| None),
-        };
-        write_atomic(path, text.as_bytes())?;
-        eprintln!(
-            "strategy: {} states written to {}",
-            strategy.nodes.len(),
-            path.display()
-        );
+        if args.check {
+            let report = gr1::check::check_strategy(&spec, &strategy, semantics).map_err(|e| {
+                CliError::Internal(format!("the strategy fails the explicit-state check: {e}"))
+            })?;
+            eprintln!(
+                "check: strategy verified ({} reachable states, {} transitions)",
+                report.reachable_nodes, report.edges
+            );
+        }
+        if let Some(path) = &args.strategy {
+            let text = match args.strategy_format {
+                StrategyFormat::Json => strategy.to_json(),
+                StrategyFormat::Text => strategy.to_text(),
+                StrategyFormat::Dot => viz::dot::strategy_dot(&strategy, &|_, _| None),
+            };
+            write_atomic(path, text.as_bytes())?;
+            eprintln!("strategy: {} states written to {}", strategy.nodes.len(), path.display());
+        }
     }
-    if let (false, Some(path)) = (realizable, &args.counterstrategy) {
+    if !realizable && (args.counterstrategy.is_some() || args.check) {
         let counter = solver.counter_strategy(&spec)?.expect("unrealizable");
-        write_atomic(path, counter.to_json().as_bytes())?;
-        eprintln!(
-            "counter-strategy: {} states written to {}",
-            counter.nodes.len(),
-            path.display()
-        );
+        if args.check {
+            let report = gr1::check::check_counterstrategy(&spec, &counter, semantics).map_err(|e| {
+                CliError::Internal(format!("the counter-strategy fails the explicit-state check: {e}"))
+            })?;
+            eprintln!(
+                "check: counter-strategy verified ({} reachable states, {} transitions)",
+                report.reachable_nodes, report.edges
+            );
+        }
+        if let Some(path) = &args.counterstrategy {
+            write_atomic(path, counter.to_json().as_bytes())?;
+            eprintln!("counter-strategy: {} states written to {}", counter.nodes.len(), path.display());
+        }
     }
     if args.stats {
         let s = solver.stats();
