@@ -88,6 +88,51 @@ pub fn parse_str(file: &str, text: &str) -> Result<Spec, ParseError> {
     Ok(p.spec)
 }
 
+/// Parses one infix formula (the grammar above) over the variables already in `spec`, adding
+/// its nodes to `spec.exprs`; `loc` is where `text` starts (for error positions).
+///
+/// Boolean variables are found by name. Integers are recognized by the bit names this parser
+/// gives them (`x@0.MIN.MAX`, `x@1`, …), so `x` may be used as an integer in `text`; an integer
+/// with MIN = MAX has no bit and cannot be recognized. Polish lines are not accepted here (use
+/// [`slugsin::parse_formula`]), and the section rules are the caller's to check.
+///
+/// ```
+/// use gr1::spec::{eval, SourceLoc, Spec, VarKind};
+/// let mut spec = Spec::default();
+/// spec.add_variable("door", VarKind::Input).unwrap();
+/// for bit in ["room@0.0.2", "room@1"] {
+///     spec.add_variable(bit, VarKind::Output).unwrap();
+/// }
+/// let loc = SourceLoc { line: 1, col: 1 };
+/// let f = gr1::parse::structured::parse_formula_str("m", &mut spec, "door -> room' = 2", loc).unwrap();
+/// // door, room@0, room@1, door', room@0', room@1'
+/// let value = |v: usize, primed: bool| match (v, primed) {
+///     (0, false) => true,
+///     (2, true) => true, // room' = 0 + 2·1 = 2
+///     _ => false,
+/// };
+/// assert!(eval(&spec.exprs, f, value));
+/// let err = gr1::parse::structured::parse_formula_str("m", &mut spec, "door & wall", loc).unwrap_err();
+/// assert_eq!((err.loc.col, err.message.as_str()), (8, "unknown variable `wall`"));
+/// ```
+pub fn parse_formula_str(
+    file: &str,
+    spec: &mut Spec,
+    text: &str,
+    loc: SourceLoc,
+) -> Result<NodeId, ParseError> {
+    let mut p = Parser {
+        file,
+        spec: std::mem::take(spec),
+        syms: HashMap::new(),
+        ints: Vec::new(),
+    };
+    p.recover_integers();
+    let result = p.parse_infix(text, loc);
+    *spec = p.spec;
+    result
+}
+
 /// What a declared name stands for.
 #[derive(Clone, Debug)]
 enum Sym {
@@ -340,6 +385,41 @@ impl Parser<'_> {
             loc,
         });
         Ok(())
+    }
+
+    /// Rebuilds the integer declarations of a spec from its bit names (`x@0.MIN.MAX`, `x@1`, …).
+    fn recover_integers(&mut self) {
+        for (first, var) in self.spec.variables.iter().enumerate() {
+            let Some((name, range)) = var.name.split_once("@0.") else {
+                continue;
+            };
+            let parsed = range
+                .split_once('.')
+                .and_then(|(a, b)| Some((a.parse::<i64>().ok()?, b.parse::<i64>().ok()?)));
+            let Some((min, max)) = parsed.filter(|(min, max)| min < max) else {
+                continue;
+            };
+            let width = bits_for((max as i128 - min as i128) as u128);
+            let mut bits = vec![first];
+            for i in 1..width {
+                match self.spec.variable(&format!("{name}@{i}")) {
+                    Some(b) if self.spec.variables[b].kind == var.kind => bits.push(b),
+                    _ => break,
+                }
+            }
+            if bits.len() != width || self.syms.contains_key(name) {
+                continue;
+            }
+            self.syms
+                .insert(name.to_string(), Sym::Int(self.ints.len()));
+            self.ints.push(IntVar {
+                bits,
+                min,
+                max,
+                kind: var.kind,
+                loc: SourceLoc::default(),
+            });
+        }
     }
 
     /// slugs' "variable limits": x ≤ MAX for integers whose range is not a power of two.
