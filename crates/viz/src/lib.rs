@@ -2,3 +2,4 @@
 //! funnels and closed-loop runs.
 
 pub mod dot;
+pub mod svg;
