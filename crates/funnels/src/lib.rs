@@ -1,0 +1,5 @@
+pub mod dynamics;
+pub mod funnel;
+pub mod poly;
+pub mod sos;
+pub mod trajectory;

@@ -1,0 +1,193 @@
+//! Sums-of-squares certificates on the unit sphere, solved as SDPs with Clarabel.
+//!
+//! [`sphere_lower_bound`] computes the largest γ such that
+//!
+//! p(z) − γ + λ(z)(zᵀz − 1) = m(z)ᵀ Q m(z),   Q ⪰ 0,
+//!
+//! with a free multiplier λ (S-procedure on the equality zᵀz = 1) and m(z) the monomials of
+//! degree ≤ ⌈deg p / 2⌉. Then p(z) ≥ γ on the unit sphere. The numerical solution is
+//! *validated* a posteriori: with r = p − γ + λ(zᵀz−1) − mᵀQm (the residual of the equality
+//! constraints, recomputed from the solver's numbers) and λ_min(Q), on the sphere
+//! mᵀQm ≥ min(λ_min, 0)·(d+1) (since ‖m(z)‖² ≤ d+1 there) and |r(z)| ≤ Σ|r_α| (|z_i| ≤ 1),
+//! so p ≥ γ − max(−λ_min, 0)(d+1) − Σ|r_α| =: γ_valid, which is what is returned.
+
+use crate::poly::{monomials_up_to, Monomial, Poly};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, PSDTriangleConeT,
+    SolverStatus, SupportedConeT, ZeroConeT,
+};
+use nalgebra::DMatrix;
+use std::collections::HashMap;
+
+/// Result of one SOS program.
+#[derive(Debug, Clone, Copy)]
+pub struct SosBound {
+    /// The validated lower bound of p on the unit sphere (−∞ if the solver failed).
+    pub gamma: f64,
+    /// The solver's γ before validation.
+    pub raw_gamma: f64,
+    /// Size of the Gram matrix.
+    pub gram_size: usize,
+    /// Solve time (s).
+    pub solve_time: f64,
+}
+
+/// Largest validated γ with p ≥ γ on the unit sphere {zᵀz = 1}, by an SOS program (one SDP).
+/// `cap` bounds γ from above (keeps the program bounded; use a value ≥ the expected answer).
+///
+/// ```
+/// use funnels::poly::Poly;
+/// use funnels::sos::sphere_lower_bound;
+/// // p(z) = z0² + 2 z1² on the unit circle: min is 1.
+/// let p = Poly::var(2, 0).pow(2).add(&Poly::var(2, 1).pow(2).scale(2.0));
+/// let b = sphere_lower_bound(&p, 10.0);
+/// assert!((b.gamma - 1.0).abs() < 1e-5);
+/// ```
+pub fn sphere_lower_bound(p: &Poly, cap: f64) -> SosBound {
+    let n = p.nvars();
+    let half = p.degree().div_ceil(2).max(1);
+    let basis = monomials_up_to(n, half);
+    let nb = basis.len();
+    let lam_basis = monomials_up_to(n, 2 * half - 2);
+    let eq_basis = monomials_up_to(n, 2 * half);
+    let eq_index: HashMap<&Monomial, usize> =
+        eq_basis.iter().enumerate().map(|(i, m)| (m, i)).collect();
+    let nq = nb * (nb + 1) / 2;
+    let nl = lam_basis.len();
+    let nx = nq + nl + 1;
+    let ig = nq + nl;
+    let ne = eq_basis.len();
+
+    let (mut ri, mut ci, mut vv) = (Vec::new(), Vec::new(), Vec::new());
+    let mut b = vec![0.0; ne + nq + 1];
+    // equalities: Σ w_ij q_ij − [λ(zᵀz−1)]_α + γ[α=0] = p_α
+    let qidx = |i: usize, j: usize| j * (j + 1) / 2 + i; // i ≤ j, column-major upper
+    for j in 0..nb {
+        for i in 0..=j {
+            let m: Monomial = basis[i].iter().zip(&basis[j]).map(|(a, b)| a + b).collect();
+            let r = eq_index[&m];
+            ri.push(r);
+            ci.push(qidx(i, j));
+            vv.push(if i == j { 1.0 } else { 2.0 });
+        }
+    }
+    for (k, beta) in lam_basis.iter().enumerate() {
+        // −λ_β z^β (zᵀz − 1) = −Σ_l z^{β+2e_l} λ_β + z^β λ_β
+        for l in 0..n {
+            let mut m = beta.clone();
+            m[l] += 2;
+            ri.push(eq_index[&m]);
+            ci.push(nq + k);
+            vv.push(-1.0);
+        }
+        ri.push(eq_index[beta]);
+        ci.push(nq + k);
+        vv.push(1.0);
+    }
+    ri.push(eq_index[&vec![0u8; n]]);
+    ci.push(ig);
+    vv.push(1.0);
+    for (m, c) in p.terms() {
+        b[eq_index[m]] = c;
+    }
+    // PSD cone: s = −A x = svec(Q)
+    let s2 = std::f64::consts::SQRT_2;
+    for j in 0..nb {
+        for i in 0..=j {
+            ri.push(ne + qidx(i, j));
+            ci.push(qidx(i, j));
+            vv.push(if i == j { -1.0 } else { -s2 });
+        }
+    }
+    // γ ≤ cap
+    ri.push(ne + nq);
+    ci.push(ig);
+    vv.push(1.0);
+    b[ne + nq] = cap;
+
+    let a = CscMatrix::new_from_triplets(ne + nq + 1, nx, ri, ci, vv);
+    let pm = CscMatrix::<f64>::zeros((nx, nx));
+    let mut q = vec![0.0; nx];
+    q[ig] = -1.0;
+    let cones: Vec<SupportedConeT<f64>> =
+        vec![ZeroConeT(ne), PSDTriangleConeT(nb), NonnegativeConeT(1)];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .direct_solve_method("faer".to_string())
+        .max_iter(200)
+        .build()
+        .expect("clarabel settings");
+    let fail = SosBound {
+        gamma: f64::NEG_INFINITY,
+        raw_gamma: f64::NEG_INFINITY,
+        gram_size: nb,
+        solve_time: 0.0,
+    };
+    let mut solver = match DefaultSolver::new(&pm, &q, &a, &b, &cones, settings) {
+        Ok(s) => s,
+        Err(_) => return fail,
+    };
+    solver.solve();
+    let sol = &solver.solution;
+    if !matches!(
+        sol.status,
+        SolverStatus::Solved | SolverStatus::AlmostSolved
+    ) {
+        return SosBound {
+            solve_time: sol.solve_time,
+            ..fail
+        };
+    }
+    let x = &sol.x;
+    let gamma = x[ig];
+    let mut qm = DMatrix::<f64>::zeros(nb, nb);
+    for j in 0..nb {
+        for i in 0..=j {
+            qm[(i, j)] = x[qidx(i, j)];
+            qm[(j, i)] = x[qidx(i, j)];
+        }
+    }
+    // residual r = p − γ + λ(zᵀz − 1) − mᵀQm
+    let mut r = p.add(&Poly::constant(n, -gamma));
+    let mut zz = Poly::constant(n, -1.0);
+    for l in 0..n {
+        zz = zz.add(&Poly::var(n, l).pow(2));
+    }
+    let mut lam = Poly::zero(n);
+    for (k, beta) in lam_basis.iter().enumerate() {
+        lam.add_term(beta.clone(), x[nq + k]);
+    }
+    r = r.add(&lam.mul(&zz));
+    for i in 0..nb {
+        for j in 0..nb {
+            let m: Monomial = basis[i].iter().zip(&basis[j]).map(|(a, b)| a + b).collect();
+            r.add_term(m, -qm[(i, j)]);
+        }
+    }
+    let res: f64 = r.terms().map(|(_, c)| c.abs()).sum();
+    let lmin = qm.symmetric_eigenvalues().min();
+    let valid = gamma - (-lmin).max(0.0) * (half as f64 + 1.0) - res;
+    SosBound {
+        gamma: valid,
+        raw_gamma: gamma,
+        gram_size: nb,
+        solve_time: sol.solve_time,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quartic_on_circle() {
+        // p = z0⁴ + z1⁴ on the unit circle: min 1/2 at |z0| = |z1|.
+        let p = Poly::var(2, 0).pow(4).add(&Poly::var(2, 1).pow(4));
+        let b = sphere_lower_bound(&p, 10.0);
+        assert!((b.gamma - 0.5).abs() < 1e-5, "{b:?}");
+        // with an odd term: p = z0 on the circle, min −1.
+        let b = sphere_lower_bound(&Poly::var(2, 0), 10.0);
+        assert!((b.gamma + 1.0).abs() < 1e-5, "{b:?}");
+    }
+}
