@@ -3,6 +3,8 @@
 //! re-synthesize — reusing every controller already verified.
 //!
 //! - [`walk`]: which transitions (predecessor, region, action) a strategy uses — the work list
-//!   of atomCtrl(𝒜).
+//!   of atomCtrl(𝒜);
+//! - [`algorithm`]: the loop itself, generic over how controllers are built.
 
+pub mod algorithm;
 pub mod walk;

@@ -66,18 +66,31 @@ pub fn used_transitions(
     let mut region = Vec::with_capacity(n);
     let mut action = Vec::with_capacity(n);
     for (i, node) in strategy.nodes.iter().enumerate() {
-        region.push(region_of(&node.state).ok_or(WalkError { node: i, what: "no completion proposition" })?);
-        action.push(action_of(&node.state).ok_or(WalkError { node: i, what: "no activation proposition" })?);
+        region.push(region_of(&node.state).ok_or(WalkError {
+            node: i,
+            what: "no completion proposition",
+        })?);
+        action.push(action_of(&node.state).ok_or(WalkError {
+            node: i,
+            what: "no activation proposition",
+        })?);
     }
     // preds[v]: the possible predecessor regions of node v (None = started there).
     let mut preds: Vec<BTreeSet<Option<RegionId>>> = vec![BTreeSet::new(); n];
     let mut queue: VecDeque<usize> = VecDeque::new();
     let mut order: Vec<UsedTransition> = Vec::new();
     let mut seen: BTreeSet<UsedTransition> = BTreeSet::new();
-    let mut note = |v: usize, p: Option<RegionId>, preds: &mut Vec<BTreeSet<Option<RegionId>>>, queue: &mut VecDeque<usize>| {
+    let mut note = |v: usize,
+                    p: Option<RegionId>,
+                    preds: &mut Vec<BTreeSet<Option<RegionId>>>,
+                    queue: &mut VecDeque<usize>| {
         if preds[v].insert(p) {
             queue.push_back(v);
-            let t = UsedTransition { pred: p, region: region[v], action: action[v] };
+            let t = UsedTransition {
+                pred: p,
+                region: region[v],
+                action: action[v],
+            };
             if seen.insert(t) {
                 order.push(t);
             }

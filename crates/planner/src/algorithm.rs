@@ -1,0 +1,269 @@
+//! Algorithm 1: synthesize on S_r, implement every used transition (atomCtrl), collect
+//! P_fail, adapt by (5)–(8), re-synthesize; stop when implementable or unrealizable.
+//!
+//! The loop is generic over how transitions are implemented ([`Implementer`]: the funnels
+//! layer in `dynabs run`, a table in tests) and how the abstraction is encoded (a closure:
+//! the mission compiler), so Algorithm 1 itself is tested without geometry.
+
+use crate::walk::{used_transitions, RegionId, UsedTransition};
+use abstraction::{Adaptation, ControlledAbstraction};
+use gr1::spec::Spec;
+use gr1::strategy::Strategy;
+use gr1::symbolic::{Options, Solver, SynthError};
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+/// Where the robot is and which controller is active in a strategy state.
+pub struct Propositions {
+    /// π_j of a state (inputs then outputs, as in [`Strategy`] nodes).
+    pub region_of: Box<dyn Fn(&[bool]) -> Option<RegionId>>,
+    /// π_ak of a state.
+    pub action_of: Box<dyn Fn(&[bool]) -> Option<RegionId>>,
+}
+
+/// How atomic controllers are built.
+pub trait Implementer {
+    /// A verified atomic controller (funnel).
+    type Controller: Clone;
+    /// κ_jk for `t`, staying in `allowed` (Π_inv or Π̂_inv); `Err(reason)` when none is found.
+    fn implement(
+        &mut self,
+        t: &UsedTransition,
+        allowed: &[RegionId],
+    ) -> Result<Self::Controller, String>;
+    /// Problem (5): the smallest controller for `t` that ignores the invariant and stays in the
+    /// free workspace; `Some((controller, regions it touches))` gives Π̂_inv by (6), `None`
+    /// means infeasible.
+    fn minimal(&mut self, t: &UsedTransition) -> Option<(Self::Controller, Vec<RegionId>)>;
+}
+
+/// One pass of the loop (lines 5–18 of Algorithm 1).
+#[derive(Clone, Debug, Default)]
+pub struct Iteration {
+    /// Synthesis time of this iteration's realizability call.
+    pub synthesis_time: Duration,
+    /// States of the strategy.
+    pub strategy_states: usize,
+    /// Transitions the strategy uses.
+    pub transitions: usize,
+    /// Controllers built in this iteration.
+    pub funnels_computed: usize,
+    /// Controllers taken from earlier iterations.
+    pub funnels_reused: usize,
+    /// P_fail: the transitions that could not be implemented.
+    pub p_fail: Vec<UsedTransition>,
+    /// What was changed in the abstraction.
+    pub adaptations: Vec<Adaptation>,
+    /// Memory propositions in the encoded spec.
+    pub memory_propositions: usize,
+}
+
+/// How Algorithm 1 ended.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// Realizable and every used transition has a verified controller.
+    Implementable,
+    /// The adapted specification is unrealizable (the last adaptations made it so).
+    Unrealizable,
+    /// Some failure could not be adapted any further.
+    Stuck,
+}
+
+/// The result of Algorithm 1.
+pub struct Outcome<C> {
+    /// How it ended.
+    pub verdict: Verdict,
+    /// The final abstraction.
+    pub abstraction: ControlledAbstraction,
+    /// The final encoded spec.
+    pub spec: Spec,
+    /// The final strategy (when realizable).
+    pub strategy: Option<Strategy>,
+    /// The controller library: one per used transition, keyed by it.
+    pub controllers: BTreeMap<UsedTransition, C>,
+    /// Per-iteration log.
+    pub iterations: Vec<Iteration>,
+    /// Number of realizability checks.
+    pub realizability_calls: usize,
+    /// Total time in synthesis.
+    pub synthesis_time: Duration,
+    /// Total time building controllers.
+    pub funnel_time: Duration,
+}
+
+/// Why Algorithm 1 could not run to a verdict.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// Encoding the abstraction failed.
+    #[error("encoding the abstraction: {0}")]
+    Encode(String),
+    /// A resource limit in synthesis.
+    #[error(transparent)]
+    Synthesis(#[from] SynthError),
+    /// The strategy names no region or no action in some state (an encoding bug).
+    #[error(transparent)]
+    Walk(#[from] crate::walk::WalkError),
+    /// The abstraction rejected an adaptation.
+    #[error("adapting the abstraction: {0}")]
+    Adapt(String),
+}
+
+/// Settings of a run.
+pub struct Settings {
+    /// Synthesis options (semantics, limits).
+    pub synthesis: Options,
+    /// Give up after this many iterations.
+    pub max_iterations: usize,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            synthesis: Options::default(),
+            max_iterations: 50,
+        }
+    }
+}
+
+/// A callback per iteration (progress reporting).
+pub type OnIteration<'a> = &'a mut dyn FnMut(usize, &Iteration);
+
+/// Runs Algorithm 1 from `abstraction`. `encode` turns an abstraction into the GR(1) spec φ'
+/// and tells how to read regions and actions from strategy states.
+pub fn run<I: Implementer>(
+    mut abstraction: ControlledAbstraction,
+    encode: &dyn Fn(&ControlledAbstraction) -> Result<(Spec, Propositions), String>,
+    implementer: &mut I,
+    settings: &Settings,
+    on_iteration: OnIteration<'_>,
+) -> Result<Outcome<I::Controller>, PlanError> {
+    // Verified controllers are kept across iterations, keyed by transition and invariant.
+    let mut library: BTreeMap<(UsedTransition, Vec<RegionId>), I::Controller> = BTreeMap::new();
+    let mut iterations = Vec::new();
+    let mut calls = 0;
+    let (mut synthesis_time, mut funnel_time) = (Duration::ZERO, Duration::ZERO);
+    loop {
+        let mut it = Iteration::default();
+        let (spec, props) = encode(&abstraction).map_err(PlanError::Encode)?;
+        it.memory_propositions = abstraction.memories().len();
+        let t0 = Instant::now();
+        let solver = Solver::new(&spec, &settings.synthesis)?;
+        calls += 1;
+        let strategy = solver.strategy(&spec)?;
+        it.synthesis_time = t0.elapsed();
+        synthesis_time += it.synthesis_time;
+        let finish =
+            |verdict, strategy, controllers, iterations, abstraction, spec, funnel_time| Outcome {
+                verdict,
+                abstraction,
+                spec,
+                strategy,
+                controllers,
+                iterations,
+                realizability_calls: calls,
+                synthesis_time,
+                funnel_time,
+            };
+        let Some(strategy) = strategy else {
+            on_iteration(iterations.len(), &it);
+            iterations.push(it);
+            return Ok(finish(
+                Verdict::Unrealizable,
+                None,
+                BTreeMap::new(),
+                iterations,
+                abstraction,
+                spec,
+                funnel_time,
+            ));
+        };
+        it.strategy_states = strategy.nodes.len();
+        let used = used_transitions(&strategy, &*props.region_of, &*props.action_of)?;
+        it.transitions = used.len();
+        let t1 = Instant::now();
+        let mut controllers = BTreeMap::new();
+        for t in &used {
+            let allowed: Vec<RegionId> = abstraction
+                .effective_invariant(t.pred, t.region, t.action)
+                .map(|s| s.iter().copied().collect())
+                .unwrap_or_else(|| vec![t.region, t.action]);
+            let key = (*t, allowed);
+            if let Some(c) = library.get(&key) {
+                it.funnels_reused += 1;
+                controllers.insert(*t, c.clone());
+                continue;
+            }
+            match implementer.implement(t, &key.1) {
+                Ok(c) => {
+                    it.funnels_computed += 1;
+                    controllers.insert(*t, c.clone());
+                    library.insert(key, c);
+                }
+                Err(_) => it.p_fail.push(*t),
+            }
+        }
+        funnel_time += t1.elapsed();
+        if it.p_fail.is_empty() {
+            on_iteration(iterations.len(), &it);
+            iterations.push(it);
+            return Ok(finish(
+                Verdict::Implementable,
+                Some(strategy),
+                controllers,
+                iterations,
+                abstraction,
+                spec,
+                funnel_time,
+            ));
+        }
+        // Lines 6–14: adapt each failed transition whose conditioned invariant is undefined.
+        let t2 = Instant::now();
+        for t in it.p_fail.clone() {
+            let undefined = abstraction
+                .conditioned_invariant(t.pred, t.region, t.action)
+                .is_none()
+                && !abstraction
+                    .removed_transitions()
+                    .any(|r| r == (t.pred, t.region, t.action));
+            if !undefined {
+                continue;
+            }
+            let adaptation = match implementer.minimal(&t) {
+                Some((controller, touched)) => {
+                    let mut allowed = touched.clone();
+                    allowed.sort_unstable();
+                    allowed.dedup();
+                    let a = abstraction
+                        .relax_invariant(t.pred, t.region, t.action, allowed.iter().copied())
+                        .map_err(|e| PlanError::Adapt(e.to_string()))?;
+                    let now: Vec<RegionId> = abstraction
+                        .effective_invariant(t.pred, t.region, t.action)
+                        .map(|s| s.iter().copied().collect())
+                        .unwrap_or_default();
+                    // The minimal funnel is verified inside the relaxed invariant: keep it.
+                    library.insert((t, now), controller);
+                    a
+                }
+                None => abstraction
+                    .remove_transition(t.pred, t.region, t.action)
+                    .map_err(|e| PlanError::Adapt(e.to_string()))?,
+            };
+            it.adaptations.push(adaptation);
+        }
+        funnel_time += t2.elapsed();
+        let stuck = it.adaptations.is_empty() || iterations.len() + 1 >= settings.max_iterations;
+        on_iteration(iterations.len(), &it);
+        iterations.push(it);
+        if stuck {
+            return Ok(finish(
+                Verdict::Stuck,
+                Some(strategy),
+                controllers,
+                iterations,
+                abstraction,
+                spec,
+                funnel_time,
+            ));
+        }
+    }
+}

@@ -1,0 +1,124 @@
+//! Algorithm 1 on the paper's Fig. 1 story with a table of which controllers exist: the first
+//! strategy stays in r2, which no controller can do inside {r2}; problem (5) finds a loop
+//! through the neighbours, the invariant is relaxed (eq. 7) and the re-synthesized strategy is
+//! implementable.
+
+use abstraction::{ControlledAbstraction, MissionSpec};
+use planner::algorithm::{run, Implementer, Propositions, Settings, Verdict};
+use planner::walk::{RegionId, UsedTransition};
+
+const MISSION: &str = "\
+sensors: person
+assumptions:
+  initially r1
+  always next(not r1) -> next(not person)
+  always eventually not person
+guarantees:
+  initially heading(r1)
+  always heading(r1) and next(r1 and person) -> next(heading(r1))
+  always eventually r2
+";
+
+/// Controllers exist for every move except staying inside a small region (r2, r3) within that
+/// region alone; the minimal funnel of such a self-loop touches the neighbours (feasible),
+/// unless `infeasible` says otherwise.
+struct Table {
+    small: Vec<RegionId>,
+    infeasible: bool,
+    built: Vec<(UsedTransition, Vec<RegionId>)>,
+}
+
+impl Implementer for Table {
+    type Controller = Vec<RegionId>;
+    fn implement(
+        &mut self,
+        t: &UsedTransition,
+        allowed: &[RegionId],
+    ) -> Result<Vec<RegionId>, String> {
+        if self.small.contains(&t.region) && t.action == t.region && allowed.len() < 2 {
+            return Err("cannot turn inside a small region".into());
+        }
+        self.built.push((*t, allowed.to_vec()));
+        Ok(allowed.to_vec())
+    }
+    fn minimal(&mut self, t: &UsedTransition) -> Option<(Vec<RegionId>, Vec<RegionId>)> {
+        if self.infeasible || !self.small.contains(&t.region) {
+            return None;
+        }
+        let touched: Vec<RegionId> = (0..3usize)
+            .filter(|r: &usize| r.abs_diff(t.region) <= 1)
+            .collect();
+        Some((touched.clone(), touched))
+    }
+}
+
+fn setup() -> (
+    ControlledAbstraction,
+    impl Fn(&ControlledAbstraction) -> Result<(gr1::Spec, Propositions), String>,
+) {
+    let abs = ControlledAbstraction::topology(["r1", "r2", "r3"], &[(0, 1), (1, 2)]).unwrap();
+    let encode = |abs: &ControlledAbstraction| {
+        let mission = MissionSpec::parse("fig1.spec", MISSION, abs).map_err(|e| e.to_string())?;
+        let spec = abs.encode(&mission).map_err(|e| e.to_string())?;
+        let order = spec.state_order();
+        let index = |name: &str| order.iter().position(|&v| spec.variables[v].name == name);
+        let completion: Vec<usize> = abs.regions().iter().map(|r| index(r).unwrap()).collect();
+        let activation: Vec<Option<usize>> = abs
+            .regions()
+            .iter()
+            .map(|r| index(&format!("a_{r}")))
+            .collect();
+        let props = Propositions {
+            region_of: Box::new(move |s: &[bool]| completion.iter().position(|&k| s[k])),
+            action_of: Box::new(move |s: &[bool]| {
+                activation.iter().position(|k| k.is_some_and(|k| s[k]))
+            }),
+        };
+        Ok((spec, props))
+    };
+    (abs, encode)
+}
+
+#[test]
+fn failed_self_loop_is_adapted_and_the_result_is_implementable() {
+    let (abs, encode) = setup();
+    let mut table = Table {
+        small: vec![1, 2],
+        infeasible: false,
+        built: Vec::new(),
+    };
+    let outcome = run(
+        abs,
+        &encode,
+        &mut table,
+        &Settings::default(),
+        &mut |_, _| {},
+    )
+    .unwrap();
+    assert_eq!(outcome.verdict, Verdict::Implementable);
+    assert!(
+        outcome.realizability_calls >= 2,
+        "the first strategy must have failed"
+    );
+    let first = &outcome.iterations[0];
+    assert!(
+        first
+            .p_fail
+            .iter()
+            .all(|t| t.action == t.region && t.region != 0),
+        "{:?}",
+        first.p_fail
+    );
+    assert!(!first.adaptations.is_empty());
+    assert!(
+        outcome.abstraction.memories().len() + outcome.abstraction.conditioned_invariants().count()
+            >= 1
+    );
+    // Every transition of the final strategy has a controller, and earlier ones were reused.
+    let last = outcome.iterations.last().unwrap();
+    assert!(last.p_fail.is_empty());
+    assert_eq!(outcome.controllers.len(), last.transitions);
+    assert!(last.funnels_reused > 0);
+    let strategy = outcome.strategy.as_ref().unwrap();
+    gr1::check::check_strategy(&outcome.spec, strategy, gr1::InitSemantics::Default).unwrap();
+}
