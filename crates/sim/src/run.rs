@@ -1,0 +1,440 @@
+//! The executor and its runtime monitor.
+//!
+//! Semantics (the paper's Sec. III, motions of arbitrary duration): the strategy's completion
+//! input π_k becomes true when the active controller κ_jk has run to its end (its outlet lies
+//! in r_k); a self-loop controller restarts when it ends. The strategy takes a step at every
+//! completion and at every change of the sensors; when its step changes the activation, the
+//! controller of the new transition takes over from the robot's current state.
+//!
+//! The monitor reports: a robot state outside the active funnel, a switch to a controller
+//! whose inlet does not contain the robot (reactive / sequential composition), a region not in
+//! the active invariant, a controller that ends outside its target region, a strategy step
+//! that violates the system's safety ρs, and an environment move the strategy has no answer to
+//! (the assumptions were violated).
+
+use crate::events::Script;
+use gr1::spec::{eval, Spec};
+use gr1::strategy::Strategy;
+use planner::walk::{RegionId, UsedTransition};
+
+/// What the simulator needs of an atomic controller (a verified funnel).
+pub trait AtomicController {
+    /// Duration T of the nominal trajectory.
+    fn duration(&self) -> f64;
+    /// The closed-loop state after `dt` from state `x` at controller time `t`.
+    fn step(&self, t: f64, x: &[f64], dt: f64) -> Vec<f64>;
+    /// Whether `x` lies in the funnel slice at controller time `t`.
+    fn in_funnel(&self, t: f64, x: &[f64]) -> bool;
+    /// Whether the invariant of this transition allows the robot in region `r`.
+    fn allows_region(&self, r: RegionId) -> bool;
+}
+
+/// Where the propositions sit in a strategy state (inputs then outputs).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Layout {
+    /// State index of the completion π_r of each region.
+    pub completion: Vec<usize>,
+    /// State index of the activation π_ar of each region (`None`: no action leads there).
+    pub activation: Vec<Option<usize>>,
+    /// Sensor names and their state indices.
+    pub sensors: Vec<(String, usize)>,
+    /// Number of inputs of a state (inputs come first).
+    pub num_inputs: usize,
+}
+
+/// Where the sensor values come from.
+pub enum Environment<'a> {
+    /// A script; sensors it never sets keep the initial state's values.
+    Script(&'a Script),
+    /// Random changes that respect ρe: on average one every `mean_interval` seconds.
+    Random {
+        /// Seed of the generator.
+        seed: u64,
+        /// Mean time between changes (s).
+        mean_interval: f64,
+    },
+}
+
+/// Everything the executor reads.
+pub struct Setup<'a> {
+    /// The encoded spec (for the monitor's ρs and for random events' ρe).
+    pub spec: &'a Spec,
+    /// The strategy.
+    pub strategy: &'a Strategy,
+    /// Proposition positions.
+    pub layout: Layout,
+    /// Which region a continuous state is in.
+    pub region_at: &'a dyn Fn(&[f64]) -> Option<RegionId>,
+    /// The controller library.
+    pub controller: &'a dyn Fn(&UsedTransition) -> Option<&'a dyn AtomicController>,
+}
+
+/// One recorded instant.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sample {
+    /// Time (s).
+    pub t: f64,
+    /// The robot's state.
+    pub x: Vec<f64>,
+    /// The strategy node.
+    pub node: usize,
+    /// Sensor values.
+    pub sensors: Vec<bool>,
+    /// The region the robot is in.
+    pub region: Option<RegionId>,
+}
+
+/// The kinds of violation the monitor knows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ViolationKind {
+    /// No controller in the library for a transition the strategy takes.
+    NoController,
+    /// The robot left the active funnel.
+    LeftFunnel,
+    /// A controller took over outside its inlet.
+    NotInInlet,
+    /// The robot entered a region outside the transition's invariant (or no region).
+    OutsideInvariant,
+    /// A controller ended with the robot outside its target region.
+    MissedTarget,
+    /// A strategy step violates ρs.
+    SafetyViolated,
+    /// The strategy has no successor for the sensed inputs.
+    NoStrategyMove,
+}
+
+/// One violation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Violation {
+    /// When.
+    pub t: f64,
+    /// What kind.
+    pub kind: ViolationKind,
+    /// Details.
+    pub message: String,
+}
+
+/// A simulated execution.
+#[derive(Clone, Debug, Default)]
+pub struct Run {
+    /// Recorded states.
+    pub samples: Vec<Sample>,
+    /// What the monitor found (at most one per kind and transition, to keep reports short).
+    pub violations: Vec<Violation>,
+    /// Regions completed, in order.
+    pub visits: Vec<RegionId>,
+}
+
+/// A small deterministic generator (xorshift64*), so runs are reproducible from a seed.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    }
+    fn uniform(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+struct Active<'a> {
+    key: UsedTransition,
+    controller: &'a dyn AtomicController,
+    started: f64,
+}
+
+/// Simulates from the continuous state `x0` for `t_end` seconds with step `dt`, recording a
+/// sample every `record_every` steps.
+pub fn simulate<'a>(
+    setup: &Setup<'a>,
+    x0: Vec<f64>,
+    env: Environment<'_>,
+    t_end: f64,
+    dt: f64,
+    record_every: usize,
+) -> Run {
+    let mut run = Run::default();
+    let strategy = setup.strategy;
+    let layout = &setup.layout;
+    let ni = layout.num_inputs;
+    let mut rng = match env {
+        Environment::Random { seed, .. } => Rng(seed.max(1)),
+        Environment::Script(_) => Rng(1),
+    };
+    let region_of_state = |s: &[bool]| layout.completion.iter().position(|&k| s[k]);
+    let action_of_state = |s: &[bool]| {
+        layout
+            .activation
+            .iter()
+            .position(|k| k.is_some_and(|k| s[k]))
+    };
+    let violation = |run: &mut Run, t: f64, kind: ViolationKind, message: String| {
+        if run.violations.len() < 1000 {
+            run.violations.push(Violation { t, kind, message });
+        }
+    };
+    // The initial node: one whose completion is the region the robot starts in.
+    let start_region = (setup.region_at)(&x0);
+    let Some(&first) = strategy.initial.iter().find(|&&n| {
+        region_of_state(&strategy.nodes[n].state) == start_region && start_region.is_some()
+    }) else {
+        violation(
+            &mut run,
+            0.0,
+            ViolationKind::NoStrategyMove,
+            format!("no initial strategy state for the start region {start_region:?}"),
+        );
+        return run;
+    };
+    let mut node = first;
+    let mut x = x0;
+    let mut sensors: Vec<bool> = layout
+        .sensors
+        .iter()
+        .map(|&(_, k)| strategy.nodes[node].state[k])
+        .collect();
+    let mut pred: Option<RegionId> = None;
+    let mut active: Option<Active<'a>> = None;
+    let mut t = 0.0;
+    let mut step_no = 0usize;
+    // Starts (or keeps) the controller of the current node.
+    let activate = |node: usize,
+                    pred: Option<RegionId>,
+                    t: f64,
+                    x: &[f64],
+                    active: &mut Option<Active<'a>>,
+                    run: &mut Run| {
+        let s = &strategy.nodes[node].state;
+        let (Some(region), Some(action)) = (region_of_state(s), action_of_state(s)) else {
+            run.violations.push(Violation {
+                t,
+                kind: ViolationKind::NoStrategyMove,
+                message: format!("strategy node {node} names no region or no action"),
+            });
+            return false;
+        };
+        let key = UsedTransition {
+            pred,
+            region,
+            action,
+        };
+        if active
+            .as_ref()
+            .is_some_and(|a| a.key.region == region && a.key.action == action)
+        {
+            return true;
+        }
+        match (setup.controller)(&key) {
+            Some(c) => {
+                if !c.in_funnel(0.0, x) {
+                    run.violations.push(Violation {
+                        t,
+                        kind: ViolationKind::NotInInlet,
+                        message: format!("switched to {key:?} outside its inlet"),
+                    });
+                }
+                *active = Some(Active {
+                    key,
+                    controller: c,
+                    started: t,
+                });
+                true
+            }
+            None => {
+                run.violations.push(Violation {
+                    t,
+                    kind: ViolationKind::NoController,
+                    message: format!("no controller for {key:?}"),
+                });
+                false
+            }
+        }
+    };
+    if !activate(node, pred, t, &x, &mut active, &mut run) {
+        return run;
+    }
+    run.visits.push(start_region.expect("checked"));
+    while t < t_end {
+        let a = active.as_ref().expect("a controller is active");
+        let tau = t - a.started;
+        // Environment: scripted or random sensor changes.
+        let mut new_sensors = sensors.clone();
+        match env {
+            Environment::Script(script) => {
+                for (k, (name, _)) in layout.sensors.iter().enumerate() {
+                    if let Some(v) = script.value_at(name, t) {
+                        new_sensors[k] = v;
+                    }
+                }
+            }
+            Environment::Random { mean_interval, .. } => {
+                if !layout.sensors.is_empty() && rng.uniform() < dt / mean_interval.max(dt) {
+                    let current = &strategy.nodes[node].state;
+                    let options: Vec<Vec<bool>> = (0..1u64 << layout.sensors.len().min(16))
+                        .map(|bits| {
+                            (0..layout.sensors.len())
+                                .map(|k| bits >> k & 1 == 1)
+                                .collect::<Vec<bool>>()
+                        })
+                        .filter(|cand| {
+                            let mut next_inputs = current[..ni].to_vec();
+                            for (k, &(_, idx)) in layout.sensors.iter().enumerate() {
+                                next_inputs[idx] = cand[k];
+                            }
+                            env_allows(setup.spec, strategy, current, &next_inputs)
+                        })
+                        .collect();
+                    if !options.is_empty() {
+                        new_sensors = options[(rng.next() % options.len() as u64) as usize].clone();
+                    }
+                }
+            }
+        }
+        // The controller's completion.
+        let mut completed: Option<RegionId> = None;
+        if tau >= a.controller.duration() {
+            let here = (setup.region_at)(&x);
+            if here != Some(a.key.action) {
+                violation(
+                    &mut run,
+                    t,
+                    ViolationKind::MissedTarget,
+                    format!("{:?} ended in {here:?}", a.key),
+                );
+            }
+            completed = Some(a.key.action);
+        }
+        if new_sensors != sensors || completed.is_some() {
+            let current = strategy.nodes[node].state.clone();
+            let mut inputs = current[..ni].to_vec();
+            for (k, &(_, idx)) in layout.sensors.iter().enumerate() {
+                inputs[idx] = new_sensors[k];
+            }
+            if let Some(c) = completed {
+                for (r, &idx) in layout.completion.iter().enumerate() {
+                    inputs[idx] = r == c;
+                }
+            }
+            let next = strategy.nodes[node]
+                .successors
+                .iter()
+                .copied()
+                .find(|&m| strategy.nodes[m].state[..ni] == inputs[..]);
+            match next {
+                None => {
+                    violation(
+                        &mut run,
+                        t,
+                        ViolationKind::NoStrategyMove,
+                        format!("strategy node {node} has no successor for the sensed inputs"),
+                    );
+                    return run;
+                }
+                Some(m) => {
+                    if !sys_allows(setup.spec, strategy, &current, &strategy.nodes[m].state) {
+                        violation(
+                            &mut run,
+                            t,
+                            ViolationKind::SafetyViolated,
+                            format!("step {node} → {m} violates ρs"),
+                        );
+                    }
+                    let old_region = region_of_state(&current);
+                    let new_region = region_of_state(&strategy.nodes[m].state);
+                    if new_region != old_region {
+                        pred = old_region;
+                        if let Some(r) = new_region {
+                            run.visits.push(r);
+                        }
+                    }
+                    node = m;
+                    sensors = new_sensors;
+                    if completed.is_some() {
+                        active = None;
+                    }
+                    if !activate(node, pred, t, &x, &mut active, &mut run) {
+                        return run;
+                    }
+                }
+            }
+        }
+        let a = active.as_ref().expect("a controller is active");
+        let tau = t - a.started;
+        if step_no % record_every.max(1) == 0 {
+            run.samples.push(Sample {
+                t,
+                x: x.clone(),
+                node,
+                sensors: sensors.clone(),
+                region: (setup.region_at)(&x),
+            });
+        }
+        if !a.controller.in_funnel(tau, &x) {
+            violation(
+                &mut run,
+                t,
+                ViolationKind::LeftFunnel,
+                format!("left the funnel of {:?} at τ = {tau:.2} s", a.key),
+            );
+        }
+        match (setup.region_at)(&x) {
+            Some(r) if a.controller.allows_region(r) => {}
+            other => violation(
+                &mut run,
+                t,
+                ViolationKind::OutsideInvariant,
+                format!("in region {other:?} during {:?}", a.key),
+            ),
+        }
+        let h = dt.min((a.controller.duration() - tau).max(1e-9));
+        x = a.controller.step(tau, &x, h);
+        t += h;
+        step_no += 1;
+    }
+    dedup(&mut run.violations);
+    run
+}
+
+/// Keeps the first violation of each kind per message prefix (a funnel left for a second is
+/// one event, not a thousand).
+fn dedup(v: &mut Vec<Violation>) {
+    let mut seen = std::collections::HashSet::new();
+    v.retain(|x| {
+        seen.insert((
+            x.kind,
+            x.message.split(" at ").next().unwrap_or("").to_string(),
+        ))
+    });
+}
+
+/// Value of variable `var` (primed or not) for a transition from `pre` to `post`.
+fn value(strategy_order: &[usize], pre: &[bool], post: &[bool], var: usize, primed: bool) -> bool {
+    let k = strategy_order
+        .iter()
+        .position(|&v| v == var)
+        .expect("every variable is in the state");
+    if primed {
+        post[k]
+    } else {
+        pre[k]
+    }
+}
+
+fn env_allows(spec: &Spec, _strategy: &Strategy, pre: &[bool], next_inputs: &[bool]) -> bool {
+    let order = spec.state_order();
+    let mut post = pre.to_vec();
+    post[..next_inputs.len()].copy_from_slice(next_inputs);
+    spec.env_trans
+        .iter()
+        .all(|c| eval(&spec.exprs, c.root, |v, p| value(&order, pre, &post, v, p)))
+}
+
+fn sys_allows(spec: &Spec, _strategy: &Strategy, pre: &[bool], post: &[bool]) -> bool {
+    let order = spec.state_order();
+    spec.sys_trans
+        .iter()
+        .all(|c| eval(&spec.exprs, c.root, |v, p| value(&order, pre, post, v, p)))
+}
