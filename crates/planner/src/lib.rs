@@ -4,7 +4,9 @@
 //!
 //! - [`walk`]: which transitions (predecessor, region, action) a strategy uses — the work list
 //!   of atomCtrl(𝒜);
-//! - [`algorithm`]: the loop itself, generic over how controllers are built.
+//! - [`algorithm`]: the loop itself, generic over how controllers are built;
+//! - [`funnel_impl`]: the controller builder of `dynabs run`: verified funnels.
 
 pub mod algorithm;
+pub mod funnel_impl;
 pub mod walk;

@@ -4,7 +4,9 @@
 //! reports every violation of the spec's safety, of a funnel, or of a region invariant.
 //!
 //! - [`events`]: environment event scripts (`events.toml`);
-//! - [`run`]: the executor and the monitor.
+//! - [`run`]: the executor and the monitor;
+//! - [`funnel`]: verified funnels as the executor's atomic controllers.
 
 pub mod events;
+pub mod funnel;
 pub mod run;
