@@ -4,6 +4,7 @@
 mod exit;
 mod gr1_cmd;
 mod output;
+mod run_cmd;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -21,12 +22,17 @@ enum Command {
     /// The GR(1) engine alone, slugs-compatible: prints REALIZABLE or UNREALIZABLE
     /// (exit code 10 or 20; 2 for bad input, 3 for a resource limit).
     Gr1(gr1_cmd::Gr1Args),
+    /// The main job: adaptive synthesis (Algorithm 1) with verified funnels, a simulated run,
+    /// report.json and pictures in MISSION_DIR/out (exit code 0 when implementable, 1 when
+    /// not, 2 for bad input, 3 for a resource limit).
+    Run(run_cmd::RunArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Gr1(args) => gr1_cmd::run(&args),
+        Command::Run(args) => run_cmd::run(&args),
     };
     match result {
         Ok(code) => code,

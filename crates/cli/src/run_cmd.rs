@@ -1,0 +1,341 @@
+//! `dynabs run MISSION_DIR`: Algorithm 1 end to end — adaptive synthesis, verified funnels,
+//! a simulated closed-loop run, the report and the pictures.
+
+use crate::exit::CliError;
+use crate::output::write_atomic;
+use abstraction::{ControlledAbstraction, Mission};
+use clap::Args;
+use funnels::{Funnel, FunnelBuilder, Settings as FunnelSettings};
+use planner::algorithm::{run as algorithm1, Outcome, Propositions, Settings, Verdict};
+use planner::funnel_impl::FunnelImplementer;
+use planner::walk::{RegionId, UsedTransition};
+use serde_json::json;
+use sim::funnel::FunnelController;
+use sim::run::{simulate, AtomicController, Environment, Layout, Setup};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+use viz::svg::{Canvas, Style};
+
+/// Arguments of `dynabs run`.
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// A mission folder (mission.toml, map, spec).
+    pub mission: PathBuf,
+    /// Output folder (default: MISSION_DIR/out).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Ignore funnels cached by an earlier run.
+    #[arg(long)]
+    pub no_cache: bool,
+    /// Seconds of closed-loop simulation for run.svg.
+    #[arg(long, default_value_t = 120.0)]
+    pub sim_time: f64,
+}
+
+/// One cached funnel: the transition, its invariant, the funnel.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct CachedFunnel {
+    pred: Option<String>,
+    region: String,
+    action: String,
+    allowed: Vec<String>,
+    funnel: Funnel,
+}
+
+#[derive(serde::Serialize, serde::Deserialize)]
+struct FunnelFile {
+    fingerprint: String,
+    funnels: Vec<CachedFunnel>,
+}
+
+fn propositions(spec: &gr1::Spec, abs: &ControlledAbstraction) -> Result<(Propositions, Layout), String> {
+    let order = spec.state_order();
+    let index = |name: &str| order.iter().position(|&v| spec.variables[v].name == name);
+    let completion: Vec<usize> = abs
+        .regions()
+        .iter()
+        .map(|r| index(r).ok_or_else(|| format!("the encoded spec has no completion proposition for `{r}`")))
+        .collect::<Result<_, _>>()?;
+    let activation: Vec<Option<usize>> = abs.regions().iter().map(|r| index(&abstraction::activation_name(r))).collect();
+    let num_inputs = spec.inputs().len();
+    let sensors: Vec<(String, usize)> = (0..num_inputs)
+        .filter(|k| !completion.contains(k))
+        .map(|k| (spec.variables[order[k]].name.clone(), k))
+        .collect();
+    let layout = Layout { completion: completion.clone(), activation: activation.clone(), sensors, num_inputs };
+    let props = Propositions {
+        region_of: Box::new(move |s: &[bool]| completion.iter().position(|&k| s[k])),
+        action_of: Box::new(move |s: &[bool]| activation.iter().position(|k| k.is_some_and(|k| s[k]))),
+    };
+    Ok((props, layout))
+}
+
+fn names(abs: &ControlledAbstraction, ids: impl IntoIterator<Item = RegionId>) -> Vec<String> {
+    ids.into_iter().map(|r| abs.name(r).to_string()).collect()
+}
+
+fn load_cache(path: &Path, fingerprint: &str, abs: &ControlledAbstraction) -> Vec<((UsedTransition, Vec<RegionId>), Funnel)> {
+    let Ok(text) = std::fs::read_to_string(path) else { return Vec::new() };
+    let Ok(file) = serde_json::from_str::<FunnelFile>(&text) else {
+        eprintln!("warning: {} is not a funnel cache of this version; recomputing", path.display());
+        return Vec::new();
+    };
+    if file.fingerprint != fingerprint {
+        eprintln!("note: {} was computed for another map, robot or settings; recomputing", path.display());
+        return Vec::new();
+    }
+    let id = |n: &str| abs.region_id(n);
+    file.funnels
+        .into_iter()
+        .filter_map(|c| {
+            let pred = match &c.pred {
+                Some(p) => Some(id(p)?),
+                None => None,
+            };
+            let t = UsedTransition { pred, region: id(&c.region)?, action: id(&c.action)? };
+            let allowed = c.allowed.iter().map(|n| id(n)).collect::<Option<Vec<_>>>()?;
+            Some(((t, allowed), c.funnel))
+        })
+        .collect()
+}
+
+/// Runs `dynabs run`.
+pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
+    let start = Instant::now();
+    let mission = Mission::load(&args.mission).map_err(|e| CliError::BadInput(e.to_string()))?;
+    if !(args.sim_time.is_finite() && args.sim_time >= 0.0) {
+        return Err(CliError::BadInput(format!("--sim-time must be ≥ 0 seconds, got {}", args.sim_time)));
+    }
+    let out = args.out.clone().unwrap_or_else(|| mission.dir.join("out"));
+    std::fs::create_dir_all(&out).map_err(|e| CliError::BadInput(format!("{}: cannot create the output folder: {e}", out.display())))?;
+    let robot = funnels::Unicycle::new(mission.robot.v, mission.robot.omega_max);
+    let builder = FunnelBuilder::new(&mission.map, &robot, FunnelSettings::default());
+    let mut implementer = FunnelImplementer::new(builder, &mission.map, mission.abstraction.regions()).map_err(CliError::BadInput)?;
+    let cache_path = out.join("funnels.json");
+    if !args.no_cache {
+        let cached = load_cache(&cache_path, &implementer.fingerprint(), &mission.abstraction);
+        if !cached.is_empty() {
+            eprintln!("cache: {} verified funnels from {}", cached.len(), cache_path.display());
+        }
+        implementer.preload(cached);
+    }
+    let encode = |abs: &ControlledAbstraction| -> Result<(gr1::Spec, Propositions), String> {
+        let spec = mission.encode(abs).map_err(|e| e.to_string())?;
+        let (props, _) = propositions(&spec, abs)?;
+        Ok((spec, props))
+    };
+    let mut settings = Settings::default();
+    settings.synthesis.semantics = mission.init;
+    let outcome = algorithm1(mission.abstraction.clone(), &encode, &mut implementer, &settings, &mut |i, it| {
+        eprintln!(
+            "iteration {}: synthesis {:.3} s, {} strategy states, {} transitions, funnels computed {} / reused {}, P_fail {}, adaptations {}",
+            i + 1,
+            it.synthesis_time.as_secs_f64(),
+            it.strategy_states,
+            it.transitions,
+            it.funnels_computed,
+            it.funnels_reused,
+            it.p_fail.len(),
+            it.adaptations.len()
+        );
+        for a in &it.adaptations {
+            eprintln!("  adapted: {a}");
+        }
+    })
+    .map_err(|e| CliError::Limit(e.to_string()))?;
+    let abs = &outcome.abstraction;
+    // The controller library, also the cache of the next run.
+    let library: Vec<CachedFunnel> = outcome
+        .controllers
+        .iter()
+        .map(|(t, f)| CachedFunnel {
+            pred: t.pred.map(|p| abs.name(p).to_string()),
+            region: abs.name(t.region).to_string(),
+            action: abs.name(t.action).to_string(),
+            allowed: names(abs, abs.effective_invariant(t.pred, t.region, t.action).map(|s| s.iter().copied().collect::<Vec<_>>()).unwrap_or_default()),
+            funnel: f.clone(),
+        })
+        .collect();
+    let file = FunnelFile { fingerprint: implementer.fingerprint(), funnels: library };
+    write_atomic(&cache_path, serde_json::to_string(&file).expect("serializable").as_bytes())?;
+    write_atomic(&out.join("abstraction.slugsin"), gr1::write::slugsin(&outcome.spec).as_bytes())?;
+    if let Some(strategy) = &outcome.strategy {
+        write_atomic(&out.join("strategy.json"), strategy.to_json().as_bytes())?;
+        let label = |_: usize, s: &[bool]| Some(abs.state_label(&strategy.variables, s));
+        write_atomic(&out.join("strategy.dot"), viz::dot::strategy_dot(strategy, &label).as_bytes())?;
+    }
+    let run = simulate_run(&mission, &outcome, &robot, args.sim_time)?;
+    write_pictures(&mission, &outcome, &out, run.as_ref())?;
+    let report = report_json(&outcome, &implementer, run.as_ref(), start.elapsed().as_secs_f64());
+    write_atomic(&out.join("report.json"), serde_json::to_string_pretty(&report).expect("json").as_bytes())?;
+    print_summary(&mission, &outcome, run.as_ref(), &out);
+    Ok(ExitCode::from(match outcome.verdict {
+        Verdict::Implementable => 0,
+        Verdict::Unrealizable | Verdict::Stuck => 1,
+    }))
+}
+
+fn controller_for<'a>(
+    outcome: &'a Outcome<Funnel>,
+    robot: &funnels::Unicycle,
+) -> BTreeMap<UsedTransition, FunnelController<'a>> {
+    let abs = &outcome.abstraction;
+    outcome
+        .controllers
+        .iter()
+        .map(|(t, f)| {
+            let allowed = abs.effective_invariant(t.pred, t.region, t.action).map(|s| s.iter().copied().collect()).unwrap_or_else(|| vec![t.region, t.action]);
+            (*t, FunnelController { funnel: f, robot: *robot, allowed })
+        })
+        .collect()
+}
+
+fn simulate_run(mission: &Mission, outcome: &Outcome<Funnel>, robot: &funnels::Unicycle, seconds: f64) -> Result<Option<sim::run::Run>, CliError> {
+    let (Verdict::Implementable, Some(strategy)) = (&outcome.verdict, &outcome.strategy) else {
+        return Ok(None);
+    };
+    let abs = &outcome.abstraction;
+    let (_, layout) = propositions(&outcome.spec, abs).map_err(CliError::Internal)?;
+    let controllers = controller_for(outcome, robot);
+    // Where a continuous state is, in abstraction region ids.
+    let to_abs: Vec<Option<RegionId>> = mission.map.regions().iter().map(|r| abs.region_id(&r.name)).collect();
+    let region_at = |x: &[f64]| mission.map.region_containing([x[0], x[1]]).and_then(|m| to_abs[m]);
+    let controller = |t: &UsedTransition| -> Option<&dyn AtomicController> {
+        controllers
+            .get(t)
+            .or_else(|| controllers.iter().find(|(k, _)| k.region == t.region && k.action == t.action).map(|(_, c)| c))
+            .map(|c| c as &dyn AtomicController)
+    };
+    // Start in the inlet of an initial transition's funnel.
+    let Some((_, first)) = outcome.controllers.iter().find(|(t, _)| t.pred.is_none()) else {
+        return Ok(None);
+    };
+    let x0 = first.trajectory.states[0].clone();
+    let setup = Setup { spec: &outcome.spec, strategy, layout, region_at: &region_at, controller: &controller };
+    let dt = first.trajectory.dt;
+    Ok(Some(simulate(&setup, x0, Environment::Random { seed: 1, mean_interval: 20.0 }, seconds, dt, 5)))
+}
+
+fn write_pictures(mission: &Mission, outcome: &Outcome<Funnel>, out: &Path, run: Option<&sim::run::Run>) -> Result<(), CliError> {
+    let map = &mission.map;
+    let mut canvas = Canvas::new(map, 800.0);
+    canvas.map(map);
+    write_atomic(&out.join("map.svg"), canvas.finish().as_bytes())?;
+    // funnels.svg: every funnel's slices; adapted invariants highlighted (the paper's Fig. 5).
+    let abs = &outcome.abstraction;
+    let mut canvas = Canvas::new(map, 800.0);
+    canvas.map(map);
+    for (_, set) in abs.conditioned_invariants() {
+        for &r in set.iter() {
+            if let Some(m) = map.region_index(abs.name(r)) {
+                canvas.polygon(&map.regions()[m].polygon, &Style::filled("#fdae6b", 0.35));
+            }
+        }
+    }
+    for (t, f) in &outcome.controllers {
+        let adapted = abs.conditioned_invariant(t.pred, t.region, t.action).is_some();
+        let colour = if adapted { "#d62728" } else { "#2171b5" };
+        let step = (f.trajectory.len() / 12).max(1);
+        for i in (0..=f.trajectory.len()).step_by(step) {
+            if let Some(e) = f.slice_at(i).xy_projection() {
+                canvas.ellipse(e.center(), e.matrix(), &Style::filled(colour, 0.12));
+            }
+        }
+        let path: Vec<[f64; 2]> = f.trajectory.states.iter().map(|s| [s[0], s[1]]).collect();
+        canvas.polyline(&path, &Style::stroke(colour, 1.2));
+    }
+    canvas.caption(0, &format!("{} funnels; adapted invariants shaded", outcome.controllers.len()));
+    write_atomic(&out.join("funnels.svg"), canvas.finish().as_bytes())?;
+    // run.svg: the simulated execution, red while some sensor is true (the paper's Fig. 6).
+    if let Some(run) = run {
+        let mut canvas = Canvas::new(map, 800.0);
+        canvas.map(map);
+        let mut segment: Vec<[f64; 2]> = Vec::new();
+        let mut alarmed = false;
+        for s in &run.samples {
+            let now = s.sensors.iter().any(|&b| b);
+            if now != alarmed && !segment.is_empty() {
+                let colour = if alarmed { "#d62728" } else { "#08519c" };
+                segment.push([s.x[0], s.x[1]]);
+                canvas.polyline(&segment, &Style::stroke(colour, 2.0));
+                segment = vec![[s.x[0], s.x[1]]];
+            }
+            alarmed = now;
+            segment.push([s.x[0], s.x[1]]);
+        }
+        if segment.len() > 1 {
+            canvas.polyline(&segment, &Style::stroke(if alarmed { "#d62728" } else { "#08519c" }, 2.0));
+        }
+        if let Some(s) = run.samples.first() {
+            canvas.dot([s.x[0], s.x[1]], 4.0, "#000");
+        }
+        canvas.caption(0, &format!("simulated {:.0} s; red: a sensor is true; {} monitor violations", run.samples.last().map_or(0.0, |s| s.t), run.violations.len()));
+        write_atomic(&out.join("run.svg"), canvas.finish().as_bytes())?;
+    }
+    Ok(())
+}
+
+fn report_json(outcome: &Outcome<Funnel>, implementer: &FunnelImplementer<'_>, run: Option<&sim::run::Run>, total: f64) -> serde_json::Value {
+    let abs = &outcome.abstraction;
+    let name = |r: RegionId| abs.name(r).to_string();
+    let triple = |t: &UsedTransition| json!({ "pred": t.pred.map(name), "region": name(t.region), "action": name(t.action) });
+    json!({
+        "realizable": outcome.verdict != Verdict::Unrealizable,
+        "implementable": outcome.verdict == Verdict::Implementable,
+        "realizability_calls": outcome.realizability_calls,
+        "memory_propositions": abs.memories().iter().map(|m| m.name.clone()).collect::<Vec<_>>(),
+        "iterations": outcome.iterations.iter().map(|it| json!({
+            "p_fail": it.p_fail.iter().map(triple).collect::<Vec<_>>(),
+            "adaptations": it.adaptations.iter().map(|a| a.to_string()).collect::<Vec<_>>(),
+            "synthesis_time_s": it.synthesis_time.as_secs_f64(),
+            "funnels_computed": it.funnels_computed,
+            "funnels_reused": it.funnels_reused,
+            "strategy_states": it.strategy_states,
+            "memory_propositions": it.memory_propositions,
+        })).collect::<Vec<_>>(),
+        "funnels": outcome.controllers.iter().map(|(t, f)| json!({
+            "transition": triple(t),
+            "verified": f.mc.passed(),
+            "sdp_count": f.sdp_count,
+            "mc_samples": f.mc.samples,
+            "mc_escapes": f.mc.escapes,
+            "inlet_volume": f.inlet_volume(),
+            "duration_s": f.trajectory.duration(),
+        })).collect::<Vec<_>>(),
+        "failures": implementer.failures.iter().map(|(t, why)| json!({ "transition": triple(t), "reason": why })).collect::<Vec<_>>(),
+        "funnels_from_cache": implementer.cache_hits,
+        "simulation": run.map(|r| json!({
+            "seconds": r.samples.last().map_or(0.0, |s| s.t),
+            "visits": r.visits.iter().map(|&v| name(v)).collect::<Vec<_>>(),
+            "violations": r.violations.iter().map(|v| format!("{:.2} s {:?}: {}", v.t, v.kind, v.message)).collect::<Vec<_>>(),
+        })),
+        "time_s": {
+            "total": total,
+            "synthesis": outcome.synthesis_time.as_secs_f64(),
+            "funnels": outcome.funnel_time.as_secs_f64(),
+        },
+    })
+}
+
+fn print_summary(mission: &Mission, outcome: &Outcome<Funnel>, run: Option<&sim::run::Run>, out: &Path) {
+    println!("mission {}: {:?}", mission.name, outcome.verdict);
+    println!("realizability calls: {}", outcome.realizability_calls);
+    println!("\n  memory propositions | synthesis time (s)");
+    for it in &outcome.iterations {
+        println!("  {:>19} | {:.3}", it.memory_propositions, it.synthesis_time.as_secs_f64());
+    }
+    let escapes: usize = outcome.controllers.values().map(|f| f.mc.escapes).sum();
+    println!("\nfunnels: {} verified, {} Monte Carlo escapes", outcome.controllers.len(), escapes);
+    if let Some(r) = run {
+        println!("simulation: {:.0} s, {} regions visited, {} monitor violations", r.samples.last().map_or(0.0, |s| s.t), r.visits.len(), r.violations.len());
+    }
+    println!(
+        "time: {:.1} s total ({:.1} s synthesis, {:.1} s funnels)",
+        outcome.synthesis_time.as_secs_f64() + outcome.funnel_time.as_secs_f64(),
+        outcome.synthesis_time.as_secs_f64(),
+        outcome.funnel_time.as_secs_f64()
+    );
+    println!("outputs in {}: report.json strategy.json strategy.dot funnels.json abstraction.slugsin map.svg funnels.svg run.svg", out.display());
+}
