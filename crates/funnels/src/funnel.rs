@@ -105,7 +105,7 @@ impl Ellipsoid {
         let mut x1 = hi - g * (hi - lo);
         let mut x2 = lo + g * (hi - lo);
         let (mut f1, mut f2) = (f(x1), f(x2));
-        for _ in 0..120 {
+        for _ in 0..70 {
             if f1 < f2 {
                 lo = x1;
                 x1 = x2;
@@ -144,7 +144,7 @@ impl Ellipsoid {
             }
         }
         let mut lo = 0.0;
-        for _ in 0..60 {
+        for _ in 0..45 {
             let mid = 0.5 * (lo + hi);
             if mk(mid).contains_ellipsoid(inner) {
                 hi = mid;
@@ -335,22 +335,46 @@ pub fn certify_backward<D: Dynamics + ?Sized>(
     for k in (0..nk - 1).rev() {
         let (i0, i1) = (knots[k], knots[k + 1]);
         let h = (i1 - i0) as f64 * dt;
-        let r1 = rho[k + 1];
         let fail = |reason: String| CertError {
             knot: k,
             t: i0 as f64 * dt,
             reason,
         };
+        let interval_up = |r1: f64, c_next: f64| {
+            let mut up = r1 - h * c_next;
+            for (j, &cap) in caps.iter().enumerate().take(i1).skip(i0) {
+                let s = (j - i0) as f64 / (i1 - i0) as f64;
+                up = up.min((cap - s * r1) / (1.0 - s));
+            }
+            up
+        };
+        let mut up = interval_up(rho[k + 1], c_next);
+        // Backtrack: a smaller ρ_{k+1} keeps interval k+1 valid if its left end re-certifies
+        // (its right end and its caps only get easier).
+        let mut trial = rho[k + 1];
+        let mut tries = 0;
+        while !(up > 1e-12 * rho[k + 1] && c_next.is_finite()) && tries < 8 {
+            tries += 1;
+            trial *= 0.5;
+            let c = cert.rate_bound(i1, trial);
+            let ok_next = if k + 2 < nk {
+                let h1 = (knots[k + 2] - i1) as f64 * dt;
+                c <= (rho[k + 2] - trial) / h1
+            } else {
+                true
+            };
+            if ok_next && c.is_finite() {
+                rho[k + 1] = trial;
+                c_next = c;
+                up = interval_up(trial, c_next);
+            }
+        }
+        let r1 = rho[k + 1];
         if !c_next.is_finite() {
             return Err(fail(format!(
                 "no SOS certificate at t = {:.3} s",
                 i1 as f64 * dt
             )));
-        }
-        let mut up = r1 - h * c_next;
-        for (j, &cap) in caps.iter().enumerate().take(i1).skip(i0) {
-            let s = (j - i0) as f64 / (i1 - i0) as f64;
-            up = up.min((cap - s * r1) / (1.0 - s));
         }
         if up <= 1e-12 * r1.max(1e-12) {
             return Err(fail(format!(

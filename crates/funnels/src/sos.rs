@@ -114,7 +114,7 @@ pub fn sphere_lower_bound(p: &Poly, cap: f64) -> SosBound {
         vec![ZeroConeT(ne), PSDTriangleConeT(nb), NonnegativeConeT(1)];
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
-        .direct_solve_method("faer".to_string())
+        .direct_solve_method(std::env::var("FUNNELS_SOLVER").unwrap_or_else(|_| "faer".to_string()))
         .max_iter(200)
         .build()
         .expect("clarabel settings");
@@ -141,6 +141,12 @@ pub fn sphere_lower_bound(p: &Poly, cap: f64) -> SosBound {
     }
     let x = &sol.x;
     let gamma = x[ig];
+    if std::env::var("FUNNELS_SOS_DEBUG").is_ok() {
+        eprintln!(
+            "sos: status {:?} iters {} time {:.4} gamma {gamma:.5}",
+            sol.status, sol.iterations, sol.solve_time
+        );
+    }
     let mut qm = DMatrix::<f64>::zeros(nb, nb);
     for j in 0..nb {
         for i in 0..=j {

@@ -1,0 +1,740 @@
+//! The public entry point: [`FunnelBuilder`] computes verified funnels for transitions
+//! (paper Sec. IV-A) and minimal funnels for failed ones (problem (5), invariant (6)).
+
+use crate::dynamics::{Dynamics, Unicycle};
+use crate::funnel::{
+    certify_backward, certify_forward, simulate, Certifier, Ellipsoid, McReport, Rng, SdpStats,
+    Slice,
+};
+use crate::plan::{self, Candidate, PlanOptions};
+use crate::trajectory::{Trajectory, Tvlqr};
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+use workspace::{AllowedSet, Map, RegionSet};
+
+/// Region index in the map.
+pub type RegionIdx = usize;
+
+/// Tuning of the funnel computation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Settings {
+    /// Trajectory / simulation grid step (s).
+    pub dt: f64,
+    /// Time between certificate knots (s).
+    pub knot_dt: f64,
+    /// Diagonal of the TVLQR state weight Q.
+    pub q: [f64; 3],
+    /// TVLQR input weight R.
+    pub r: f64,
+    /// Diagonal of the terminal weight Q_f.
+    pub qf: [f64; 3],
+    /// Nominal turn rate as a fraction of ω_max (the rest is left to the feedback).
+    pub turn_fraction: f64,
+    /// Clearance of nominal paths from the allowed set's boundary (m).
+    pub clearance: f64,
+    /// Clearance of the nominal end point inside the target (m).
+    pub end_clearance: f64,
+    /// Headings tried per sampled pose.
+    pub headings: usize,
+    /// Sampled points per region.
+    pub points: usize,
+    /// Funnels tried (candidate trajectories) before giving up.
+    pub max_attempts: usize,
+    /// Monte Carlo samples per funnel.
+    pub mc_samples: usize,
+    /// Relative tolerance of the search on ρ at each knot.
+    pub rho_tol: f64,
+    /// Bound on the angular half-width of the funnel (rad); keeps the Taylor form accurate.
+    pub max_angle: f64,
+    /// Seed of the Monte Carlo sampler.
+    pub seed: u64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            dt: 0.01,
+            knot_dt: 0.25,
+            q: [1.0, 1.0, 1.0],
+            r: 2.0,
+            qf: [1.0, 1.0, 1.0],
+            turn_fraction: 0.6,
+            clearance: 0.15,
+            end_clearance: 0.3,
+            headings: 8,
+            points: 6,
+            max_attempts: 3,
+            mc_samples: 1000,
+            rho_tol: 0.03,
+            max_angle: 1.0,
+            seed: 1,
+        }
+    }
+}
+
+/// Where a funnel starts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Start {
+    /// Anywhere in a region (initial transitions: the predecessor is undefined).
+    Region(RegionIdx),
+    /// The outlet L_ij(T) of the predecessor's funnel: the new funnel's inlet must contain it
+    /// (sequential composition, Definition 4).
+    Outlet(Ellipsoid),
+}
+
+/// Why no funnel was found.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FunnelFailure {
+    /// A region index is not in the map.
+    #[error("unknown region index {0}")]
+    UnknownRegion(usize),
+    /// No nominal trajectory with the required clearance exists (within the samples tried).
+    #[error("no nominal trajectory into region {target} inside the allowed regions: {reason}")]
+    NoTrajectory {
+        /// Target region.
+        target: RegionIdx,
+        /// Explanation.
+        reason: String,
+    },
+    /// Trajectories exist but no certified funnel (or no composable one) was found.
+    #[error("no verified funnel into region {target} ({attempts} trajectories tried): {reason}")]
+    NotCertified {
+        /// Target region.
+        target: RegionIdx,
+        /// Trajectories tried.
+        attempts: usize,
+        /// The last reason.
+        reason: String,
+    },
+    /// The Monte Carlo check found escapes: a bug in the certificate.
+    #[error("Monte Carlo check failed (a bug): {0:?}")]
+    MonteCarlo(McReport),
+}
+
+/// A verified funnel: nominal trajectory, TVLQR gains, the certified slices, the Monte Carlo
+/// report. V(t, x̃) = x̃ᵀS(t)x̃ ≤ ρ(t), ρ linear between knots.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Funnel {
+    /// Nominal trajectory.
+    pub trajectory: Trajectory,
+    /// K(t_i) at every grid point (u = u₀ − K x̃, saturated).
+    pub gains: Vec<DMatrix<f64>>,
+    /// S(t_i) at every grid point.
+    pub s: Vec<DMatrix<f64>>,
+    /// The certified slices at the knots.
+    pub knots: Vec<Slice>,
+    /// SDPs solved for this funnel.
+    pub sdp_count: usize,
+    /// Total SDP solve time (s).
+    pub sdp_time: f64,
+    /// Wall time to build (s), including trajectories tried and the Monte Carlo check.
+    pub build_time: f64,
+    /// Monte Carlo cross-check.
+    pub mc: McReport,
+    /// Target region.
+    pub target: RegionIdx,
+    /// The allowed regions the funnel was verified in.
+    pub allowed: Vec<RegionIdx>,
+}
+
+impl Funnel {
+    /// ρ at grid point i (linear between knots).
+    pub fn rho_at(&self, i: usize) -> f64 {
+        rho_interp(&self.knots, i)
+    }
+    /// The slice at grid point i as an ellipsoid.
+    pub fn slice_at(&self, i: usize) -> Ellipsoid {
+        Ellipsoid {
+            center: self.trajectory.states[i].clone(),
+            s: self.s[i].clone(),
+            rho: self.rho_at(i),
+            angles: vec![2],
+        }
+    }
+    /// The inlet L(0).
+    pub fn inlet(&self) -> Ellipsoid {
+        self.slice_at(0)
+    }
+    /// The outlet L(T), inside the target region.
+    pub fn outlet(&self) -> Ellipsoid {
+        self.slice_at(self.trajectory.len())
+    }
+    /// Is x in the inlet?
+    pub fn inlet_contains(&self, x: &[f64]) -> bool {
+        self.inlet().contains(x)
+    }
+    /// Volume of the inlet (m²·rad).
+    pub fn inlet_volume(&self) -> f64 {
+        self.inlet().volume()
+    }
+    /// Σ of slice volumes at the knots (the paper's vol[L], problem (5)).
+    pub fn volume_sum(&self) -> f64 {
+        self.knots
+            .iter()
+            .map(|k| self.slice_at(k.index).volume())
+            .sum()
+    }
+    /// The regions the funnel's slices touch (every grid point): eq. (6).
+    pub fn regions_touched(&self, map: &Map) -> RegionSet {
+        let mut r = RegionSet::new();
+        for i in 0..=self.trajectory.len() {
+            if let Some(e) = self.slice_at(i).xy_projection() {
+                for k in map.regions_touched_by_ellipse(&e) {
+                    r.insert(k);
+                }
+            }
+        }
+        r
+    }
+    /// Re-run the Monte Carlo check with `samples` samples, ρ multiplied by `scale` (a
+    /// deliberately too large ρ must be caught).
+    pub fn monte_carlo(
+        &self,
+        map: &Map,
+        robot: &Unicycle,
+        samples: usize,
+        seed: u64,
+        scale: f64,
+    ) -> McReport {
+        let set = map.allowed(&RegionSet::from_indices(self.allowed.iter().copied()));
+        let tset = map.allowed(&RegionSet::from_indices([self.target]));
+        let mut knots = self.knots.clone();
+        for k in &mut knots {
+            k.rho *= scale;
+        }
+        monte_carlo(
+            robot,
+            &self.trajectory,
+            &self.gains,
+            &self.s,
+            &knots,
+            &set,
+            &tset,
+            samples,
+            seed,
+        )
+    }
+}
+
+fn rho_interp(knots: &[Slice], i: usize) -> f64 {
+    let k = knots.partition_point(|s| s.index <= i);
+    if k == 0 {
+        return knots[0].rho;
+    }
+    if k >= knots.len() {
+        return knots[knots.len() - 1].rho;
+    }
+    let (a, b) = (&knots[k - 1], &knots[k]);
+    let s = (i - a.index) as f64 / (b.index - a.index) as f64;
+    a.rho * (1.0 - s) + b.rho * s
+}
+
+#[allow(clippy::too_many_arguments)]
+fn monte_carlo(
+    robot: &Unicycle,
+    traj: &Trajectory,
+    gains: &[DMatrix<f64>],
+    s: &[DMatrix<f64>],
+    knots: &[Slice],
+    set: &AllowedSet<'_>,
+    tset: &AllowedSet<'_>,
+    samples: usize,
+    seed: u64,
+) -> McReport {
+    let mut rng = Rng::new(seed);
+    let inlet = Ellipsoid {
+        center: traj.states[0].clone(),
+        s: s[0].clone(),
+        rho: knots[0].rho,
+        angles: vec![2],
+    };
+    let mut rep = McReport {
+        samples,
+        ..Default::default()
+    };
+    for _ in 0..samples {
+        let z = rng.in_ball(3);
+        let x = robot.normalize(&DVector::from_vec(inlet.from_unit(&z)));
+        let (mut esc, mut left) = (false, false);
+        let (xf, sat) = simulate(robot, traj, gains, &x, |i, x| {
+            let e = robot.state_error(x, &traj.state(i));
+            let v = (e.transpose() * &s[i] * &e)[(0, 0)];
+            let lvl = v / rho_interp(knots, i);
+            rep.max_level = rep.max_level.max(lvl);
+            if lvl > 1.0 + 1e-6 {
+                esc = true;
+            }
+            if !set.contains_point([x[0], x[1]]) {
+                left = true;
+            }
+            true
+        });
+        rep.saturated_steps += sat;
+        rep.escapes += esc as usize;
+        rep.left_allowed += left as usize;
+        rep.missed_target += (!tset.contains_point([xf[0], xf[1]])) as usize;
+    }
+    rep
+}
+
+/// A minimal funnel (problem (5)) and the invariant it induces (eq. (6)).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MinimalFunnel {
+    /// The funnel (its inlet contains the given outlet).
+    pub funnel: Funnel,
+    /// Π̂_inv: the regions its slices touch.
+    pub invariant: Vec<RegionIdx>,
+    /// Σ of slice volumes at the knots.
+    pub volume: f64,
+}
+
+/// Computes funnels on a map for a robot.
+///
+/// ```
+/// use funnels::{FunnelBuilder, Settings, Start, Unicycle};
+/// use workspace::{Map, RegionSet};
+/// let map = Map::from_toml_str(r#"
+/// regions = [
+///   { name = "a", points = [[0, 0], [5, 0], [5, 5], [0, 5]] },
+///   { name = "b", points = [[5, 0], [10, 0], [10, 5], [5, 5]] },
+/// ]"#, "doc.toml").unwrap();
+/// let robot = Unicycle::new(1.0, 1.0);
+/// let settings = Settings { mc_samples: 200, ..Settings::default() };
+/// let b = FunnelBuilder::new(&map, &robot, settings);
+/// let f = b.build(&Start::Region(0), 1, &RegionSet::from_indices([0, 1])).unwrap();
+/// assert_eq!(f.mc.escapes, 0);
+/// assert!(map.allowed(&RegionSet::from_indices([1])).contains_ellipse(&f.outlet().xy_projection().unwrap()));
+/// ```
+pub struct FunnelBuilder<'a> {
+    map: &'a Map,
+    robot: Unicycle,
+    settings: Settings,
+}
+
+struct Built {
+    funnel: Funnel,
+}
+
+impl<'a> FunnelBuilder<'a> {
+    /// A builder.
+    pub fn new(map: &'a Map, robot: &Unicycle, settings: Settings) -> Self {
+        FunnelBuilder {
+            map,
+            robot: *robot,
+            settings,
+        }
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// A fingerprint of the map, robot and settings (cache validity).
+    pub fn fingerprint(&self) -> String {
+        let text = format!(
+            "{}|{}|{}",
+            self.map.to_toml_string(),
+            serde_json::to_string(&self.robot).unwrap_or_default(),
+            serde_json::to_string(&self.settings).unwrap_or_default()
+        );
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in text.bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x1000_0000_01b3);
+        }
+        format!("{h:016x}")
+    }
+
+    fn plan_options(&self) -> PlanOptions {
+        PlanOptions {
+            radius: self.robot.v / (self.settings.turn_fraction * self.robot.omega_max),
+            clearance: self.settings.clearance,
+            end_clearance: self.settings.end_clearance,
+            check_dt: 0.05,
+            headings: self.settings.headings,
+            points: self.settings.points,
+        }
+    }
+
+    fn weights(&self) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+        let s = &self.settings;
+        (
+            DMatrix::from_diagonal(&DVector::from_column_slice(&s.q)),
+            DMatrix::from_element(1, 1, s.r),
+            DMatrix::from_diagonal(&DVector::from_column_slice(&s.qf)),
+        )
+    }
+
+    fn check_regions(&self, ids: impl IntoIterator<Item = usize>) -> Result<(), FunnelFailure> {
+        let n = self.map.regions().len();
+        for i in ids {
+            if i >= n {
+                return Err(FunnelFailure::UnknownRegion(i));
+            }
+        }
+        Ok(())
+    }
+
+    /// The funnel for a transition into `target` staying in `allowed` (Π_inv; the target is
+    /// added), with ρ(t) as large as can be certified, the outlet inside the target, every
+    /// slice inside the allowed regions minus obstacles, and (for [`Start::Outlet`]) the inlet
+    /// containing the predecessor's outlet. Checked by Monte Carlo before it is returned.
+    pub fn build(
+        &self,
+        start: &Start,
+        target: RegionIdx,
+        allowed: &RegionSet,
+    ) -> Result<Funnel, FunnelFailure> {
+        let t0 = Instant::now();
+        let mut allowed = allowed.clone();
+        allowed.insert(target);
+        self.check_regions(allowed.iter().chain([target]))?;
+        let opt = self.plan_options();
+        let (starts, self_loop) = match start {
+            Start::Region(r) => {
+                self.check_regions([*r])?;
+                (plan::region_starts(self.map, *r, &opt), *r == target)
+            }
+            Start::Outlet(e) => {
+                let c = &e.center;
+                let r = self.map.region_containing([c[0], c[1]]);
+                (vec![[c[0], c[1], c[2]]], r == Some(target))
+            }
+        };
+        let cands = plan::candidates(
+            self.map,
+            &self.robot,
+            &starts,
+            target,
+            &allowed,
+            self_loop,
+            &opt,
+        );
+        if cands.is_empty() {
+            return Err(FunnelFailure::NoTrajectory {
+                target,
+                reason: format!(
+                    "no Dubins path of radius {:.2} m with clearance {:.2} m (self-loop: {self_loop})",
+                    opt.radius, opt.clearance
+                ),
+            });
+        }
+        let mut reason = String::new();
+        let mut attempts = 0;
+        let mut sdps = SdpStats::default();
+        for c in cands.iter().take(self.settings.max_attempts) {
+            attempts += 1;
+            match self.verify_max(c, start, target, &allowed, &mut sdps) {
+                Ok(mut b) => {
+                    b.funnel.sdp_count = sdps.count;
+                    b.funnel.sdp_time = sdps.time;
+                    if !b.funnel.mc.passed() {
+                        return Err(FunnelFailure::MonteCarlo(b.funnel.mc));
+                    }
+                    b.funnel.build_time = t0.elapsed().as_secs_f64();
+                    return Ok(b.funnel);
+                }
+                Err(e) => reason = e,
+            }
+        }
+        Err(FunnelFailure::NotCertified {
+            target,
+            attempts,
+            reason,
+        })
+    }
+
+    /// Largest certifiable ρ at grid point i with the slice's xy-projection inside `set`
+    /// (bisection on the exact ellipse-in-polygons test), ≤ `hi`.
+    fn geo_cap(set: &AllowedSet<'_>, x0: &[f64], s: &DMatrix<f64>, hi: f64) -> f64 {
+        let inv = match s.clone().try_inverse() {
+            Some(x) => x,
+            None => return 0.0,
+        };
+        let fits = |rho: f64| {
+            let sig = [
+                [rho * inv[(0, 0)], rho * inv[(0, 1)]],
+                [rho * inv[(1, 0)], rho * inv[(1, 1)]],
+            ];
+            workspace::Ellipse::from_inverse([x0[0], x0[1]], sig)
+                .map(|e| set.contains_ellipse(&e))
+                .unwrap_or(false)
+        };
+        if fits(hi) {
+            return hi;
+        }
+        let (mut lo, mut up) = (hi * 1e-8, hi);
+        if !fits(lo) {
+            return 0.0;
+        }
+        for _ in 0..22 {
+            let mid = (lo * up).sqrt();
+            if fits(mid) {
+                lo = mid;
+            } else {
+                up = mid;
+            }
+        }
+        lo
+    }
+
+    fn knots_of(&self, traj: &Trajectory) -> Vec<usize> {
+        let n = traj.len();
+        let step = ((self.settings.knot_dt / traj.dt).round() as usize).max(1);
+        let mut k: Vec<usize> = (0..n).step_by(step).collect();
+        if n - k[k.len() - 1] < step / 2 && k.len() > 1 {
+            k.pop();
+        }
+        k.push(n);
+        k
+    }
+
+    /// Per-grid-point caps: geometry (in `set`), saturation, angular width.
+    fn caps(
+        &self,
+        cert: &Certifier<'_, Unicycle>,
+        set: &AllowedSet<'_>,
+        tset: &AllowedSet<'_>,
+    ) -> (Vec<f64>, f64) {
+        let traj = cert.traj;
+        let n = traj.len();
+        let ma = self.settings.max_angle;
+        let caps: Vec<f64> = (0..=n)
+            .map(|i| {
+                let s = &cert.lqr.s[i];
+                let ang = s
+                    .clone()
+                    .try_inverse()
+                    .map_or(0.0, |inv| ma * ma / inv[(2, 2)]);
+                let c = cert.saturation_cap(i).min(ang);
+                Self::geo_cap(set, &traj.states[i], s, c)
+            })
+            .collect();
+        let end = Self::geo_cap(tset, &traj.states[n], &cert.lqr.s[n], caps[n]);
+        (caps, end)
+    }
+
+    fn verify_max(
+        &self,
+        c: &Candidate,
+        start: &Start,
+        target: RegionIdx,
+        allowed: &RegionSet,
+        sdps: &mut SdpStats,
+    ) -> Result<Built, String> {
+        let traj = c.trajectory(&self.robot, self.settings.dt);
+        let (q, r, qf) = self.weights();
+        let lqr = Tvlqr::solve(&self.robot, &traj, &q, &r, &qf);
+        let set = self.map.allowed(allowed);
+        let tset = self.map.allowed(&RegionSet::from_indices([target]));
+        let mut cert = Certifier {
+            dynamics: &self.robot,
+            traj: &traj,
+            lqr: &lqr,
+            q: &q,
+            r: &r,
+            stats: SdpStats::default(),
+        };
+        let (caps, end) = self.caps(&cert, &set, &tset);
+        if end <= 0.0 {
+            return Err("the outlet does not fit in the target".into());
+        }
+        let knots = self.knots_of(&traj);
+        let res = certify_backward(&mut cert, &knots, &caps, end, self.settings.rho_tol);
+        sdps.count += cert.stats.count;
+        sdps.time += cert.stats.time;
+        let rho = res.map_err(|e| format!("knot {} (t = {:.2} s): {}", e.knot, e.t, e.reason))?;
+        if let Start::Outlet(prev) = start {
+            let need = Ellipsoid::required_level(&traj.states[0], &lqr.s[0], &[2], prev);
+            if need > rho[0] {
+                return Err(format!(
+                    "not composable: the inlet needs ρ(0) ≥ {need:.4}, certified {:.4}",
+                    rho[0]
+                ));
+            }
+        }
+        let funnel = self.assemble(traj, lqr, &knots, &rho, target, allowed, &set, &tset);
+        Ok(Built { funnel })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn assemble(
+        &self,
+        traj: Trajectory,
+        lqr: Tvlqr,
+        knots: &[usize],
+        rho: &[f64],
+        target: RegionIdx,
+        allowed: &RegionSet,
+        set: &AllowedSet<'_>,
+        tset: &AllowedSet<'_>,
+    ) -> Funnel {
+        let slices: Vec<Slice> = knots
+            .iter()
+            .zip(rho)
+            .map(|(&i, &r)| Slice {
+                t: i as f64 * traj.dt,
+                index: i,
+                x0: traj.states[i].clone(),
+                s: lqr.s[i].clone(),
+                rho: r,
+            })
+            .collect();
+        let mc = monte_carlo(
+            &self.robot,
+            &traj,
+            &lqr.k,
+            &lqr.s,
+            &slices,
+            set,
+            tset,
+            self.settings.mc_samples,
+            self.settings.seed,
+        );
+        Funnel {
+            trajectory: traj,
+            gains: lqr.k,
+            s: lqr.s,
+            knots: slices,
+            sdp_count: 0,
+            sdp_time: 0.0,
+            build_time: 0.0,
+            mc,
+            target,
+            allowed: allowed.iter().collect(),
+        }
+    }
+
+    /// Problem (5): the smallest funnel whose inlet contains `outlet` (L_ij(T)), that ends in
+    /// `target` (r_k) and stays in the free workspace W (Π_inv ignored). ρ(0) is the smallest
+    /// level containing the outlet; ρ then grows as little as the certificate allows (forward
+    /// pass); among candidate trajectories the one with the smallest Σ of slice volumes wins.
+    /// Its Π̂_inv (eq. (6)) is the set of regions its slices touch. Infeasible (Err) when no
+    /// candidate yields a funnel inside W ending in r_k.
+    pub fn minimal_funnel(
+        &self,
+        outlet: &Ellipsoid,
+        target: RegionIdx,
+    ) -> Result<MinimalFunnel, FunnelFailure> {
+        let t0 = Instant::now();
+        self.check_regions([target])?;
+        let all = self.map.all_regions();
+        let opt = self.plan_options();
+        let c = &outlet.center;
+        let self_loop = self.map.region_containing([c[0], c[1]]) == Some(target);
+        let cands = plan::candidates(
+            self.map,
+            &self.robot,
+            &[[c[0], c[1], c[2]]],
+            target,
+            &all,
+            self_loop,
+            &opt,
+        );
+        if cands.is_empty() {
+            return Err(FunnelFailure::NoTrajectory {
+                target,
+                reason: "no Dubins path inside the free workspace".into(),
+            });
+        }
+        let (q, r, qf) = self.weights();
+        let set = self.map.free_space();
+        let tset = self.map.allowed(&RegionSet::from_indices([target]));
+        let mut best: Option<(f64, Funnel)> = None;
+        let mut reason = String::new();
+        let mut sdps = SdpStats::default();
+        let mut attempts = 0;
+        for cand in cands.iter().take(2 * self.settings.max_attempts) {
+            attempts += 1;
+            let traj = cand.trajectory(&self.robot, self.settings.dt);
+            let lqr = Tvlqr::solve(&self.robot, &traj, &q, &r, &qf);
+            let mut cert = Certifier {
+                dynamics: &self.robot,
+                traj: &traj,
+                lqr: &lqr,
+                q: &q,
+                r: &r,
+                stats: SdpStats::default(),
+            };
+            let rho0 = Ellipsoid::required_level(&traj.states[0], &lqr.s[0], &[2], outlet);
+            let (caps, end) = self.caps(&cert, &set, &tset);
+            if rho0 > caps[0] {
+                reason = format!("the outlet needs ρ(0) = {rho0:.4} > room {:.4}", caps[0]);
+                continue;
+            }
+            let knots = self.knots_of(&traj);
+            let res = certify_forward(&mut cert, &knots, rho0, self.settings.rho_tol);
+            sdps.count += cert.stats.count;
+            sdps.time += cert.stats.time;
+            let rho = match res {
+                Ok(r) => r,
+                Err(e) => {
+                    reason = e.reason;
+                    continue;
+                }
+            };
+            let slices: Vec<Slice> = knots
+                .iter()
+                .zip(&rho)
+                .map(|(&i, &r)| Slice {
+                    t: i as f64 * traj.dt,
+                    index: i,
+                    x0: traj.states[i].clone(),
+                    s: lqr.s[i].clone(),
+                    rho: r,
+                })
+                .collect();
+            let n = traj.len();
+            if let Some(i) = (0..=n).find(|&i| rho_interp(&slices, i) > caps[i]) {
+                reason = format!(
+                    "slice at t = {:.2} s leaves the free workspace",
+                    i as f64 * traj.dt
+                );
+                continue;
+            }
+            if rho[rho.len() - 1] > end {
+                reason = "the outlet does not fit in the target".into();
+                continue;
+            }
+            let f = self.assemble(traj, lqr, &knots, &rho, target, &all, &set, &tset);
+            let vol = f.volume_sum();
+            if best.as_ref().is_none_or(|b| vol < b.0) {
+                best = Some((vol, f));
+            }
+        }
+        match best {
+            None => Err(FunnelFailure::NotCertified {
+                target,
+                attempts,
+                reason,
+            }),
+            Some((volume, mut funnel)) => {
+                if !funnel.mc.passed() {
+                    return Err(FunnelFailure::MonteCarlo(funnel.mc));
+                }
+                funnel.sdp_count = sdps.count;
+                funnel.sdp_time = sdps.time;
+                funnel.build_time = t0.elapsed().as_secs_f64();
+                let invariant = funnel.regions_touched(self.map).iter().collect();
+                Ok(MinimalFunnel {
+                    funnel,
+                    invariant,
+                    volume,
+                })
+            }
+        }
+    }
+
+    /// Build several independent funnels in parallel (rayon).
+    pub fn build_many(
+        &self,
+        jobs: &[(Start, RegionIdx, RegionSet)],
+    ) -> Vec<Result<Funnel, FunnelFailure>> {
+        jobs.par_iter()
+            .map(|(s, t, a)| self.build(s, *t, a))
+            .collect()
+    }
+}

@@ -1,0 +1,325 @@
+//! Tests with known answers: SOS certificates vs closed forms, ellipsoid containment vs
+//! sampling, Monte Carlo cross-checks, the minimal funnel (5) on a corridor, the cache.
+
+use funnels::cache::{CacheKey, FunnelCache};
+use funnels::funnel::{certify_backward, Certifier, Ellipsoid, Rng, SdpStats};
+use funnels::poly::Poly;
+use funnels::sos::sphere_lower_bound;
+use funnels::trajectory::{Trajectory, Tvlqr};
+use funnels::{FunnelBuilder, FunnelFailure, LinearSystem, Settings, Start, Unicycle};
+use nalgebra::{DMatrix, DVector};
+use workspace::{Map, RegionSet};
+
+fn inspection() -> Map {
+    Map::from_file(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../workspace/tests/data/inspection.toml"
+    ))
+    .unwrap()
+}
+
+fn fast_settings() -> Settings {
+    Settings {
+        max_attempts: 2,
+        ..Settings::default()
+    }
+}
+
+/// ẋ = −x + x³ with V = x²: V̇ = −2x² + 2x⁴ < 0 on {V = ρ} iff ρ < 1. On the sphere z = ±1
+/// (x = √ρ z) the SOS bound of −V̇/ρ = 2z² − 2ρz⁴ must be 2 − 2ρ.
+#[test]
+fn sos_cubic_scalar_known_level() {
+    for &rho in &[0.25, 0.5, 0.9, 1.0, 1.5] {
+        let z = Poly::var(1, 0);
+        let p = z.pow(2).scale(2.0).add(&z.pow(4).scale(-2.0 * rho));
+        let b = sphere_lower_bound(&p, 100.0);
+        assert!(
+            (b.gamma - (2.0 - 2.0 * rho)).abs() < 1e-5,
+            "ρ = {rho}: {b:?}"
+        );
+        assert!(
+            b.gamma <= 2.0 - 2.0 * rho + 1e-9,
+            "validated bound must be a lower bound"
+        );
+    }
+}
+
+/// For a linear system the best rate bound on {x̃ᵀSx̃ = ρ} is c(ρ) = ρ·λ_max(S^{-1/2} M S^{-1/2})
+/// with M = Ṡ + S(A−BK) + (A−BK)ᵀS, and the backward pass's largest level is, in closed form,
+/// ρ_k = ρ_{k+1}·min(1/(1 + hλ_k), 1 − hλ_{k+1}).
+#[test]
+fn sos_linear_system_closed_form() {
+    let sys = LinearSystem {
+        a: DMatrix::from_row_slice(2, 2, &[0.4, 1.0, -0.3, 0.2]),
+        b: DMatrix::from_row_slice(2, 1, &[0.0, 1.0]),
+    };
+    let traj = Trajectory::from_inputs(&sys, &[0.0, 0.0], vec![vec![0.0]; 200], 0.01);
+    let q = DMatrix::identity(2, 2);
+    let r = DMatrix::from_element(1, 1, 3.0);
+    let qf = DMatrix::from_diagonal(&DVector::from_vec(vec![0.3, 4.0]));
+    let lqr = Tvlqr::solve(&sys, &traj, &q, &r, &qf);
+    let lam = |i: usize| {
+        let s = &lqr.s[i];
+        let acl = &sys.a - &sys.b * &lqr.k[i];
+        let sd = lqr.s_dot(&sys, &traj, i, &q, &r);
+        let m = sd + s * &acl + acl.transpose() * s;
+        let t = funnels::funnel::inv_sqrt(s);
+        (&t * m * &t).symmetric_eigenvalues().max()
+    };
+    let mut cert = Certifier {
+        dynamics: &sys,
+        traj: &traj,
+        lqr: &lqr,
+        q: &q,
+        r: &r,
+        stats: SdpStats::default(),
+    };
+    for &i in &[0usize, 100, 200] {
+        for &rho in &[0.1, 1.0, 7.0] {
+            let c = cert.rate_bound(i, rho);
+            let exact = rho * lam(i);
+            assert!(
+                (c - exact).abs() <= 1e-4 * rho.max(1.0),
+                "i {i} ρ {rho}: {c} vs {exact}"
+            );
+            assert!(
+                c >= exact - 1e-9 * rho,
+                "the bound must not be below the true max"
+            );
+        }
+    }
+    let knots = vec![0, 50, 100, 150, 200];
+    let caps = vec![f64::INFINITY; 201];
+    let rho = certify_backward(&mut cert, &knots, &caps, 1.0, 1e-4).unwrap();
+    for k in (0..4).rev() {
+        let h = 0.5;
+        let exact = rho[k + 1] * (1.0 / (1.0 + h * lam(knots[k]))).min(1.0 - h * lam(knots[k + 1]));
+        assert!(
+            rho[k] <= exact * (1.0 + 1e-5),
+            "knot {k}: {} > exact {exact}",
+            rho[k]
+        );
+        assert!(
+            rho[k] >= exact * (1.0 - 2e-3),
+            "knot {k}: {} ≪ exact {exact}",
+            rho[k]
+        );
+    }
+    assert!(cert.stats.count > 0);
+}
+
+fn random_ellipsoid(rng: &mut Rng, spread: f64) -> Ellipsoid {
+    let a = DMatrix::from_fn(3, 3, |_, _| rng.normal());
+    let s = &a * a.transpose() + DMatrix::identity(3, 3) * 0.3;
+    Ellipsoid {
+        center: (0..3).map(|_| spread * rng.normal()).collect(),
+        s,
+        rho: 0.5 + 2.0 * rng.uniform(),
+        angles: vec![],
+    }
+}
+
+/// Exact containment (S-lemma) against brute force: the max of the outer level over many
+/// points of the inner boundary.
+#[test]
+fn ellipsoid_containment_vs_sampling() {
+    let mut rng = Rng::new(7);
+    let (mut yes, mut no) = (0, 0);
+    for it in 0..150 {
+        let outer = random_ellipsoid(&mut rng, 0.0);
+        let mut inner = random_ellipsoid(&mut rng, 0.3);
+        inner.rho *= 0.05 + 0.3 * rng.uniform();
+        let mut max_level: f64 = 0.0;
+        let t = funnels::funnel::inv_sqrt(&inner.s) * inner.rho.sqrt();
+        let p2 = &outer.s / outer.rho;
+        let d = DVector::from_iterator(
+            3,
+            inner.center.iter().zip(&outer.center).map(|(a, b)| a - b),
+        );
+        for _ in 0..2000 {
+            let z = DVector::from_vec(rng.in_ball(3));
+            let x = &d + &t * z.normalize();
+            max_level = max_level.max(x.dot(&(&p2 * &x)));
+        }
+        let exact = outer.contains_ellipsoid(&inner);
+        if exact {
+            assert!(
+                max_level <= 1.0 + 1e-9,
+                "said contained, sample at level {max_level}"
+            );
+            yes += 1;
+        } else if max_level < 0.97 {
+            panic!("said not contained, but sampled max level {max_level}");
+        } else {
+            no += 1;
+        }
+        // the smallest containing level is ≥ the sampled max and close to it
+        if it % 10 != 0 {
+            continue;
+        }
+        let need = Ellipsoid::required_level(&outer.center, &outer.s, &[], &inner);
+        let sampled = max_level * outer.rho;
+        assert!(
+            need >= sampled * (1.0 - 1e-9) && need <= sampled * 1.03,
+            "{need} vs {sampled}"
+        );
+    }
+    assert!(yes > 10 && no > 10, "both cases exercised: {yes} / {no}");
+}
+
+/// A funnel on the inspection map (r1 → target1): 1,000 Monte Carlo samples with the
+/// saturated TVLQR law, zero escapes; a ρ scaled up 30× must be caught.
+#[test]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "release only (clarabel's generics compile at the crate's opt-level)"
+)]
+fn inspection_funnel_monte_carlo() {
+    let map = inspection();
+    let robot = Unicycle::new(1.0, 1.0);
+    let b = FunnelBuilder::new(&map, &robot, fast_settings());
+    let (r1, t1) = (
+        map.region_index("r1").unwrap(),
+        map.region_index("target1").unwrap(),
+    );
+    let f = b
+        .build(&Start::Region(r1), t1, &RegionSet::from_indices([r1, t1]))
+        .unwrap();
+    assert_eq!(f.mc.samples, 1000);
+    assert_eq!(
+        (f.mc.escapes, f.mc.left_allowed, f.mc.missed_target),
+        (0, 0, 0),
+        "{:?}",
+        f.mc
+    );
+    assert!(f.sdp_count > 0);
+    // every slice inside the allowed regions, the outlet in the target
+    let set = map.allowed(&RegionSet::from_indices([r1, t1]));
+    for i in 0..=f.trajectory.len() {
+        assert!(set.contains_ellipse(&f.slice_at(i).xy_projection().unwrap()));
+    }
+    let tset = map.allowed(&RegionSet::from_indices([t1]));
+    assert!(tset.contains_ellipse(&f.outlet().xy_projection().unwrap()));
+    assert!(f.inlet_contains(&f.trajectory.states[0]));
+    let bad = f.monte_carlo(&map, &robot, 300, 3, 30.0);
+    assert!(!bad.passed(), "a 30× too large ρ must be caught: {bad:?}");
+}
+
+fn corridor(height: f64) -> Map {
+    let h = height;
+    Map::from_toml_str(
+        &format!(
+            r#"
+regions = [
+  {{ name = "a", points = [[0, 0], [4, 0], [4, {h}], [0, {h}]] }},
+  {{ name = "b", points = [[4, 0], [8, 0], [8, {h}], [4, {h}]] }},
+  {{ name = "c", points = [[8, 0], [12, 0], [12, {h}], [8, {h}]] }},
+]"#
+        ),
+        "corridor.toml",
+    )
+    .unwrap()
+}
+
+fn small_outlet(x: [f64; 3]) -> Ellipsoid {
+    Ellipsoid {
+        center: x.to_vec(),
+        s: DMatrix::from_diagonal(&DVector::from_vec(vec![25.0, 25.0, 25.0])),
+        rho: 1.0,
+        angles: vec![2],
+    }
+}
+
+/// Problem (5) on a corridor: from an outlet in b heading east (toward c), the target a is
+/// behind. Inside {b, a} there is no room to turn (U-turn diameter 3.33 m > 4 m minus
+/// clearances only along x, but the corridor is 5 m tall: turning needs b's neighbours). The
+/// minimal funnel exists in the free workspace; its inlet contains the outlet, it ends in a,
+/// its Π̂_inv (6) contains a and b; in a 2.5 m corridor no funnel exists.
+#[test]
+#[cfg_attr(debug_assertions, ignore = "release only")]
+fn minimal_funnel_on_corridor() {
+    let robot = Unicycle::new(1.0, 1.0);
+    let map = corridor(5.0);
+    let b = FunnelBuilder::new(
+        &map,
+        &robot,
+        Settings {
+            max_attempts: 1,
+            ..Settings::default()
+        },
+    );
+    let outlet = small_outlet([6.0, 2.5, 0.0]);
+    let m = b.minimal_funnel(&outlet, 0).unwrap();
+    assert!(m.funnel.inlet().contains_ellipsoid(&outlet));
+    assert_eq!(
+        m.funnel.mc.escapes + m.funnel.mc.left_allowed + m.funnel.mc.missed_target,
+        0
+    );
+    assert!(
+        m.invariant.contains(&0) && m.invariant.contains(&1),
+        "{:?}",
+        m.invariant
+    );
+    let free = map.free_space();
+    for i in 0..=m.funnel.trajectory.len() {
+        assert!(free.contains_ellipse(&m.funnel.slice_at(i).xy_projection().unwrap()));
+    }
+    let a = map.allowed(&RegionSet::from_indices([0]));
+    assert!(a.contains_ellipse(&m.funnel.outlet().xy_projection().unwrap()));
+    // the minimal inlet is the smallest level containing the outlet: scaled down 10 % it is not
+    let mut smaller = m.funnel.inlet();
+    smaller.rho *= 0.9;
+    assert!(!smaller.contains_ellipsoid(&outlet));
+
+    let narrow = corridor(2.5);
+    let b = FunnelBuilder::new(
+        &narrow,
+        &robot,
+        Settings {
+            max_attempts: 1,
+            ..Settings::default()
+        },
+    );
+    let r = b.minimal_funnel(&small_outlet([6.0, 1.25, 0.0]), 0);
+    assert!(
+        matches!(
+            r,
+            Err(FunnelFailure::NoTrajectory { .. }) | Err(FunnelFailure::NotCertified { .. })
+        ),
+        "{r:?}"
+    );
+}
+
+/// A short funnel (debug-friendly): 1,000 Monte Carlo samples, zero escapes; the cache
+/// round-trips it through JSON on disk; a different fingerprint invalidates it.
+#[test]
+fn corridor_funnel_monte_carlo_and_cache() {
+    let map = corridor(5.0);
+    let robot = Unicycle::new(1.0, 1.0);
+    let b = FunnelBuilder::new(
+        &map,
+        &robot,
+        Settings {
+            max_attempts: 1,
+            knot_dt: 0.5,
+            ..Settings::default()
+        },
+    );
+    let f = b
+        .build(&Start::Region(1), 2, &RegionSet::from_indices([1, 2]))
+        .unwrap();
+    assert_eq!(f.mc.samples, 1000);
+    assert!(f.mc.passed(), "{:?}", f.mc);
+    assert!(f.inlet_volume() > 0.05, "inlet {}", f.inlet_volume());
+    let dir = std::env::temp_dir().join(format!("funnels-test-{}", std::process::id()));
+    let path = dir.join("cache.json");
+    let key = CacheKey::new(Some("a"), "b", "c");
+    let mut c = FunnelCache::open(&path, &b.fingerprint()).unwrap();
+    c.insert(key.clone(), f.clone());
+    c.save().unwrap();
+    let c2 = FunnelCache::open(&path, &b.fingerprint()).unwrap();
+    assert_eq!(c2.get(&key), Some(&f));
+    let c3 = FunnelCache::open(&path, "other").unwrap();
+    assert!(c3.is_empty());
+    std::fs::remove_dir_all(&dir).ok();
+}
