@@ -1,0 +1,37 @@
+//! The controlled discrete abstraction of dynabs and its GR(1) encoding, after DeCastro,
+//! Raman and Kress-Gazit, "Dynamics-driven adaptive abstraction for reactive high-level
+//! mission and motion planning" (ICRA 2015), Sec. II-C, III and IV-B.
+//!
+//! - [`model`]: [`ControlledAbstraction`] S_r = (𝒳_c, 𝒴, δ_r, Π_inv), the topology graph,
+//!   conditioned invariants Π̂_inv and removed transitions (the planner's adaptation API);
+//! - [`encode`]: the formulas (2), (3), (4), (7), (8) and [`ControlledAbstraction::encode`];
+//! - [`lang`]: the mission language over region names, sensors and actions ([`MissionSpec`]);
+//! - [`mission`]: mission folders (`mission.toml`: robot, map, spec file) ([`Mission`]).
+//!
+//! ```
+//! use abstraction::{ControlledAbstraction, MissionSpec};
+//! let abs = ControlledAbstraction::topology(["r1", "r2"], &[(0, 1)]).unwrap();
+//! let mission = MissionSpec::parse("m.spec", "\
+//! guarantees:
+//!   always eventually r1
+//!   always eventually r2
+//! ", &abs).unwrap();
+//! let spec = abs.encode(&mission).unwrap();
+//! let text = gr1::write::slugsin(&spec);
+//! assert!(text.contains("[ENV_LIVENESS]"));
+//! ```
+
+pub mod encode;
+pub mod error;
+pub mod lang;
+pub mod mission;
+pub mod model;
+
+pub use encode::{activation_name, Formula, Part, Vars};
+pub use error::MissionError;
+pub use lang::{Form, MissionSpec, Side};
+pub use mission::{Mission, Unicycle};
+pub use model::{
+    AbstractionError, Adaptation, AdaptationKind, ControlledAbstraction, Memory, RegionId,
+    RegionRef, RegionSet, Triple,
+};

@@ -1,0 +1,226 @@
+//! Mission folders: `mission.toml` names the robot, the map and the mission spec.
+//!
+//! ```toml
+//! name = "three-regions"              # optional
+//! map = "map.toml"                    # a workspace map (TOML, or LTLMoP .regions / .json)
+//! spec = "three-regions.spec"         # the mission language (see `lang`)
+//! regions = ["r1", "r2", "r3"]        # optional: the map regions the abstraction uses
+//! init = "default"                    # optional: "default" or "robotics" (slugs' semantics)
+//!
+//! [robot]
+//! model = "unicycle"                  # x' = v cos θ, y' = v sin θ, θ' = ω, |ω| ≤ omega_max
+//! v = 0.5                             # constant forward speed, m/s
+//! omega_max = 1.0                     # turn-rate bound, rad/s
+//! ```
+//!
+//! Paths are relative to the folder. Every error names the file and the line.
+//!
+//! ```
+//! let dir = std::env::temp_dir().join(format!("abstraction-doc-{}", std::process::id()));
+//! std::fs::create_dir_all(&dir).unwrap();
+//! std::fs::write(dir.join("map.toml"), r#"
+//! [[regions]]
+//! name = "a"
+//! points = [[0, 0], [1, 0], [1, 1], [0, 1]]
+//! [[regions]]
+//! name = "b"
+//! points = [[1, 0], [2, 0], [2, 1], [1, 1]]
+//! "#).unwrap();
+//! std::fs::write(dir.join("m.spec"), "guarantees:\n  always eventually b\n").unwrap();
+//! std::fs::write(dir.join("mission.toml"),
+//!     "map = \"map.toml\"\nspec = \"m.spec\"\n[robot]\nmodel = \"unicycle\"\nv = 0.5\nomega_max = 0\n").unwrap();
+//! let err = abstraction::Mission::load(&dir).unwrap_err();
+//! assert!(err.to_string().ends_with("mission.toml:6:13: omega_max must be a positive number of rad/s, got 0"));
+//! ```
+
+use crate::error::MissionError;
+use crate::lang::MissionSpec;
+use crate::model::ControlledAbstraction;
+use gr1::spec::{InitSemantics, Spec};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+
+/// The unicycle robot model: x' = v cos θ, y' = v sin θ, θ' = ω, |ω| ≤ ω_max.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Unicycle {
+    /// Constant forward speed v (m/s), positive.
+    pub v: f64,
+    /// Turn-rate bound ω_max (rad/s), positive.
+    pub omega_max: f64,
+}
+
+impl Unicycle {
+    /// The minimum turning radius v / ω_max (m). A U-turn spans at least this much in every
+    /// direction (a half circle: this along the initial heading, twice this across it), so a
+    /// region narrower than this in some direction cannot hold one.
+    pub fn min_turning_radius(&self) -> f64 {
+        self.v / self.omega_max
+    }
+}
+
+/// A loaded mission folder.
+#[derive(Clone, Debug)]
+pub struct Mission {
+    /// The folder.
+    pub dir: PathBuf,
+    /// Its name (`name` in mission.toml, else the folder's name).
+    pub name: String,
+    /// The robot.
+    pub robot: Unicycle,
+    /// The workspace map.
+    pub map: workspace::Map,
+    /// The map file.
+    pub map_file: PathBuf,
+    /// The regions of the abstraction (all of the map's unless mission.toml lists them).
+    pub regions: Vec<String>,
+    /// The initial abstraction (the topology graph over `regions`).
+    pub abstraction: ControlledAbstraction,
+    /// The mission specification.
+    pub spec: MissionSpec,
+    /// The spec file.
+    pub spec_file: PathBuf,
+    /// Which initial states must be winning.
+    pub init: InitSemantics,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MissionFile {
+    name: Option<String>,
+    map: Spanned<String>,
+    spec: Spanned<String>,
+    regions: Option<Spanned<Vec<String>>>,
+    init: Option<Spanned<String>>,
+    robot: Spanned<RobotFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RobotFile {
+    model: Spanned<String>,
+    v: Spanned<f64>,
+    omega_max: Spanned<f64>,
+}
+
+/// 1-based line and column of a byte offset.
+fn line_col(text: &str, byte: usize) -> (u32, u32) {
+    let before = &text[..byte.min(text.len())];
+    let line = before.matches('\n').count() as u32 + 1;
+    let col = before.rsplit('\n').next().unwrap_or("").chars().count() as u32 + 1;
+    (line, col)
+}
+
+impl Mission {
+    /// Loads `dir/mission.toml`, the map and the spec it names.
+    pub fn load(dir: impl AsRef<Path>) -> Result<Mission, MissionError> {
+        let dir = dir.as_ref().to_path_buf();
+        let toml_path = dir.join("mission.toml");
+        let file = toml_path.display().to_string();
+        let text = std::fs::read_to_string(&toml_path)
+            .map_err(|e| MissionError::new(&file, 0, 0, format!("cannot read the file: {e}")))?;
+        let at = |span: std::ops::Range<usize>, msg: String| {
+            let (l, c) = line_col(&text, span.start);
+            MissionError::new(&file, l, c, msg)
+        };
+        let mf: MissionFile = toml::from_str(&text).map_err(|e| {
+            let msg = e.message().trim().to_string();
+            match e.span() {
+                Some(s) => at(s, msg),
+                None => MissionError::new(&file, 0, 0, msg),
+            }
+        })?;
+        let robot = &mf.robot.get_ref();
+        if robot.model.get_ref() != "unicycle" {
+            return Err(at(
+                robot.model.span(),
+                format!(
+                    "unknown robot model `{}` (supported: \"unicycle\")",
+                    robot.model.get_ref()
+                ),
+            ));
+        }
+        for (value, what, unit) in [
+            (&robot.v, "v", "m/s"),
+            (&robot.omega_max, "omega_max", "rad/s"),
+        ] {
+            let x = *value.get_ref();
+            if !(x.is_finite() && x > 0.0) {
+                return Err(at(
+                    value.span(),
+                    format!("{what} must be a positive number of {unit}, got {x}"),
+                ));
+            }
+        }
+        let robot = Unicycle {
+            v: *robot.v.get_ref(),
+            omega_max: *robot.omega_max.get_ref(),
+        };
+        let init = match mf.init.as_ref() {
+            None => InitSemantics::Default,
+            Some(s) => match s.get_ref().as_str() {
+                "default" => InitSemantics::Default,
+                "robotics" => InitSemantics::Robotics,
+                other => {
+                    return Err(at(
+                        s.span(),
+                        format!("unknown init semantics `{other}` (\"default\" or \"robotics\")"),
+                    ))
+                }
+            },
+        };
+        let map_file = dir.join(mf.map.get_ref());
+        if !map_file.is_file() {
+            return Err(at(
+                mf.map.span(),
+                format!("map file `{}` not found", map_file.display()),
+            ));
+        }
+        let map = workspace::Map::from_file(&map_file).map_err(|e| {
+            MissionError::new(&e.file, e.line.unwrap_or(0) as u32, 0, e.kind.to_string())
+        })?;
+        let regions: Vec<String> = match &mf.regions {
+            None => map.region_names().iter().map(|s| s.to_string()).collect(),
+            Some(r) => r.get_ref().clone(),
+        };
+        let abstraction = ControlledAbstraction::from_map_regions(&map, &regions).map_err(|e| {
+            let span = mf.regions.as_ref().map_or(mf.map.span(), |r| r.span());
+            at(
+                span,
+                format!("{e} (in the regions of {})", map_file.display()),
+            )
+        })?;
+        let spec_file = dir.join(mf.spec.get_ref());
+        let spec_name = spec_file.display().to_string();
+        let spec_text = std::fs::read_to_string(&spec_file).map_err(|e| {
+            at(
+                mf.spec.span(),
+                format!("cannot read the spec file `{spec_name}`: {e}"),
+            )
+        })?;
+        let spec = MissionSpec::parse(&spec_name, &spec_text, &abstraction)?;
+        let name = mf.name.unwrap_or_else(|| {
+            dir.canonicalize()
+                .ok()
+                .and_then(|d| d.file_name().map(|s| s.to_string_lossy().into_owned()))
+                .unwrap_or_else(|| "mission".into())
+        });
+        Ok(Mission {
+            dir,
+            name,
+            robot,
+            map,
+            map_file,
+            regions,
+            abstraction,
+            spec,
+            spec_file,
+            init,
+        })
+    }
+
+    /// The GR(1) spec of the mission over `abs` (the initial abstraction or an adapted one).
+    pub fn encode(&self, abs: &ControlledAbstraction) -> Result<Spec, MissionError> {
+        abs.encode(&self.spec)
+    }
+}
