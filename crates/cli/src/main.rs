@@ -1,10 +1,12 @@
 //! `dynabs`: mission in, verified controller out. A thin binary: argument parsing, exit codes
 //! and files; every algorithm lives in a library crate.
 
+mod compile_cmd;
 mod exit;
 mod gr1_cmd;
 mod output;
 mod run_cmd;
+mod synth_cmd;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -26,6 +28,11 @@ enum Command {
     /// report.json and pictures in MISSION_DIR/out (exit code 0 when implementable, 1 when
     /// not, 2 for bad input, 3 for a resource limit).
     Run(run_cmd::RunArgs),
+    /// The mission and its abstraction as one GR(1) spec (.slugsin, or --format structured).
+    Compile(compile_cmd::CompileArgs),
+    /// The high-level synthesis alone on the topology graph: REALIZABLE or UNREALIZABLE (exit
+    /// code 10 or 20; 2 for bad input), strategy JSON + DOT with region names, checked.
+    Synth(synth_cmd::SynthArgs),
 }
 
 fn main() -> ExitCode {
@@ -33,6 +40,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Gr1(args) => gr1_cmd::run(&args),
         Command::Run(args) => run_cmd::run(&args),
+        Command::Compile(args) => compile_cmd::run(&args),
+        Command::Synth(args) => synth_cmd::run(&args),
     };
     match result {
         Ok(code) => code,

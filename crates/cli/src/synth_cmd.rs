@@ -1,0 +1,92 @@
+//! `dynabs synth MISSION_DIR`: the high-level synthesis alone, on the initial abstraction (the
+//! topology graph): verdict, strategy (JSON + DOT with region names), independent check.
+
+use crate::exit::{CliError, REALIZABLE, UNREALIZABLE};
+use crate::output::write_atomic;
+use abstraction::Mission;
+use clap::Args;
+use gr1::symbolic::{Options, Solver};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Arguments of `dynabs synth`.
+#[derive(Args, Debug)]
+pub struct SynthArgs {
+    /// A mission folder (mission.toml, map, spec).
+    pub mission: PathBuf,
+    /// Output folder for spec.slugsin, strategy.json and strategy.dot (counterstrategy.json
+    /// when unrealizable); default MISSION_DIR/out/synth.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+/// Runs `dynabs synth`.
+pub fn run(args: &SynthArgs) -> Result<ExitCode, CliError> {
+    let mission = Mission::load(&args.mission).map_err(|e| CliError::BadInput(e.to_string()))?;
+    let abs = &mission.abstraction;
+    let spec = mission
+        .encode(abs)
+        .map_err(|e| CliError::BadInput(e.to_string()))?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| mission.dir.join("out").join("synth"));
+    std::fs::create_dir_all(&out)
+        .map_err(|e| CliError::BadInput(format!("{}: cannot create: {e}", out.display())))?;
+    write_atomic(
+        &out.join("spec.slugsin"),
+        gr1::write::slugsin(&spec).as_bytes(),
+    )?;
+    let options = Options {
+        semantics: mission.init,
+        ..Options::default()
+    };
+    let solver = Solver::new(&spec, &options)?;
+    let realizable = solver.realizable();
+    println!(
+        "{}",
+        if realizable {
+            "REALIZABLE"
+        } else {
+            "UNREALIZABLE"
+        }
+    );
+    if realizable {
+        let strategy = solver.strategy(&spec)?.expect("realizable");
+        let report = gr1::check::check_strategy(&spec, &strategy, mission.init).map_err(|e| {
+            CliError::Internal(format!("the strategy fails the explicit-state check: {e}"))
+        })?;
+        write_atomic(&out.join("strategy.json"), strategy.to_json().as_bytes())?;
+        let label = |_: usize, s: &[bool]| Some(abs.state_label(&strategy.variables, s));
+        let dot = viz::dot::strategy_dot(&strategy, &label);
+        write_atomic(&out.join("strategy.dot"), dot.as_bytes())?;
+        eprintln!(
+            "strategy: {} states ({} reachable, {} transitions, checked) written to {}",
+            strategy.nodes.len(),
+            report.reachable_nodes,
+            report.edges,
+            out.display()
+        );
+    } else {
+        let counter = solver.counter_strategy(&spec)?.expect("unrealizable");
+        gr1::check::check_counterstrategy(&spec, &counter, mission.init).map_err(|e| {
+            CliError::Internal(format!(
+                "the counter-strategy fails the explicit-state check: {e}"
+            ))
+        })?;
+        write_atomic(
+            &out.join("counterstrategy.json"),
+            counter.to_json().as_bytes(),
+        )?;
+        eprintln!(
+            "counter-strategy: {} states (checked) written to {}",
+            counter.nodes.len(),
+            out.display()
+        );
+    }
+    Ok(ExitCode::from(if realizable {
+        REALIZABLE
+    } else {
+        UNREALIZABLE
+    }))
+}
