@@ -343,7 +343,8 @@ impl ControlledAbstraction {
     }
 
     /// A readable label of an explicit state (`variables` as in a
-    /// [`gr1::strategy::Strategy`]): `in r1, heading r2`, then the other true propositions.
+    /// [`gr1::strategy::Strategy`]): `in r1, heading r2`, then `; ` and the other true
+    /// propositions (sensors, actions, memories), e.g. `in r1, heading r1; person`.
     pub fn state_label(&self, variables: &[String], state: &[bool]) -> String {
         let mut here = Vec::new();
         let mut heading = Vec::new();
@@ -369,7 +370,7 @@ impl ControlledAbstraction {
         };
         let mut s = format!("in {}, heading {}", join(&here), join(&heading));
         if !other.is_empty() {
-            s.push('\n');
+            s.push_str("; ");
             s.push_str(&other.join(" "));
         }
         s

@@ -27,7 +27,8 @@
 //! | `always eventually F` | F holds infinitely often (F may use `next`) | `ENV_LIVENESS` | `SYS_LIVENESS` |
 //!
 //! A statement continues on the following lines while a parenthesis is open or while a line
-//! ends with a binary operator (`->`, `and`, `|`, …).
+//! ends with a binary operator (`->`, `and`, `|`, …), up to a line that starts a statement
+//! (`initially`, `always`) or a section.
 //!
 //! # Names
 //! - a region name `r` means "the robot is in r": the completion proposition π_r (an
@@ -182,6 +183,19 @@ fn ends_with_operator(s: &str) -> bool {
         || s.rsplit(|c: char| !is_ident_char(c))
             .next()
             .is_some_and(|w| matches!(w, "and" | "or" | "not"))
+}
+
+/// Whether a line begins a statement or a section (so it never continues the previous one).
+fn starts_statement(line: &str) -> bool {
+    let t = line.trim_start();
+    let word: String = t.chars().take_while(|&c| is_ident_char(c)).collect();
+    match word.as_str() {
+        "initially" | "always" => true,
+        "sensors" | "actions" | "assumptions" | "guarantees" => {
+            t[word.len()..].trim_start().starts_with(':')
+        }
+        _ => false,
+    }
 }
 
 fn paren_depth(s: &str) -> i64 {
@@ -355,10 +369,14 @@ impl MissionSpec {
             let mut last = line;
             while (depth > 0 || ends_with_operator(last)) && k < lines.len() {
                 let (ln2, l2) = lines[k];
-                k += 1;
                 if l2.trim().is_empty() {
+                    k += 1;
                     continue;
                 }
+                if starts_statement(l2) {
+                    break; // an unclosed `(` is reported where it is
+                }
+                k += 1;
                 push_line(&mut chars, ln2, l2);
                 depth += paren_depth(l2);
                 last = l2;

@@ -14,6 +14,35 @@ fn three() -> ControlledAbstraction {
     ControlledAbstraction::topology(["r1", "r2", "r3"], &[(0, 1), (0, 2), (1, 2)]).unwrap()
 }
 
+/// The minimum width, over all directions, of the free part of a region (sampled on a grid).
+fn free_min_width(map: &workspace::Map, name: &str) -> f64 {
+    let idx = map.region_index(name).unwrap();
+    let (lo, hi) = map.bounds();
+    let h = 0.03;
+    let mut pts = Vec::new();
+    let mut x = lo[0];
+    while x <= hi[0] {
+        let mut y = lo[1];
+        while y <= hi[1] {
+            if map.region_containing([x, y]) == Some(idx) && map.is_free([x, y]) {
+                pts.push((x, y));
+            }
+            y += h;
+        }
+        x += h;
+    }
+    assert!(pts.len() > 100);
+    (0..180)
+        .map(|k| {
+            let a = (k as f64).to_radians();
+            let (c, s) = (a.cos(), a.sin());
+            let proj = pts.iter().map(|&(x, y)| x * c + y * s);
+            let (mn, mx) = proj.fold((f64::MAX, f64::MIN), |(mn, mx), p| (mn.min(p), mx.max(p)));
+            mx - mn
+        })
+        .fold(f64::MAX, f64::min)
+}
+
 fn parse_err(text: &str) -> String {
     MissionSpec::parse("m.spec", text, &three())
         .unwrap_err()
@@ -24,11 +53,15 @@ fn parse_err(text: &str) -> String {
 fn three_regions_example_gives_the_fig1a_controller() {
     let m = Mission::load(root().join("examples/three-regions")).unwrap();
     assert_eq!(m.name, "three-regions");
-    assert_eq!(m.map.adjacency_names(), [("r1", "r2"), ("r1", "r3"), ("r2", "r3")]);
+    assert_eq!(
+        m.map.adjacency_names(),
+        [("r1", "r2"), ("r1", "r3"), ("r2", "r3")]
+    );
     // r2 is narrower than the turning radius: the robot cannot stay inside it
     let r2 = &m.map.regions()[1].polygon;
     let xs: Vec<f64> = r2.exterior().points().map(|p| p.x()).collect();
-    let width = xs.iter().cloned().fold(f64::MIN, f64::max) - xs.iter().cloned().fold(f64::MAX, f64::min);
+    let width =
+        xs.iter().cloned().fold(f64::MIN, f64::max) - xs.iter().cloned().fold(f64::MAX, f64::min);
     assert!(width < 2.0 * m.robot.min_turning_radius());
     let spec = m.encode(&m.abstraction).unwrap();
     let solver = Solver::new(&spec, &Options::default()).unwrap();
@@ -37,11 +70,16 @@ fn three_regions_example_gives_the_fig1a_controller() {
     gr1::check::check_strategy(&spec, &strategy, m.init).unwrap();
     // Fig. 1a: once in r2 the controller stays there (every state reachable from a state in
     // r2 heading r2 is in r2 heading r2).
-    let label = |i: usize| m.abstraction.state_label(&strategy.variables, &strategy.nodes[i].state);
+    let label = |i: usize| {
+        m.abstraction
+            .state_label(&strategy.variables, &strategy.nodes[i].state)
+    };
     let stay: Vec<usize> = (0..strategy.nodes.len())
         .filter(|&i| label(i) == "in r2, heading r2")
         .collect();
-    let all: Vec<String> = (0..strategy.nodes.len()).map(|i| format!("{i}: {} -> {:?}", label(i), strategy.nodes[i].successors)).collect();
+    let all: Vec<String> = (0..strategy.nodes.len())
+        .map(|i| format!("{i}: {} -> {:?}", label(i), strategy.nodes[i].successors))
+        .collect();
     assert!(!stay.is_empty(), "{all:#?}");
     for &i in &stay {
         for &s in &strategy.nodes[i].successors {
@@ -49,7 +87,7 @@ fn three_regions_example_gives_the_fig1a_controller() {
         }
     }
     // and waiting in r1 while a person is there
-    assert!((0..strategy.nodes.len()).any(|i| label(i) == "in r1, heading r1\nperson"));
+    assert!((0..strategy.nodes.len()).any(|i| label(i) == "in r1, heading r1; person"));
 }
 
 #[test]
@@ -58,8 +96,20 @@ fn inspection_example_loads_with_the_documented_robot() {
     assert_eq!(m.regions.len(), 8);
     let r = m.robot.min_turning_radius();
     assert!((r - 0.5 / 0.22).abs() < 1e-12);
-    // T1 and T2 are narrower than the turning radius (see mission.toml)
-    assert!(2.06 < r && 0.75 < r && r < 3.0);
+    // T1 and T2 (their parts outside the obstacles) are narrower than the turning radius in
+    // some direction, so no U-turn fits inside; the corridors r12 and r23 are wider.
+    let width = |name: &str| free_min_width(&m.map, name);
+    for (region, documented) in [
+        ("target1", 2.06),
+        ("target2", 0.75),
+        ("r12", 3.01),
+        ("r23", 3.80),
+    ] {
+        let w = width(region);
+        assert!((w - documented).abs() < 0.06, "{region}: {w}");
+    }
+    assert!(width("target1") < r && width("target2") < r);
+    assert!(r < width("r12") && r < width("r23"));
     assert_eq!(m.spec.sensors.len(), 4);
     assert_eq!(m.spec.statements.len(), 21);
 }
@@ -87,7 +137,10 @@ fn syntax_errors_point_into_the_source_even_across_lines() {
     let e = parse_err("guarantees:\n  always r1 r2\n");
     assert_eq!(e, "m.spec:2:13: expected an operator before `r2`");
     let e = parse_err("guarantees:\n  eventually r2\n");
-    assert!(e.starts_with("m.spec:2:3: `eventually` alone is not GR(1)"), "{e}");
+    assert!(
+        e.starts_with("m.spec:2:3: `eventually` alone is not GR(1)"),
+        "{e}"
+    );
     let e = parse_err("guarantees:\n  r2\n");
     assert!(e.starts_with("m.spec:2:3: a statement starts with"), "{e}");
     let e = parse_err("always eventually r2\n");
@@ -106,9 +159,15 @@ fn sections_reject_what_their_player_cannot_see() {
         "m.spec:2:3: an assumption cannot mention the robot's next move `next(heading(r2))`: the environment moves first"
     );
     let e = parse_err("assumptions:\n  initially heading(r1)\n");
-    assert!(e.contains("cannot mention the robot's `heading(r1)`"), "{e}");
+    assert!(
+        e.contains("cannot mention the robot's `heading(r1)`"),
+        "{e}"
+    );
     let e = parse_err("guarantees:\n  initially next(r1)\n");
-    assert!(e.contains("`initially` is about the first state only"), "{e}");
+    assert!(
+        e.contains("`initially` is about the first state only"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -151,7 +210,10 @@ guarantees:
     assert!(env_init >= 2);
     // `(alarm and not beep) -> next(beep)` is the first SYS_TRANS clause
     let g = spec.sys_trans[0].root;
-    let (alarm, beep) = (spec.variable("alarm").unwrap(), spec.variable("beep").unwrap());
+    let (alarm, beep) = (
+        spec.variable("alarm").unwrap(),
+        spec.variable("beep").unwrap(),
+    );
     let at = |a: bool, b: bool, b1: bool| {
         eval(&spec.exprs, g, |v, p| match (v, p) {
             (v, false) if v == alarm => a,
@@ -162,7 +224,9 @@ guarantees:
     };
     assert!(!at(true, false, false));
     assert!(at(true, false, true) && at(true, true, false) && at(false, false, false));
-    assert!(Solver::new(&spec, &Options::default()).unwrap().realizable());
+    assert!(Solver::new(&spec, &Options::default())
+        .unwrap()
+        .realizable());
 }
 
 fn write_mission(dir: &Path, toml: &str, spec: &str) {
@@ -177,7 +241,10 @@ fn write_mission(dir: &Path, toml: &str, spec: &str) {
 }
 
 fn load_err(name: &str, toml: &str, spec: &str) -> String {
-    let dir = std::env::temp_dir().join(format!("abstraction-missions-{}-{name}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!(
+        "abstraction-missions-{}-{name}",
+        std::process::id()
+    ));
     write_mission(&dir, toml, spec);
     let e = Mission::load(&dir).unwrap_err().to_string();
     let _ = std::fs::remove_dir_all(&dir);
@@ -191,24 +258,57 @@ fn bad_mission_files() {
     let spec = "guarantees:\n  always eventually r2\n";
     let ok = format!("map = \"map.toml\"\nspec = \"m.spec\"\n{ROBOT}");
     let e = load_err("v", &ok.replace("v = 0.5", "v = -0.5"), spec);
-    assert_eq!(e, "DIR/mission.toml:5:5: v must be a positive number of m/s, got -0.5");
+    assert_eq!(
+        e,
+        "DIR/mission.toml:5:5: v must be a positive number of m/s, got -0.5"
+    );
     let e = load_err("w", &ok.replace("omega_max = 1.0", "omega_max = 0.0"), spec);
-    assert_eq!(e, "DIR/mission.toml:6:13: omega_max must be a positive number of rad/s, got 0");
+    assert_eq!(
+        e,
+        "DIR/mission.toml:6:13: omega_max must be a positive number of rad/s, got 0"
+    );
     let e = load_err("model", &ok.replace("\"unicycle\"", "\"car\""), spec);
-    assert!(e.starts_with("DIR/mission.toml:4:9: unknown robot model `car`"), "{e}");
+    assert!(
+        e.starts_with("DIR/mission.toml:4:9: unknown robot model `car`"),
+        "{e}"
+    );
     let e = load_err("map", &ok.replace("map.toml", "nomap.toml"), spec);
-    assert_eq!(e, "DIR/mission.toml:1:7: map file `DIR/nomap.toml` not found");
+    assert_eq!(
+        e,
+        "DIR/mission.toml:1:7: map file `DIR/nomap.toml` not found"
+    );
     let e = load_err("spec", &ok.replace("m.spec", "none.spec"), spec);
-    assert!(e.starts_with("DIR/mission.toml:2:8: cannot read the spec file `DIR/none.spec`"), "{e}");
+    assert!(
+        e.starts_with("DIR/mission.toml:2:8: cannot read the spec file `DIR/none.spec`"),
+        "{e}"
+    );
     let e = load_err("field", &format!("{ok}colour = 3\n"), spec);
-    assert!(e.starts_with("DIR/mission.toml:7:1:") && e.contains("colour"), "{e}");
+    assert!(
+        e.starts_with("DIR/mission.toml:7:1:") && e.contains("colour"),
+        "{e}"
+    );
     let e = load_err("norobot", "map = \"map.toml\"\nspec = \"m.spec\"\n", spec);
     assert!(e.contains("robot"), "{e}");
-    let e = load_err("regions", &format!("regions = [\"r1\", \"r9\"]\n{ok}"), spec);
-    assert!(e.starts_with("DIR/mission.toml:1:11: unknown region `r9`"), "{e}");
-    let e = load_err("badspec", &ok, "guarantees:\n  always eventually r2 or person\n");
-    assert!(e.starts_with("DIR/m.spec:2:27: unknown name `person`"), "{e}");
-    let dir = std::env::temp_dir().join(format!("abstraction-missions-{}-none", std::process::id()));
+    let e = load_err(
+        "regions",
+        &format!("regions = [\"r1\", \"r9\"]\n{ok}"),
+        spec,
+    );
+    assert!(
+        e.starts_with("DIR/mission.toml:1:11: unknown region `r9`"),
+        "{e}"
+    );
+    let e = load_err(
+        "badspec",
+        &ok,
+        "guarantees:\n  always eventually r2 or person\n",
+    );
+    assert!(
+        e.starts_with("DIR/m.spec:2:27: unknown name `person`"),
+        "{e}"
+    );
+    let dir =
+        std::env::temp_dir().join(format!("abstraction-missions-{}-none", std::process::id()));
     let e = Mission::load(&dir).unwrap_err().to_string();
     assert!(e.contains("mission.toml: cannot read the file"), "{e}");
 }
