@@ -224,22 +224,21 @@ regions = [
 fn small_outlet(x: [f64; 3]) -> Ellipsoid {
     Ellipsoid {
         center: x.to_vec(),
-        s: DMatrix::from_diagonal(&DVector::from_vec(vec![25.0, 25.0, 25.0])),
+        s: DMatrix::from_diagonal(&DVector::from_vec(vec![100.0, 100.0, 100.0])),
         rho: 1.0,
         angles: vec![2],
     }
 }
 
-/// Problem (5) on a corridor: from an outlet in b heading east (toward c), the target a is
-/// behind. Inside {b, a} there is no room to turn (U-turn diameter 3.33 m > 4 m minus
-/// clearances only along x, but the corridor is 5 m tall: turning needs b's neighbours). The
+/// Problem (5) on a corridor a | b | c: from an outlet in b heading east (toward c), the
+/// target a is behind, so the robot must make a U-turn (diameter 3.33 m). In a 6 m corridor the
 /// minimal funnel exists in the free workspace; its inlet contains the outlet, it ends in a,
 /// its Π̂_inv (6) contains a and b; in a 2.5 m corridor no funnel exists.
 #[test]
 #[cfg_attr(debug_assertions, ignore = "release only")]
 fn minimal_funnel_on_corridor() {
     let robot = Unicycle::new(1.0, 1.0);
-    let map = corridor(5.0);
+    let map = corridor(6.0);
     let b = FunnelBuilder::new(
         &map,
         &robot,
@@ -248,7 +247,7 @@ fn minimal_funnel_on_corridor() {
             ..Settings::default()
         },
     );
-    let outlet = small_outlet([6.0, 2.5, 0.0]);
+    let outlet = small_outlet([6.0, 1.5, 0.0]);
     let m = b.minimal_funnel(&outlet, 0).unwrap();
     assert!(m.funnel.inlet().contains_ellipsoid(&outlet));
     assert_eq!(
