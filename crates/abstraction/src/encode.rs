@@ -12,6 +12,7 @@
 //! | [`Part::Fairness`], eqs. (4), (8) ψ_g | □◇ ∨_k (π_ak ∧ ¬B_k ∧ ○(π_k ∨ ¬π_ak)) | `ENV_LIVENESS` |
 //! | [`Part::MemoryUpdate`], eq. (7) first conjunct | □((○π_i ∨ y_m) ∧ ○(π_i ∨ π_j) ↔ ○y_m); initially y_m ↔ π_i | `SYS_TRANS`, `SYS_INIT` |
 //! | [`Part::ConditionedInvariant`], eq. (7) second conjunct | □(y_m ∧ π_j ∧ π_ak → ∨_{π_ℓ∈Π̂_inv(π_j,π_ak∣π_i)} ○π_ℓ) | `ENV_TRANS` |
+//! | [`Part::Removed`], a removed transition leaves δ_r | □¬(○(y_m ∧ π_j) ∧ ○π_ak) (without y_m when π_i is `True`) | `SYS_TRANS` (and `SYS_INIT` without y_m) |
 //!
 //! Two readings of the paper are made precise here:
 //!
@@ -61,6 +62,9 @@ pub enum Part {
     MemoryUpdate,
     /// Eq. (7), second conjunct: a conditioned invariant Π̂_inv.
     ConditionedInvariant,
+    /// The infeasible case of Sec. IV-B 3: a removed transition may no longer be activated
+    /// (after its predecessor), so a strategy cannot rest on a controller that does not exist.
+    Removed,
 }
 
 /// One formula of the encoding.
@@ -242,6 +246,38 @@ impl ControlledAbstraction {
             let pi = a.var(vars.completion[mem.pred], false);
             let f0 = a.iff(y, pi);
             add(Part::MemoryUpdate, Section::SysInit, f0, mem.name.clone());
+        }
+        // Removed transitions leave δ_r: □¬(○(y_m ∧ π_j) ∧ ○π_ak), and its first-state copy
+        // when the removal holds whatever the predecessor. Without this a strategy could keep
+        // activating a controller that cannot complete and win only because the fairness
+        // assumption (8) is then violated.
+        let removed: Vec<Triple> = self.removed_transitions().collect();
+        for (p, j, k) in removed {
+            let sections: &[(Section, bool)] = match p {
+                Some(_) => &[(Section::SysTrans, true)],
+                None => &[(Section::SysTrans, true), (Section::SysInit, false)],
+            };
+            for &(section, primed) in sections {
+                let here = a.var(vars.completion[j], primed);
+                let cond = match p {
+                    Some(p) => {
+                        let y = a.var(vars.memory[self.memory_index(p, j)], primed);
+                        a.and(y, here)
+                    }
+                    None => here,
+                };
+                let go = a.var(act(k), primed);
+                let both = a.and(cond, go);
+                let f = a.not(both);
+                let about = format!(
+                    "{}, {}{}",
+                    self.name(j),
+                    activation_name(self.name(k)),
+                    p.map(|p| format!(" | {}", self.name(p)))
+                        .unwrap_or_default()
+                );
+                add(Part::Removed, section, f, about);
+            }
         }
         // (4) restricted by (8).
         let mut disjuncts = Vec::new();

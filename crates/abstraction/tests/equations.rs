@@ -314,6 +314,10 @@ fn eq8_removed_transition_leaves_the_fairness_only_on_its_path() {
     same_meaning(&e, &f, |v| {
         imp(v.x("p2") && v.x("a1"), v.nx("p2") || v.nx("p1"))
     });
+    // the system may no longer activate the move on that path (next state)
+    let f = select(&e, Part::Removed, Section::SysTrans, "p2, a_p1 | p3");
+    same_meaning(&e, &f, |v| !(v.nx("m") && v.nx("p2") && v.nx("a1")));
+    assert!(select(&e, Part::Removed, Section::SysInit, "p2, a_p1 | p3").is_empty());
     // removing again changes nothing
     let again = abs.remove_transition(Some("p3"), "p2", "p1").unwrap();
     assert!(matches!(
@@ -334,6 +338,10 @@ fn eq8_without_predecessor_removes_the_move_everywhere() {
         (v.x("a1") && (v.nx("p1") || !v.nx("a1")))
             || (v.x("a2") && !v.x("p3") && (v.nx("p2") || !v.nx("a2")))
     });
+    let f = select(&e, Part::Removed, Section::SysTrans, "p3, a_p2");
+    same_meaning(&e, &f, |v| !(v.nx("p3") && v.nx("a2")));
+    let f = select(&e, Part::Removed, Section::SysInit, "p3, a_p2");
+    same_meaning(&e, &f, |v| !(v.x("p3") && v.x("a2")));
 }
 
 #[test]

@@ -29,10 +29,17 @@ pub struct FunnelImplementer<'a> {
 
 impl<'a> FunnelImplementer<'a> {
     /// `regions` are the abstraction's region names, in its order.
-    pub fn new(builder: FunnelBuilder<'a>, map: &'a workspace::Map, regions: &[String]) -> Result<Self, String> {
+    pub fn new(
+        builder: FunnelBuilder<'a>,
+        map: &'a workspace::Map,
+        regions: &[String],
+    ) -> Result<Self, String> {
         let to_map = regions
             .iter()
-            .map(|r| map.region_index(r).ok_or_else(|| format!("region `{r}` is not in the map")))
+            .map(|r| {
+                map.region_index(r)
+                    .ok_or_else(|| format!("region `{r}` is not in the map"))
+            })
             .collect::<Result<Vec<_>, _>>()?;
         Ok(FunnelImplementer {
             builder,
@@ -47,7 +54,10 @@ impl<'a> FunnelImplementer<'a> {
 
     /// Funnels verified in an earlier run (same map, robot and settings), by transition and
     /// invariant: they are reused instead of recomputed.
-    pub fn preload(&mut self, funnels: impl IntoIterator<Item = ((UsedTransition, Vec<RegionId>), Funnel)>) {
+    pub fn preload(
+        &mut self,
+        funnels: impl IntoIterator<Item = ((UsedTransition, Vec<RegionId>), Funnel)>,
+    ) {
         self.preloaded.extend(funnels);
     }
 
@@ -85,7 +95,10 @@ impl Implementer for FunnelImplementer<'_> {
             return Ok(f.clone());
         }
         let start = self.start(t);
-        match self.builder.build(&start, self.to_map[t.action], &self.to_map_set(allowed)) {
+        match self
+            .builder
+            .build(&start, self.to_map[t.action], &self.to_map_set(allowed))
+        {
             Ok(f) => {
                 self.built.insert(*t, f.clone());
                 Ok(f)
@@ -107,10 +120,18 @@ impl Implementer for FunnelImplementer<'_> {
                 let all = self.map.all_regions();
                 let f = self.builder.build(&Start::Region(r), target, &all).ok()?;
                 let invariant: Vec<usize> = f.regions_touched(self.map).iter().collect();
-                funnels::MinimalFunnel { volume: f.volume_sum(), invariant, funnel: f }
+                funnels::MinimalFunnel {
+                    volume: f.volume_sum(),
+                    invariant,
+                    funnel: f,
+                }
             }
         };
-        let touched: Vec<RegionId> = minimal.invariant.iter().filter_map(|&m| self.from_map(m)).collect();
+        let touched: Vec<RegionId> = minimal
+            .invariant
+            .iter()
+            .filter_map(|&m| self.from_map(m))
+            .collect();
         self.built.insert(*t, minimal.funnel.clone());
         Some((minimal.funnel, touched))
     }

@@ -122,3 +122,28 @@ fn failed_self_loop_is_adapted_and_the_result_is_implementable() {
     let strategy = outcome.strategy.as_ref().unwrap();
     gr1::check::check_strategy(&outcome.spec, strategy, gr1::InitSemantics::Default).unwrap();
 }
+#[test]
+fn infeasible_self_loop_removes_the_transition() {
+    let (abs, encode) = setup();
+    let mut table = Table {
+        small: vec![1, 2],
+        infeasible: true,
+        built: Vec::new(),
+    };
+    let outcome = run(
+        abs,
+        &encode,
+        &mut table,
+        &Settings::default(),
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let first = &outcome.iterations[0];
+    assert!(first
+        .adaptations
+        .iter()
+        .any(|a| matches!(a.kind, abstraction::AdaptationKind::Removed { .. })));
+    assert!(outcome.abstraction.removed_transitions().count() >= 1);
+    // Without the self-loop in r2 the robot must keep moving: still implementable here.
+    assert_ne!(outcome.verdict, Verdict::Stuck);
+}
