@@ -243,33 +243,20 @@ pub fn parse_formula(
 
 /// Splits on whitespace, remembering each token's column.
 fn tokenize(text: &str, loc: SourceLoc) -> Vec<(&str, SourceLoc)> {
+    let at = |col: u32| SourceLoc { line: loc.line, col };
     let mut out = Vec::new();
     let mut start: Option<(usize, u32)> = None;
-    let mut col = loc.col;
-    for (b, c) in text.char_indices() {
+    for (col, (b, c)) in (loc.col..).zip(text.char_indices()) {
         if c.is_whitespace() {
             if let Some((s, scol)) = start.take() {
-                out.push((
-                    &text[s..b],
-                    SourceLoc {
-                        line: loc.line,
-                        col: scol,
-                    },
-                ));
+                out.push((&text[s..b], at(scol)));
             }
         } else if start.is_none() {
             start = Some((b, col));
         }
-        col += 1;
     }
     if let Some((s, scol)) = start {
-        out.push((
-            &text[s..],
-            SourceLoc {
-                line: loc.line,
-                col: scol,
-            },
-        ));
+        out.push((&text[s..], at(scol)));
     }
     out
 }
