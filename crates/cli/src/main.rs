@@ -6,6 +6,7 @@ mod exit;
 mod gr1_cmd;
 mod output;
 mod run_cmd;
+mod simulate_cmd;
 mod synth_cmd;
 
 use clap::{Parser, Subcommand};
@@ -28,6 +29,10 @@ enum Command {
     /// report.json and pictures in MISSION_DIR/out (exit code 0 when implementable, 1 when
     /// not, 2 for bad input, 3 for a resource limit).
     Run(run_cmd::RunArgs),
+    /// Closed-loop simulation of a mission's controller with scripted or random environment
+    /// events; writes trajectory.csv and run.svg (exit code 0 when the monitor saw no
+    /// violation, 1 otherwise).
+    Simulate(simulate_cmd::SimulateArgs),
     /// The mission and its abstraction as one GR(1) spec (.slugsin, or --format structured).
     Compile(compile_cmd::CompileArgs),
     /// The high-level synthesis alone on the topology graph: REALIZABLE or UNREALIZABLE (exit
@@ -40,6 +45,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Gr1(args) => gr1_cmd::run(&args),
         Command::Run(args) => run_cmd::run(&args),
+        Command::Simulate(args) => simulate_cmd::run(&args),
         Command::Compile(args) => compile_cmd::run(&args),
         Command::Synth(args) => synth_cmd::run(&args),
     };

@@ -50,24 +50,41 @@ struct FunnelFile {
     funnels: Vec<CachedFunnel>,
 }
 
-fn propositions(spec: &gr1::Spec, abs: &ControlledAbstraction) -> Result<(Propositions, Layout), String> {
+fn propositions(
+    spec: &gr1::Spec,
+    abs: &ControlledAbstraction,
+) -> Result<(Propositions, Layout), String> {
     let order = spec.state_order();
     let index = |name: &str| order.iter().position(|&v| spec.variables[v].name == name);
     let completion: Vec<usize> = abs
         .regions()
         .iter()
-        .map(|r| index(r).ok_or_else(|| format!("the encoded spec has no completion proposition for `{r}`")))
+        .map(|r| {
+            index(r)
+                .ok_or_else(|| format!("the encoded spec has no completion proposition for `{r}`"))
+        })
         .collect::<Result<_, _>>()?;
-    let activation: Vec<Option<usize>> = abs.regions().iter().map(|r| index(&abstraction::activation_name(r))).collect();
+    let activation: Vec<Option<usize>> = abs
+        .regions()
+        .iter()
+        .map(|r| index(&abstraction::activation_name(r)))
+        .collect();
     let num_inputs = spec.inputs().len();
     let sensors: Vec<(String, usize)> = (0..num_inputs)
         .filter(|k| !completion.contains(k))
         .map(|k| (spec.variables[order[k]].name.clone(), k))
         .collect();
-    let layout = Layout { completion: completion.clone(), activation: activation.clone(), sensors, num_inputs };
+    let layout = Layout {
+        completion: completion.clone(),
+        activation: activation.clone(),
+        sensors,
+        num_inputs,
+    };
     let props = Propositions {
         region_of: Box::new(move |s: &[bool]| completion.iter().position(|&k| s[k])),
-        action_of: Box::new(move |s: &[bool]| activation.iter().position(|k| k.is_some_and(|k| s[k]))),
+        action_of: Box::new(move |s: &[bool]| {
+            activation.iter().position(|k| k.is_some_and(|k| s[k]))
+        }),
     };
     Ok((props, layout))
 }
@@ -76,14 +93,26 @@ fn names(abs: &ControlledAbstraction, ids: impl IntoIterator<Item = RegionId>) -
     ids.into_iter().map(|r| abs.name(r).to_string()).collect()
 }
 
-fn load_cache(path: &Path, fingerprint: &str, abs: &ControlledAbstraction) -> Vec<((UsedTransition, Vec<RegionId>), Funnel)> {
-    let Ok(text) = std::fs::read_to_string(path) else { return Vec::new() };
+fn load_cache(
+    path: &Path,
+    fingerprint: &str,
+    abs: &ControlledAbstraction,
+) -> Vec<((UsedTransition, Vec<RegionId>), Funnel)> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Vec::new();
+    };
     let Ok(file) = serde_json::from_str::<FunnelFile>(&text) else {
-        eprintln!("warning: {} is not a funnel cache of this version; recomputing", path.display());
+        eprintln!(
+            "warning: {} is not a funnel cache of this version; recomputing",
+            path.display()
+        );
         return Vec::new();
     };
     if file.fingerprint != fingerprint {
-        eprintln!("note: {} was computed for another map, robot or settings; recomputing", path.display());
+        eprintln!(
+            "note: {} was computed for another map, robot or settings; recomputing",
+            path.display()
+        );
         return Vec::new();
     }
     let id = |n: &str| abs.region_id(n);
@@ -94,30 +123,52 @@ fn load_cache(path: &Path, fingerprint: &str, abs: &ControlledAbstraction) -> Ve
                 Some(p) => Some(id(p)?),
                 None => None,
             };
-            let t = UsedTransition { pred, region: id(&c.region)?, action: id(&c.action)? };
-            let allowed = c.allowed.iter().map(|n| id(n)).collect::<Option<Vec<_>>>()?;
+            let t = UsedTransition {
+                pred,
+                region: id(&c.region)?,
+                action: id(&c.action)?,
+            };
+            let allowed = c
+                .allowed
+                .iter()
+                .map(|n| id(n))
+                .collect::<Option<Vec<_>>>()?;
             Some(((t, allowed), c.funnel))
         })
         .collect()
 }
 
-/// Runs `dynabs run`.
-pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
-    let start = Instant::now();
-    let mission = Mission::load(&args.mission).map_err(|e| CliError::BadInput(e.to_string()))?;
-    if !(args.sim_time.is_finite() && args.sim_time >= 0.0) {
-        return Err(CliError::BadInput(format!("--sim-time must be ≥ 0 seconds, got {}", args.sim_time)));
-    }
-    let out = args.out.clone().unwrap_or_else(|| mission.dir.join("out"));
-    std::fs::create_dir_all(&out).map_err(|e| CliError::BadInput(format!("{}: cannot create the output folder: {e}", out.display())))?;
-    let robot = funnels::Unicycle::new(mission.robot.v, mission.robot.omega_max);
-    let builder = FunnelBuilder::new(&mission.map, &robot, FunnelSettings::default());
-    let mut implementer = FunnelImplementer::new(builder, &mission.map, mission.abstraction.regions()).map_err(CliError::BadInput)?;
+/// Loads a mission and runs Algorithm 1 on it, reusing the funnels cached in `out` unless
+/// `no_cache`; writes the controller library back to the cache.
+pub fn plan<'m>(
+    mission: &'m Mission,
+    robot: &funnels::Unicycle,
+    out: &Path,
+    no_cache: bool,
+) -> Result<(Outcome<Funnel>, FunnelImplementer<'m>), CliError> {
+    std::fs::create_dir_all(out).map_err(|e| {
+        CliError::BadInput(format!(
+            "{}: cannot create the output folder: {e}",
+            out.display()
+        ))
+    })?;
+    let builder = FunnelBuilder::new(&mission.map, robot, FunnelSettings::default());
+    let mut implementer =
+        FunnelImplementer::new(builder, &mission.map, mission.abstraction.regions())
+            .map_err(CliError::BadInput)?;
     let cache_path = out.join("funnels.json");
-    if !args.no_cache {
-        let cached = load_cache(&cache_path, &implementer.fingerprint(), &mission.abstraction);
+    if !no_cache {
+        let cached = load_cache(
+            &cache_path,
+            &implementer.fingerprint(),
+            &mission.abstraction,
+        );
         if !cached.is_empty() {
-            eprintln!("cache: {} verified funnels from {}", cached.len(), cache_path.display());
+            eprintln!(
+                "cache: {} verified funnels from {}",
+                cached.len(),
+                cache_path.display()
+            );
         }
         implementer.preload(cached);
     }
@@ -154,22 +205,80 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
             pred: t.pred.map(|p| abs.name(p).to_string()),
             region: abs.name(t.region).to_string(),
             action: abs.name(t.action).to_string(),
-            allowed: names(abs, abs.effective_invariant(t.pred, t.region, t.action).map(|s| s.iter().copied().collect::<Vec<_>>()).unwrap_or_default()),
+            allowed: names(
+                abs,
+                abs.effective_invariant(t.pred, t.region, t.action)
+                    .map(|s| s.iter().copied().collect::<Vec<_>>())
+                    .unwrap_or_default(),
+            ),
             funnel: f.clone(),
         })
         .collect();
-    let file = FunnelFile { fingerprint: implementer.fingerprint(), funnels: library };
-    write_atomic(&cache_path, serde_json::to_string(&file).expect("serializable").as_bytes())?;
-    write_atomic(&out.join("abstraction.slugsin"), gr1::write::slugsin(&outcome.spec).as_bytes())?;
+    let file = FunnelFile {
+        fingerprint: implementer.fingerprint(),
+        funnels: library,
+    };
+    write_atomic(
+        &cache_path,
+        serde_json::to_string(&file)
+            .expect("serializable")
+            .as_bytes(),
+    )?;
+    Ok((outcome, implementer))
+}
+
+/// The robot model of a mission.
+pub fn robot_of(mission: &Mission) -> funnels::Unicycle {
+    funnels::Unicycle::new(mission.robot.v, mission.robot.omega_max)
+}
+
+/// Runs `dynabs run`.
+pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
+    let start = Instant::now();
+    let mission = Mission::load(&args.mission).map_err(|e| CliError::BadInput(e.to_string()))?;
+    if !(args.sim_time.is_finite() && args.sim_time >= 0.0) {
+        return Err(CliError::BadInput(format!(
+            "--sim-time must be ≥ 0 seconds, got {}",
+            args.sim_time
+        )));
+    }
+    let out = args.out.clone().unwrap_or_else(|| mission.dir.join("out"));
+    let robot = robot_of(&mission);
+    let (outcome, implementer) = plan(&mission, &robot, &out, args.no_cache)?;
+    let abs = &outcome.abstraction;
+    write_atomic(
+        &out.join("abstraction.slugsin"),
+        gr1::write::slugsin(&outcome.spec).as_bytes(),
+    )?;
     if let Some(strategy) = &outcome.strategy {
         write_atomic(&out.join("strategy.json"), strategy.to_json().as_bytes())?;
         let label = |_: usize, s: &[bool]| Some(abs.state_label(&strategy.variables, s));
-        write_atomic(&out.join("strategy.dot"), viz::dot::strategy_dot(strategy, &label).as_bytes())?;
+        write_atomic(
+            &out.join("strategy.dot"),
+            viz::dot::strategy_dot(strategy, &label).as_bytes(),
+        )?;
     }
-    let run = simulate_run(&mission, &outcome, &robot, args.sim_time)?;
-    write_pictures(&mission, &outcome, &out, run.as_ref())?;
-    let report = report_json(&outcome, &implementer, run.as_ref(), start.elapsed().as_secs_f64());
-    write_atomic(&out.join("report.json"), serde_json::to_string_pretty(&report).expect("json").as_bytes())?;
+    let env = Environment::Random {
+        seed: 1,
+        mean_interval: 20.0,
+    };
+    let run = simulate_outcome(&mission, &outcome, &robot, env, args.sim_time)?;
+    write_pictures(&mission, &outcome, &out)?;
+    if let Some(r) = &run {
+        write_atomic(&out.join("run.svg"), run_svg(&mission, r).as_bytes())?;
+    }
+    let report = report_json(
+        &outcome,
+        &implementer,
+        run.as_ref(),
+        start.elapsed().as_secs_f64(),
+    );
+    write_atomic(
+        &out.join("report.json"),
+        serde_json::to_string_pretty(&report)
+            .expect("json")
+            .as_bytes(),
+    )?;
     print_summary(&mission, &outcome, run.as_ref(), &out);
     Ok(ExitCode::from(match outcome.verdict {
         Verdict::Implementable => 0,
@@ -186,13 +295,30 @@ fn controller_for<'a>(
         .controllers
         .iter()
         .map(|(t, f)| {
-            let allowed = abs.effective_invariant(t.pred, t.region, t.action).map(|s| s.iter().copied().collect()).unwrap_or_else(|| vec![t.region, t.action]);
-            (*t, FunnelController { funnel: f, robot: *robot, allowed })
+            let allowed = abs
+                .effective_invariant(t.pred, t.region, t.action)
+                .map(|s| s.iter().copied().collect())
+                .unwrap_or_else(|| vec![t.region, t.action]);
+            (
+                *t,
+                FunnelController {
+                    funnel: f,
+                    robot: *robot,
+                    allowed,
+                },
+            )
         })
         .collect()
 }
 
-fn simulate_run(mission: &Mission, outcome: &Outcome<Funnel>, robot: &funnels::Unicycle, seconds: f64) -> Result<Option<sim::run::Run>, CliError> {
+/// Simulates the closed loop of an implementable outcome from the inlet of an initial funnel.
+pub fn simulate_outcome(
+    mission: &Mission,
+    outcome: &Outcome<Funnel>,
+    robot: &funnels::Unicycle,
+    env: Environment<'_>,
+    seconds: f64,
+) -> Result<Option<sim::run::Run>, CliError> {
     let (Verdict::Implementable, Some(strategy)) = (&outcome.verdict, &outcome.strategy) else {
         return Ok(None);
     };
@@ -200,12 +326,27 @@ fn simulate_run(mission: &Mission, outcome: &Outcome<Funnel>, robot: &funnels::U
     let (_, layout) = propositions(&outcome.spec, abs).map_err(CliError::Internal)?;
     let controllers = controller_for(outcome, robot);
     // Where a continuous state is, in abstraction region ids.
-    let to_abs: Vec<Option<RegionId>> = mission.map.regions().iter().map(|r| abs.region_id(&r.name)).collect();
-    let region_at = |x: &[f64]| mission.map.region_containing([x[0], x[1]]).and_then(|m| to_abs[m]);
+    let to_abs: Vec<Option<RegionId>> = mission
+        .map
+        .regions()
+        .iter()
+        .map(|r| abs.region_id(&r.name))
+        .collect();
+    let region_at = |x: &[f64]| {
+        mission
+            .map
+            .region_containing([x[0], x[1]])
+            .and_then(|m| to_abs[m])
+    };
     let controller = |t: &UsedTransition| -> Option<&dyn AtomicController> {
         controllers
             .get(t)
-            .or_else(|| controllers.iter().find(|(k, _)| k.region == t.region && k.action == t.action).map(|(_, c)| c))
+            .or_else(|| {
+                controllers
+                    .iter()
+                    .find(|(k, _)| k.region == t.region && k.action == t.action)
+                    .map(|(_, c)| c)
+            })
             .map(|c| c as &dyn AtomicController)
     };
     // Start in the inlet of an initial transition's funnel.
@@ -213,12 +354,22 @@ fn simulate_run(mission: &Mission, outcome: &Outcome<Funnel>, robot: &funnels::U
         return Ok(None);
     };
     let x0 = first.trajectory.states[0].clone();
-    let setup = Setup { spec: &outcome.spec, strategy, layout, region_at: &region_at, controller: &controller };
+    let setup = Setup {
+        spec: &outcome.spec,
+        strategy,
+        layout,
+        region_at: &region_at,
+        controller: &controller,
+    };
     let dt = first.trajectory.dt;
-    Ok(Some(simulate(&setup, x0, Environment::Random { seed: 1, mean_interval: 20.0 }, seconds, dt, 5)))
+    Ok(Some(simulate(&setup, x0, env, seconds, dt, 5)))
 }
 
-fn write_pictures(mission: &Mission, outcome: &Outcome<Funnel>, out: &Path, run: Option<&sim::run::Run>) -> Result<(), CliError> {
+fn write_pictures(
+    mission: &Mission,
+    outcome: &Outcome<Funnel>,
+    out: &Path,
+) -> Result<(), CliError> {
     let map = &mission.map;
     let mut canvas = Canvas::new(map, 800.0);
     canvas.map(map);
@@ -235,7 +386,9 @@ fn write_pictures(mission: &Mission, outcome: &Outcome<Funnel>, out: &Path, run:
         }
     }
     for (t, f) in &outcome.controllers {
-        let adapted = abs.conditioned_invariant(t.pred, t.region, t.action).is_some();
+        let adapted = abs
+            .conditioned_invariant(t.pred, t.region, t.action)
+            .is_some();
         let colour = if adapted { "#d62728" } else { "#2171b5" };
         let step = (f.trajectory.len() / 12).max(1);
         for i in (0..=f.trajectory.len()).step_by(step) {
@@ -246,38 +399,61 @@ fn write_pictures(mission: &Mission, outcome: &Outcome<Funnel>, out: &Path, run:
         let path: Vec<[f64; 2]> = f.trajectory.states.iter().map(|s| [s[0], s[1]]).collect();
         canvas.polyline(&path, &Style::stroke(colour, 1.2));
     }
-    canvas.caption(0, &format!("{} funnels; adapted invariants shaded", outcome.controllers.len()));
+    canvas.caption(
+        0,
+        &format!(
+            "{} funnels; adapted invariants shaded",
+            outcome.controllers.len()
+        ),
+    );
     write_atomic(&out.join("funnels.svg"), canvas.finish().as_bytes())?;
-    // run.svg: the simulated execution, red while some sensor is true (the paper's Fig. 6).
-    if let Some(run) = run {
-        let mut canvas = Canvas::new(map, 800.0);
-        canvas.map(map);
-        let mut segment: Vec<[f64; 2]> = Vec::new();
-        let mut alarmed = false;
-        for s in &run.samples {
-            let now = s.sensors.iter().any(|&b| b);
-            if now != alarmed && !segment.is_empty() {
-                let colour = if alarmed { "#d62728" } else { "#08519c" };
-                segment.push([s.x[0], s.x[1]]);
-                canvas.polyline(&segment, &Style::stroke(colour, 2.0));
-                segment = vec![[s.x[0], s.x[1]]];
-            }
-            alarmed = now;
-            segment.push([s.x[0], s.x[1]]);
-        }
-        if segment.len() > 1 {
-            canvas.polyline(&segment, &Style::stroke(if alarmed { "#d62728" } else { "#08519c" }, 2.0));
-        }
-        if let Some(s) = run.samples.first() {
-            canvas.dot([s.x[0], s.x[1]], 4.0, "#000");
-        }
-        canvas.caption(0, &format!("simulated {:.0} s; red: a sensor is true; {} monitor violations", run.samples.last().map_or(0.0, |s| s.t), run.violations.len()));
-        write_atomic(&out.join("run.svg"), canvas.finish().as_bytes())?;
-    }
     Ok(())
 }
 
-fn report_json(outcome: &Outcome<Funnel>, implementer: &FunnelImplementer<'_>, run: Option<&sim::run::Run>, total: f64) -> serde_json::Value {
+/// run.svg: the simulated execution, red while some sensor is true (the paper's Fig. 6).
+pub fn run_svg(mission: &Mission, run: &sim::run::Run) -> String {
+    let map = &mission.map;
+    let mut canvas = Canvas::new(map, 800.0);
+    canvas.map(map);
+    let mut segment: Vec<[f64; 2]> = Vec::new();
+    let mut alarmed = false;
+    for s in &run.samples {
+        let now = s.sensors.iter().any(|&b| b);
+        if now != alarmed && !segment.is_empty() {
+            let colour = if alarmed { "#d62728" } else { "#08519c" };
+            segment.push([s.x[0], s.x[1]]);
+            canvas.polyline(&segment, &Style::stroke(colour, 2.0));
+            segment = vec![[s.x[0], s.x[1]]];
+        }
+        alarmed = now;
+        segment.push([s.x[0], s.x[1]]);
+    }
+    if segment.len() > 1 {
+        canvas.polyline(
+            &segment,
+            &Style::stroke(if alarmed { "#d62728" } else { "#08519c" }, 2.0),
+        );
+    }
+    if let Some(s) = run.samples.first() {
+        canvas.dot([s.x[0], s.x[1]], 4.0, "#000");
+    }
+    canvas.caption(
+        0,
+        &format!(
+            "simulated {:.0} s; red: a sensor is true; {} monitor violations",
+            run.samples.last().map_or(0.0, |s| s.t),
+            run.violations.len()
+        ),
+    );
+    canvas.finish()
+}
+
+fn report_json(
+    outcome: &Outcome<Funnel>,
+    implementer: &FunnelImplementer<'_>,
+    run: Option<&sim::run::Run>,
+    total: f64,
+) -> serde_json::Value {
     let abs = &outcome.abstraction;
     let name = |r: RegionId| abs.name(r).to_string();
     let triple = |t: &UsedTransition| json!({ "pred": t.pred.map(name), "region": name(t.region), "action": name(t.action) });
@@ -319,17 +495,35 @@ fn report_json(outcome: &Outcome<Funnel>, implementer: &FunnelImplementer<'_>, r
     })
 }
 
-fn print_summary(mission: &Mission, outcome: &Outcome<Funnel>, run: Option<&sim::run::Run>, out: &Path) {
+fn print_summary(
+    mission: &Mission,
+    outcome: &Outcome<Funnel>,
+    run: Option<&sim::run::Run>,
+    out: &Path,
+) {
     println!("mission {}: {:?}", mission.name, outcome.verdict);
     println!("realizability calls: {}", outcome.realizability_calls);
     println!("\n  memory propositions | synthesis time (s)");
     for it in &outcome.iterations {
-        println!("  {:>19} | {:.3}", it.memory_propositions, it.synthesis_time.as_secs_f64());
+        println!(
+            "  {:>19} | {:.3}",
+            it.memory_propositions,
+            it.synthesis_time.as_secs_f64()
+        );
     }
     let escapes: usize = outcome.controllers.values().map(|f| f.mc.escapes).sum();
-    println!("\nfunnels: {} verified, {} Monte Carlo escapes", outcome.controllers.len(), escapes);
+    println!(
+        "\nfunnels: {} verified, {} Monte Carlo escapes",
+        outcome.controllers.len(),
+        escapes
+    );
     if let Some(r) = run {
-        println!("simulation: {:.0} s, {} regions visited, {} monitor violations", r.samples.last().map_or(0.0, |s| s.t), r.visits.len(), r.violations.len());
+        println!(
+            "simulation: {:.0} s, {} regions visited, {} monitor violations",
+            r.samples.last().map_or(0.0, |s| s.t),
+            r.visits.len(),
+            r.violations.len()
+        );
     }
     println!(
         "time: {:.1} s total ({:.1} s synthesis, {:.1} s funnels)",
