@@ -152,8 +152,46 @@ pub fn run<I: Implementer>(
         let strategy = solver.strategy(&spec)?;
         it.synthesis_time = t0.elapsed();
         synthesis_time += it.synthesis_time;
-        let finish =
-            |verdict, strategy, controllers, iterations, abstraction, spec, funnel_time| Outcome {
+        let mut controllers = BTreeMap::new();
+        let verdict = match &strategy {
+            None => Some(Verdict::Unrealizable),
+            Some(strategy) => {
+                it.strategy_states = strategy.nodes.len();
+                let used = used_transitions(strategy, &*props.region_of, &*props.action_of)?;
+                it.transitions = used.len();
+                let t1 = Instant::now();
+                for t in &used {
+                    let key = (*t, invariant_of(&abstraction, t));
+                    if let Some(c) = library.get(&key) {
+                        it.funnels_reused += 1;
+                        controllers.insert(*t, c.clone());
+                        continue;
+                    }
+                    match implementer.implement(t, &key.1) {
+                        Ok(c) => {
+                            it.funnels_computed += 1;
+                            controllers.insert(*t, c.clone());
+                            library.insert(key, c);
+                        }
+                        Err(_) => it.p_fail.push(*t),
+                    }
+                }
+                if it.p_fail.is_empty() {
+                    funnel_time += t1.elapsed();
+                    Some(Verdict::Implementable)
+                } else {
+                    adapt(&mut abstraction, implementer, &mut library, &mut it)?;
+                    funnel_time += t1.elapsed();
+                    let stuck = it.adaptations.is_empty()
+                        || iterations.len() + 1 >= settings.max_iterations;
+                    stuck.then_some(Verdict::Stuck)
+                }
+            }
+        };
+        on_iteration(iterations.len(), &it);
+        iterations.push(it);
+        if let Some(verdict) = verdict {
+            return Ok(Outcome {
                 verdict,
                 abstraction,
                 spec,
@@ -163,107 +201,54 @@ pub fn run<I: Implementer>(
                 realizability_calls: calls,
                 synthesis_time,
                 funnel_time,
-            };
-        let Some(strategy) = strategy else {
-            on_iteration(iterations.len(), &it);
-            iterations.push(it);
-            return Ok(finish(
-                Verdict::Unrealizable,
-                None,
-                BTreeMap::new(),
-                iterations,
-                abstraction,
-                spec,
-                funnel_time,
-            ));
-        };
-        it.strategy_states = strategy.nodes.len();
-        let used = used_transitions(&strategy, &*props.region_of, &*props.action_of)?;
-        it.transitions = used.len();
-        let t1 = Instant::now();
-        let mut controllers = BTreeMap::new();
-        for t in &used {
-            let allowed: Vec<RegionId> = abstraction
-                .effective_invariant(t.pred, t.region, t.action)
-                .map(|s| s.iter().copied().collect())
-                .unwrap_or_else(|| vec![t.region, t.action]);
-            let key = (*t, allowed);
-            if let Some(c) = library.get(&key) {
-                it.funnels_reused += 1;
-                controllers.insert(*t, c.clone());
-                continue;
-            }
-            match implementer.implement(t, &key.1) {
-                Ok(c) => {
-                    it.funnels_computed += 1;
-                    controllers.insert(*t, c.clone());
-                    library.insert(key, c);
-                }
-                Err(_) => it.p_fail.push(*t),
-            }
-        }
-        funnel_time += t1.elapsed();
-        if it.p_fail.is_empty() {
-            on_iteration(iterations.len(), &it);
-            iterations.push(it);
-            return Ok(finish(
-                Verdict::Implementable,
-                Some(strategy),
-                controllers,
-                iterations,
-                abstraction,
-                spec,
-                funnel_time,
-            ));
-        }
-        // Lines 6–14: adapt each failed transition whose conditioned invariant is undefined.
-        let t2 = Instant::now();
-        for t in it.p_fail.clone() {
-            let undefined = abstraction
-                .conditioned_invariant(t.pred, t.region, t.action)
-                .is_none()
-                && !abstraction
-                    .removed_transitions()
-                    .any(|r| r == (t.pred, t.region, t.action));
-            if !undefined {
-                continue;
-            }
-            let adaptation = match implementer.minimal(&t) {
-                Some((controller, touched)) => {
-                    let mut allowed = touched.clone();
-                    allowed.sort_unstable();
-                    allowed.dedup();
-                    let a = abstraction
-                        .relax_invariant(t.pred, t.region, t.action, allowed.iter().copied())
-                        .map_err(|e| PlanError::Adapt(e.to_string()))?;
-                    let now: Vec<RegionId> = abstraction
-                        .effective_invariant(t.pred, t.region, t.action)
-                        .map(|s| s.iter().copied().collect())
-                        .unwrap_or_default();
-                    // The minimal funnel is verified inside the relaxed invariant: keep it.
-                    library.insert((t, now), controller);
-                    a
-                }
-                None => abstraction
-                    .remove_transition(t.pred, t.region, t.action)
-                    .map_err(|e| PlanError::Adapt(e.to_string()))?,
-            };
-            it.adaptations.push(adaptation);
-        }
-        funnel_time += t2.elapsed();
-        let stuck = it.adaptations.is_empty() || iterations.len() + 1 >= settings.max_iterations;
-        on_iteration(iterations.len(), &it);
-        iterations.push(it);
-        if stuck {
-            return Ok(finish(
-                Verdict::Stuck,
-                Some(strategy),
-                controllers,
-                iterations,
-                abstraction,
-                spec,
-                funnel_time,
-            ));
+            });
         }
     }
+}
+
+/// The invariant in force for `t` (Π̂_inv if conditioned, else Π_inv), as sorted region ids.
+fn invariant_of(abstraction: &ControlledAbstraction, t: &UsedTransition) -> Vec<RegionId> {
+    abstraction
+        .effective_invariant(t.pred, t.region, t.action)
+        .map(|s| s.iter().copied().collect())
+        .unwrap_or_else(|| vec![t.region, t.action])
+}
+
+/// Lines 6–14 of Algorithm 1: adapts each failed transition whose conditioned invariant is
+/// still undefined — problem (5) feasible: relax by (6), (7); infeasible: remove by (8).
+fn adapt<I: Implementer>(
+    abstraction: &mut ControlledAbstraction,
+    implementer: &mut I,
+    library: &mut BTreeMap<(UsedTransition, Vec<RegionId>), I::Controller>,
+    it: &mut Iteration,
+) -> Result<(), PlanError> {
+    for t in it.p_fail.clone() {
+        let undefined = abstraction
+            .conditioned_invariant(t.pred, t.region, t.action)
+            .is_none()
+            && !abstraction
+                .removed_transitions()
+                .any(|r| r == (t.pred, t.region, t.action));
+        if !undefined {
+            continue;
+        }
+        let adaptation = match implementer.minimal(&t) {
+            Some((controller, touched)) => {
+                let mut allowed = touched.clone();
+                allowed.sort_unstable();
+                allowed.dedup();
+                let a = abstraction
+                    .relax_invariant(t.pred, t.region, t.action, allowed.iter().copied())
+                    .map_err(|e| PlanError::Adapt(e.to_string()))?;
+                // The minimal funnel is verified inside the relaxed invariant: keep it.
+                library.insert((t, invariant_of(abstraction, &t)), controller);
+                a
+            }
+            None => abstraction
+                .remove_transition(t.pred, t.region, t.action)
+                .map_err(|e| PlanError::Adapt(e.to_string()))?,
+        };
+        it.adaptations.push(adaptation);
+    }
+    Ok(())
 }

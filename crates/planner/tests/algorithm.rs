@@ -79,22 +79,27 @@ fn setup() -> (
     (abs, encode)
 }
 
-#[test]
-fn failed_self_loop_is_adapted_and_the_result_is_implementable() {
+/// Algorithm 1 on the Fig. 1 abstraction with the table of controllers.
+fn run_table(infeasible: bool) -> planner::algorithm::Outcome<Vec<RegionId>> {
     let (abs, encode) = setup();
     let mut table = Table {
         small: vec![1, 2],
-        infeasible: false,
+        infeasible,
         built: Vec::new(),
     };
-    let outcome = run(
+    run(
         abs,
         &encode,
         &mut table,
         &Settings::default(),
         &mut |_, _| {},
     )
-    .unwrap();
+    .unwrap()
+}
+
+#[test]
+fn failed_self_loop_is_adapted_and_the_result_is_implementable() {
+    let outcome = run_table(false);
     assert_eq!(outcome.verdict, Verdict::Implementable);
     assert!(
         outcome.realizability_calls >= 2,
@@ -124,20 +129,7 @@ fn failed_self_loop_is_adapted_and_the_result_is_implementable() {
 }
 #[test]
 fn infeasible_self_loop_removes_the_transition() {
-    let (abs, encode) = setup();
-    let mut table = Table {
-        small: vec![1, 2],
-        infeasible: true,
-        built: Vec::new(),
-    };
-    let outcome = run(
-        abs,
-        &encode,
-        &mut table,
-        &Settings::default(),
-        &mut |_, _| {},
-    )
-    .unwrap();
+    let outcome = run_table(true);
     let first = &outcome.iterations[0];
     assert!(first
         .adaptations
