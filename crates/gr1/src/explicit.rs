@@ -776,14 +776,9 @@ mod tests {
         spec
     }
 
-    proptest::proptest! {
-        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(96))]
-
-        /// The explicit solver and the checker agree: whenever the fixpoint says realizable,
-        /// the strategy built from its layers passes the independent checker, and removing
-        /// one move from it makes the checker fail.
-        #[test]
-        fn extracted_strategies_pass_the_checker(
+    proptest::prop_compose! {
+        /// A random spec with 1–3 inputs and outputs and a few clauses per section.
+        fn arb_spec()(
             inputs in 1..4usize,
             outputs in 1..4usize,
             env_init in proptest::collection::vec(expr(), 0..2),
@@ -792,12 +787,21 @@ mod tests {
             sys_trans in proptest::collection::vec(expr(), 0..3),
             env_live in proptest::collection::vec(expr(), 0..3),
             sys_live in proptest::collection::vec(expr(), 0..3),
+        ) -> Spec {
+            random_spec(inputs, outputs, &[env_init, sys_init, env_trans, sys_trans, env_live, sys_live])
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(96))]
+
+        /// The explicit solver and the checker agree: whenever the fixpoint says realizable,
+        /// the strategy built from its layers passes the independent checker, and removing
+        /// one move from it makes the checker fail.
+        #[test]
+        fn extracted_strategies_pass_the_checker(
+            spec in arb_spec(),
         ) {
-            let spec = random_spec(
-                inputs,
-                outputs,
-                &[env_init, sys_init, env_trans, sys_trans, env_live, sys_live],
-            );
             let win = winning_states(&spec).unwrap();
             let lost = losing_states(&spec).unwrap();
             proptest::prop_assert!(win.iter().zip(&lost).all(|(w, l)| w != l), "the dual fixpoint is not the complement");
@@ -833,21 +837,9 @@ mod tests {
         /// verdict under both semantics, and its strategies pass the independent checker.
         #[test]
         fn symbolic_engine_agrees_with_brute_force(
-            inputs in 1..4usize,
-            outputs in 1..4usize,
-            env_init in proptest::collection::vec(expr(), 0..2),
-            sys_init in proptest::collection::vec(expr(), 0..2),
-            env_trans in proptest::collection::vec(expr(), 0..3),
-            sys_trans in proptest::collection::vec(expr(), 0..3),
-            env_live in proptest::collection::vec(expr(), 0..3),
-            sys_live in proptest::collection::vec(expr(), 0..3),
+            spec in arb_spec(),
         ) {
             use crate::symbolic::{Options, Solver};
-            let spec = random_spec(
-                inputs,
-                outputs,
-                &[env_init, sys_init, env_trans, sys_trans, env_live, sys_live],
-            );
             let win = winning_states(&spec).unwrap();
             let order = spec.state_order();
             for semantics in [InitSemantics::Default, InitSemantics::Robotics] {
