@@ -50,6 +50,12 @@ pub struct Settings {
     pub max_angle: f64,
     /// Seed of the Monte Carlo sampler.
     pub seed: u64,
+    /// Turn rate fraction of the tightest nominal paths, tried when `turn_fraction` gives no
+    /// path (≤ 1: the rest of ω_max is left to the feedback).
+    pub tight_turn_fraction: f64,
+    /// Level of the outlet {x̃ᵀQ_f x̃ ≤ ρ(T)} (S(T) = Q_f): ρ(T) ≤ this, so that outlets are
+    /// small goal sets that successor inlets can contain (sequential composition).
+    pub outlet_level: f64,
 }
 
 impl Default for Settings {
@@ -70,6 +76,8 @@ impl Default for Settings {
             rho_tol: 0.03,
             max_angle: 1.0,
             seed: 1,
+            tight_turn_fraction: 0.9,
+            outlet_level: 0.01,
         }
     }
 }
@@ -137,6 +145,12 @@ pub struct Funnel {
     pub target: RegionIdx,
     /// The allowed regions the funnel was verified in.
     pub allowed: Vec<RegionIdx>,
+    /// The set the inlet was verified to contain: the predecessor's outlet
+    /// ([`Start::Outlet`]), or for [`Start::Region`] a small ellipsoid {x̃ᵀQ_f x̃ ≤
+    /// outlet_level} about the start pose (where executions start, and the goal of funnels
+    /// that must compose into this one).
+    #[serde(default)]
+    pub inlet_contract: Option<Ellipsoid>,
 }
 
 impl Funnel {
@@ -349,8 +363,11 @@ impl<'a> FunnelBuilder<'a> {
     }
 
     fn plan_options(&self) -> PlanOptions {
+        let tf = self.settings.turn_fraction;
+        let tight = self.settings.tight_turn_fraction.clamp(tf, 1.0);
         PlanOptions {
-            radius: self.robot.v / (self.settings.turn_fraction * self.robot.omega_max),
+            radius: self.robot.v / (tf * self.robot.omega_max),
+            tight_radius: self.robot.v / (tight * self.robot.omega_max),
             clearance: self.settings.clearance,
             end_clearance: self.settings.end_clearance,
             check_dt: 0.05,
@@ -382,16 +399,40 @@ impl<'a> FunnelBuilder<'a> {
     /// added), with ρ(t) as large as can be certified, the outlet inside the target, every
     /// slice inside the allowed regions minus obstacles, and (for [`Start::Outlet`]) the inlet
     /// containing the predecessor's outlet. Checked by Monte Carlo before it is returned.
+    /// Same as [`FunnelBuilder::build_to`] without a goal.
     pub fn build(
         &self,
         start: &Start,
         target: RegionIdx,
         allowed: &RegionSet,
     ) -> Result<Funnel, FunnelFailure> {
-        let t0 = Instant::now();
-        let mut allowed = allowed.clone();
-        allowed.insert(target);
-        self.check_regions(allowed.iter().chain([target]))?;
+        self.build_to(start, None, target, allowed)
+    }
+
+    /// The start contract of a candidate: the predecessor's outlet, or a small ellipsoid
+    /// {x̃ᵀQ_f x̃ ≤ outlet_level} about the candidate's start pose.
+    fn start_contract(&self, start: &Start, pose: [f64; 3]) -> Ellipsoid {
+        match start {
+            Start::Outlet(e) => e.clone(),
+            Start::Region(_) => Ellipsoid {
+                center: pose.to_vec(),
+                s: self.weights().2,
+                rho: self.settings.outlet_level,
+                angles: vec![2],
+            },
+        }
+    }
+
+    /// Candidates from `start` into `target` inside `allowed`: to the fixed pose of `goal`
+    /// when given; self-loops (start in `target`) return to their own start pose; otherwise
+    /// Dubins paths to sampled poses of the target.
+    fn candidates_for(
+        &self,
+        start: &Start,
+        goal: Option<&Ellipsoid>,
+        target: RegionIdx,
+        allowed: &RegionSet,
+    ) -> Result<Vec<Candidate>, FunnelFailure> {
         let opt = self.plan_options();
         let (starts, self_loop) = match start {
             Start::Region(r) => {
@@ -404,30 +445,74 @@ impl<'a> FunnelBuilder<'a> {
                 (vec![[c[0], c[1], c[2]]], r == Some(target))
             }
         };
-        let cands = plan::candidates(
-            self.map,
-            &self.robot,
-            &starts,
-            target,
-            &allowed,
-            self_loop,
-            &opt,
-        );
+        let mut cands = match (goal, self_loop) {
+            (Some(g), _) => {
+                let gp = [g.center[0], g.center[1], g.center[2]];
+                plan::candidates_to(self.map, &self.robot, &starts, gp, target, allowed, &opt)
+            }
+            (None, true) => starts
+                .iter()
+                .flat_map(|&s| {
+                    plan::candidates_to(self.map, &self.robot, &[s], s, target, allowed, &opt)
+                })
+                .collect(),
+            (None, false) => {
+                plan::candidates(self.map, &self.robot, &starts, target, allowed, false, &opt)
+            }
+        };
+        cands.sort_by(|a, b| b.score.total_cmp(&a.score));
         if cands.is_empty() {
             return Err(FunnelFailure::NoTrajectory {
                 target,
                 reason: format!(
-                    "no Dubins path of radius {:.2} m with clearance {:.2} m (self-loop: {self_loop})",
-                    opt.radius, opt.clearance
+                    "no Dubins path of radius {:.2}..{:.2} m with clearance {:.2} m (self-loop: {self_loop}, fixed end pose: {})",
+                    opt.radius,
+                    opt.tight_radius,
+                    opt.clearance,
+                    goal.is_some()
                 ),
             });
         }
+        Ok(cands)
+    }
+
+    /// The funnel for a transition into `target` staying in `allowed` (the target is added),
+    /// with ρ(t) as large as can be certified backward from a small outlet: S(T) = Q_f and
+    /// ρ(T) ≤ `outlet_level`, the outlet inside the target and, when `goal` is given, inside
+    /// `goal` (the nominal path then ends at the goal's center: funnels that must compose into
+    /// the same successors share their outlets). Every slice lies inside the allowed regions
+    /// minus obstacles; the inlet contains the start contract (the predecessor's outlet, or a
+    /// small ellipsoid about the start pose, see [`Funnel::inlet_contract`]); a self-loop
+    /// returns to its start pose, so its outlet is inside its own inlet. Checked by Monte
+    /// Carlo before it is returned.
+    pub fn build_to(
+        &self,
+        start: &Start,
+        goal: Option<&Ellipsoid>,
+        target: RegionIdx,
+        allowed: &RegionSet,
+    ) -> Result<Funnel, FunnelFailure> {
+        let t0 = Instant::now();
+        let mut allowed = allowed.clone();
+        allowed.insert(target);
+        self.check_regions(allowed.iter().chain([target]))?;
+        let cands = self.candidates_for(start, goal, target, &allowed)?;
         let mut reason = String::new();
         let mut attempts = 0;
         let mut sdps = SdpStats::default();
         for c in cands.iter().take(self.settings.max_attempts) {
             attempts += 1;
-            match self.verify_max(c, start, target, &allowed, &mut sdps) {
+            let contract = self.start_contract(start, c.start);
+            // A self-loop from a region start returns into its own start contract.
+            let own;
+            let goal = match (goal, start) {
+                (None, Start::Region(r)) if *r == target => {
+                    own = contract.clone();
+                    Some(&own)
+                }
+                (g, _) => g,
+            };
+            match self.verify_max(c, &contract, goal, target, &allowed, &mut sdps) {
                 Ok(mut b) => {
                     b.funnel.sdp_count = sdps.count;
                     b.funnel.sdp_time = sdps.time;
@@ -435,6 +520,7 @@ impl<'a> FunnelBuilder<'a> {
                         return Err(FunnelFailure::MonteCarlo(b.funnel.mc));
                     }
                     b.funnel.build_time = t0.elapsed().as_secs_f64();
+                    b.funnel.inlet_contract = Some(contract);
                     return Ok(b.funnel);
                 }
                 Err(e) => reason = e,
@@ -445,6 +531,35 @@ impl<'a> FunnelBuilder<'a> {
             attempts,
             reason,
         })
+    }
+
+    /// The largest ρ with {(x ⊖ c)ᵀS(x ⊖ c) ≤ ρ} ⊆ `outer` (0 when even tiny levels are not).
+    fn fit_level(center: &[f64], s: &DMatrix<f64>, outer: &Ellipsoid) -> f64 {
+        let mk = |rho: f64| Ellipsoid {
+            center: center.to_vec(),
+            s: s.clone(),
+            rho,
+            angles: vec![2],
+        };
+        let (mut lo, mut hi) = (1e-12, 1e4);
+        if !outer.contains_ellipsoid(&mk(lo)) {
+            return 0.0;
+        }
+        if outer.contains_ellipsoid(&mk(hi)) {
+            return hi;
+        }
+        for _ in 0..50 {
+            let mid = (lo * hi).sqrt();
+            if outer.contains_ellipsoid(&mk(mid)) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+            if hi / lo < 1.0 + 1e-4 {
+                break;
+            }
+        }
+        lo
     }
 
     /// Largest certifiable ρ at grid point i with the slice's xy-projection inside `set`
@@ -520,7 +635,8 @@ impl<'a> FunnelBuilder<'a> {
     fn verify_max(
         &self,
         c: &Candidate,
-        start: &Start,
+        contract: &Ellipsoid,
+        goal: Option<&Ellipsoid>,
         target: RegionIdx,
         allowed: &RegionSet,
         sdps: &mut SdpStats,
@@ -539,22 +655,25 @@ impl<'a> FunnelBuilder<'a> {
             stats: SdpStats::default(),
         };
         let (caps, end) = self.caps(&cert, &set, &tset);
+        let n = traj.len();
+        let mut end = end.min(self.settings.outlet_level);
+        if let Some(g) = goal {
+            end = end.min(Self::fit_level(&traj.states[n], &lqr.s[n], g));
+        }
         if end <= 0.0 {
-            return Err("the outlet does not fit in the target".into());
+            return Err("the outlet does not fit in the target (or the goal)".into());
         }
         let knots = self.knots_of(&traj);
         let res = certify_backward(&mut cert, &knots, &caps, end, self.settings.rho_tol);
         sdps.count += cert.stats.count;
         sdps.time += cert.stats.time;
         let rho = res.map_err(|e| format!("knot {} (t = {:.2} s): {}", e.knot, e.t, e.reason))?;
-        if let Start::Outlet(prev) = start {
-            let need = Ellipsoid::required_level(&traj.states[0], &lqr.s[0], &[2], prev);
-            if need > rho[0] {
-                return Err(format!(
-                    "not composable: the inlet needs ρ(0) ≥ {need:.4}, certified {:.4}",
-                    rho[0]
-                ));
-            }
+        let need = Ellipsoid::required_level(&traj.states[0], &lqr.s[0], &[2], contract);
+        if need > rho[0] {
+            return Err(format!(
+                "not composable: the inlet needs ρ(0) ≥ {need:.4}, certified {:.4}",
+                rho[0]
+            ));
         }
         let funnel = self.assemble(traj, lqr, &knots, &rho, target, allowed, &set, &tset);
         Ok(Built { funnel })
@@ -605,6 +724,7 @@ impl<'a> FunnelBuilder<'a> {
             mc,
             target,
             allowed: allowed.iter().collect(),
+            inlet_contract: None,
         }
     }
 
@@ -619,27 +739,30 @@ impl<'a> FunnelBuilder<'a> {
         outlet: &Ellipsoid,
         target: RegionIdx,
     ) -> Result<MinimalFunnel, FunnelFailure> {
+        self.minimal_funnel_to(outlet, None, target)
+    }
+
+    /// Problem (5) with a fixed goal: as [`FunnelBuilder::minimal_funnel`], and the nominal path
+    /// ends at `goal`'s center with the outlet inside `goal` (a self-loop without a goal
+    /// returns into `outlet` itself, so it can be repeated).
+    pub fn minimal_funnel_to(
+        &self,
+        outlet: &Ellipsoid,
+        goal: Option<&Ellipsoid>,
+        target: RegionIdx,
+    ) -> Result<MinimalFunnel, FunnelFailure> {
         let t0 = Instant::now();
         self.check_regions([target])?;
         let all = self.map.all_regions();
-        let opt = self.plan_options();
         let c = &outlet.center;
         let self_loop = self.map.region_containing([c[0], c[1]]) == Some(target);
-        let cands = plan::candidates(
-            self.map,
-            &self.robot,
-            &[[c[0], c[1], c[2]]],
-            target,
-            &all,
-            self_loop,
-            &opt,
-        );
-        if cands.is_empty() {
-            return Err(FunnelFailure::NoTrajectory {
-                target,
-                reason: "no Dubins path inside the free workspace".into(),
-            });
-        }
+        let goal = match goal {
+            Some(g) => Some(g),
+            None if self_loop => Some(outlet),
+            None => None,
+        };
+        let start = Start::Outlet(outlet.clone());
+        let cands = self.candidates_for(&start, goal, target, &all)?;
         let (q, r, qf) = self.weights();
         let set = self.map.free_space();
         let tset = self.map.allowed(&RegionSet::from_indices([target]));
@@ -660,7 +783,11 @@ impl<'a> FunnelBuilder<'a> {
                 stats: SdpStats::default(),
             };
             let rho0 = Ellipsoid::required_level(&traj.states[0], &lqr.s[0], &[2], outlet);
-            let (caps, end) = self.caps(&cert, &set, &tset);
+            let (caps, mut end) = self.caps(&cert, &set, &tset);
+            if let Some(g) = goal {
+                let n = traj.len();
+                end = end.min(Self::fit_level(&traj.states[n], &lqr.s[n], g));
+            }
             if rho0 > caps[0] {
                 reason = format!("the outlet needs ρ(0) = {rho0:.4} > room {:.4}", caps[0]);
                 continue;
@@ -699,7 +826,8 @@ impl<'a> FunnelBuilder<'a> {
                 reason = "the outlet does not fit in the target".into();
                 continue;
             }
-            let f = self.assemble(traj, lqr, &knots, &rho, target, &all, &set, &tset);
+            let mut f = self.assemble(traj, lqr, &knots, &rho, target, &all, &set, &tset);
+            f.inlet_contract = Some(outlet.clone());
             let vol = f.volume_sum();
             if best.as_ref().is_none_or(|b| vol < b.0) {
                 best = Some((vol, f));

@@ -4,7 +4,7 @@
 
 use crate::dynamics::{wrap_angle, Unicycle};
 use crate::trajectory::Trajectory;
-use dubins_paths::{DubinsPath, PosRot, SegmentType};
+use dubins_paths::{DubinsPath, PathType, PosRot, SegmentType};
 use std::f64::consts::PI;
 use workspace::{AllowedSet, Map, RegionSet};
 
@@ -103,14 +103,7 @@ impl Candidate {
     }
 }
 
-/// Dubins path pieces (duration, ω) from `a` to `b` with turning radius `radius`.
-pub fn dubins(a: [f64; 3], b: [f64; 3], radius: f64, v: f64) -> Option<Vec<(f64, f64)>> {
-    let p = DubinsPath::shortest_from(
-        PosRot::from_floats(a[0], a[1], a[2]),
-        PosRot::from_floats(b[0], b[1], b[2]),
-        radius,
-    )
-    .ok()?;
+fn pieces(p: &DubinsPath, radius: f64, v: f64) -> Vec<(f64, f64)> {
     let types = p.path_type.to_segment_types();
     let mut out = Vec::new();
     for (i, t) in types.iter().enumerate() {
@@ -125,7 +118,36 @@ pub fn dubins(a: [f64; 3], b: [f64; 3], radius: f64, v: f64) -> Option<Vec<(f64,
         };
         out.push((len / v, w));
     }
-    Some(out)
+    out
+}
+
+/// Dubins path pieces (duration, ω) from `a` to `b` with turning radius `radius`.
+pub fn dubins(a: [f64; 3], b: [f64; 3], radius: f64, v: f64) -> Option<Vec<(f64, f64)>> {
+    let p = DubinsPath::shortest_from(
+        PosRot::from_floats(a[0], a[1], a[2]),
+        PosRot::from_floats(b[0], b[1], b[2]),
+        radius,
+    )
+    .ok()?;
+    Some(pieces(&p, radius, v))
+}
+
+/// Every Dubins word (LSL, LSR, RSL, RSR, RLR, LRL) that joins `a` to `b`, as pieces.
+pub fn dubins_all(a: [f64; 3], b: [f64; 3], radius: f64, v: f64) -> Vec<Vec<(f64, f64)>> {
+    PathType::ALL
+        .iter()
+        .filter_map(|&t| {
+            DubinsPath::new(
+                PosRot::from_floats(a[0], a[1], a[2]),
+                PosRot::from_floats(b[0], b[1], b[2]),
+                radius,
+                t,
+            )
+            .ok()
+        })
+        .map(|p| pieces(&p, radius, v))
+        .filter(|p| !p.is_empty())
+        .collect()
 }
 
 /// Options of the trajectory search.
@@ -133,6 +155,8 @@ pub fn dubins(a: [f64; 3], b: [f64; 3], radius: f64, v: f64) -> Option<Vec<(f64,
 pub struct PlanOptions {
     /// Turning radius of the nominal paths (m), > v/ω_max to leave turn rate for feedback.
     pub radius: f64,
+    /// A tighter turning radius tried after `radius` (m), ≥ v/ω_max (equal to `radius`: none).
+    pub tight_radius: f64,
     /// Clearance required along the path (m).
     pub clearance: f64,
     /// Clearance required at the end point inside the target (m).
@@ -184,7 +208,8 @@ fn check_path(
 
 /// Candidate nominal paths from the given start poses into region `target`, inside `allowed`,
 /// best first. When `target` is the start region (`self_loop`), the paths are closed:
-/// start → waypoint → start.
+/// start → waypoint → start. The turning radius `opt.radius` is tried first, then tighter
+/// ones down to `opt.tight_radius` when it gives nothing.
 pub fn candidates(
     map: &Map,
     robot: &Unicycle,
@@ -193,6 +218,32 @@ pub fn candidates(
     allowed: &RegionSet,
     self_loop: bool,
     opt: &PlanOptions,
+) -> Vec<Candidate> {
+    let mut radii = vec![opt.radius];
+    if opt.tight_radius < opt.radius - 1e-9 {
+        radii.push(0.5 * (opt.radius + opt.tight_radius));
+        radii.push(opt.tight_radius);
+    }
+    for r in radii {
+        let c = candidates_at(map, robot, starts, target, allowed, self_loop, opt, r);
+        if !c.is_empty() {
+            return c;
+        }
+    }
+    Vec::new()
+}
+
+/// Candidates for one turning radius: see [`candidates`].
+#[allow(clippy::too_many_arguments)]
+fn candidates_at(
+    map: &Map,
+    robot: &Unicycle,
+    starts: &[[f64; 3]],
+    target: usize,
+    allowed: &RegionSet,
+    self_loop: bool,
+    opt: &PlanOptions,
+    radius: f64,
 ) -> Vec<Candidate> {
     let set = map.allowed(allowed);
     let tset = map.allowed(&RegionSet::from_indices([target]));
@@ -208,8 +259,8 @@ pub fn candidates(
         for &s in starts {
             let endc = clearance(&tset, [s[0], s[1]]);
             // pure circles
-            for w in [robot.v / opt.radius, -robot.v / opt.radius] {
-                let segs = vec![(2.0 * PI * opt.radius / robot.v, w)];
+            for w in [robot.v / radius, -robot.v / radius] {
+                let segs = vec![(2.0 * PI * radius / robot.v, w)];
                 if let Some((minc, _)) =
                     check_path(robot, &set, s, &segs, opt.clearance, opt.check_dt)
                 {
@@ -218,17 +269,16 @@ pub fn candidates(
                         segments: segs.clone(),
                         min_clearance: minc,
                         end_clearance: endc,
-                        score: score(minc, endc, 2.0 * PI * opt.radius),
+                        score: score(minc, endc, 2.0 * PI * radius),
                     });
                 }
             }
             for wp in &ways {
                 for h in headings(opt.headings) {
                     let w = [wp[0], wp[1], h];
-                    let (Some(a), Some(b)) = (
-                        dubins(s, w, opt.radius, robot.v),
-                        dubins(w, s, opt.radius, robot.v),
-                    ) else {
+                    let (Some(a), Some(b)) =
+                        (dubins(s, w, radius, robot.v), dubins(w, s, radius, robot.v))
+                    else {
                         continue;
                     };
                     let segs: Vec<(f64, f64)> = a.into_iter().chain(b).collect();
@@ -256,7 +306,7 @@ pub fn candidates(
                 }
                 for h in headings(opt.headings) {
                     let gp = [g[0], g[1], h];
-                    let Some(segs) = dubins(s, gp, opt.radius, robot.v) else {
+                    let Some(segs) = dubins(s, gp, radius, robot.v) else {
                         continue;
                     };
                     if let Some((minc, _)) =
@@ -273,6 +323,94 @@ pub fn candidates(
                     }
                 }
             }
+        }
+    }
+    out.sort_by(|a, b| b.score.total_cmp(&a.score));
+    out
+}
+
+/// Candidate nominal paths from the start poses to the fixed end pose `goal` (inside
+/// `target`), inside `allowed`, best first: every Dubins word directly, and the shortest
+/// words through waypoints (deep points of the allowed regions × headings); when a start equals
+/// the goal (a self-loop back to the same pose) also the two full circles. Both turning radii
+/// of `opt` are tried (the tighter one scores lower: less turn rate left for feedback).
+pub fn candidates_to(
+    map: &Map,
+    robot: &Unicycle,
+    starts: &[[f64; 3]],
+    goal: [f64; 3],
+    target: usize,
+    allowed: &RegionSet,
+    opt: &PlanOptions,
+) -> Vec<Candidate> {
+    let set = map.allowed(allowed);
+    let tset = map.allowed(&RegionSet::from_indices([target]));
+    let endc = clearance(&tset, [goal[0], goal[1]]);
+    let mut out = Vec::new();
+    if endc < 0.0 {
+        return out;
+    }
+    let mut radii = vec![opt.radius];
+    if opt.tight_radius < opt.radius - 1e-9 {
+        radii.push(0.5 * (opt.radius + opt.tight_radius));
+        radii.push(opt.tight_radius);
+    }
+    let mut ways: Vec<[f64; 2]> = Vec::new();
+    for r in allowed.iter() {
+        for (p, _) in deep_points(map, r, 0.25, 1.0, opt.points) {
+            ways.push(p);
+        }
+    }
+    let same = |a: [f64; 3], b: [f64; 3]| {
+        (a[0] - b[0]).hypot(a[1] - b[1]) < 1e-6 && wrap_angle(a[2] - b[2]).abs() < 1e-6
+    };
+    for (ri, &radius) in radii.iter().enumerate() {
+        let penalty = 0.3 * ri as f64;
+        let push = |s: [f64; 3], segs: Vec<(f64, f64)>, out: &mut Vec<Candidate>| {
+            let dur: f64 = segs.iter().map(|x| x.0).sum();
+            if dur <= 0.0 {
+                return;
+            }
+            if let Some((minc, end)) =
+                check_path(robot, &set, s, &segs, opt.clearance, opt.check_dt)
+            {
+                if (end[0] - goal[0]).hypot(end[1] - goal[1]) > 1e-3 {
+                    return;
+                }
+                out.push(Candidate {
+                    start: s,
+                    segments: segs,
+                    min_clearance: minc,
+                    end_clearance: endc,
+                    score: minc.min(1.0) - 0.02 * dur * robot.v - penalty,
+                });
+            }
+        };
+        for &s in starts {
+            if same(s, goal) {
+                for w in [robot.v / radius, -robot.v / radius] {
+                    push(s, vec![(2.0 * PI * radius / robot.v, w)], &mut out);
+                }
+            } else {
+                for segs in dubins_all(s, goal, radius, robot.v) {
+                    push(s, segs, &mut out);
+                }
+            }
+            for wp in &ways {
+                for h in headings(opt.headings) {
+                    let w = [wp[0], wp[1], h];
+                    let (Some(a), Some(b)) = (
+                        dubins(s, w, radius, robot.v),
+                        dubins(w, goal, radius, robot.v),
+                    ) else {
+                        continue;
+                    };
+                    push(s, a.into_iter().chain(b).collect(), &mut out);
+                }
+            }
+        }
+        if !out.is_empty() {
+            break;
         }
     }
     out.sort_by(|a, b| b.score.total_cmp(&a.score));

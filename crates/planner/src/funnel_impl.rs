@@ -1,9 +1,14 @@
 //! atomCtrl with verified funnels: the [`Implementer`] of Algorithm 1 backed by the `funnels`
 //! crate (nominal trajectory, TVLQR, SOS-certified funnel, Monte Carlo cross-check).
 //!
-//! The funnel of (π_i, π_j, π_ak) starts from the outlet L_ij(T) of a funnel already built for
-//! the move π_i → π_j (sequential composition, Definition 4); transitions out of initial states
-//! start anywhere in r_j. The abstraction's regions are matched to the map's by name.
+//! Sequential composition (Definition 4) by contracts: every arrival (π_i, π_j) has one small
+//! ellipsoid E_ij in r_j, fixed by the first funnel that needs it. Every funnel of a move
+//! π_i → π_j (whatever came before π_i) ends at E_ij's center with its outlet inside E_ij, and
+//! every funnel of (π_i, π_j, π_ak) starts at E_ij's center with its inlet containing E_ij, so
+//! any outlet L_ij(T) lies in every successor's inlet. A self-loop (π_ak = π_j) returns into
+//! E_ij: its outlet lies in its own inlet and in those of the moves that follow it. Initial
+//! transitions (no π_i) share E_·j: a small ellipsoid about the first one's start pose. The
+//! abstraction's regions are matched to the map's by name.
 
 use crate::algorithm::Implementer;
 use crate::walk::{RegionId, UsedTransition};
@@ -17,8 +22,9 @@ pub struct FunnelImplementer<'a> {
     map: &'a workspace::Map,
     /// Map index of each abstraction region.
     to_map: Vec<usize>,
-    /// Every verified funnel, by transition (the latest one wins).
-    built: BTreeMap<UsedTransition, Funnel>,
+    /// E_ij by (π_i, π_j): where funnels of the move π_i → π_j end and funnels from π_j
+    /// after π_i start.
+    contracts: BTreeMap<(Option<RegionId>, RegionId), funnels::Ellipsoid>,
     /// Failure messages, by transition (for the report).
     pub failures: BTreeMap<UsedTransition, String>,
     /// Whether each call ran the SOS search (false: taken from `preloaded`).
@@ -45,7 +51,7 @@ impl<'a> FunnelImplementer<'a> {
             builder,
             map,
             to_map,
-            built: BTreeMap::new(),
+            contracts: BTreeMap::new(),
             failures: BTreeMap::new(),
             preloaded: BTreeMap::new(),
             cache_hits: 0,
@@ -67,13 +73,33 @@ impl<'a> FunnelImplementer<'a> {
     }
 
     fn start(&self, t: &UsedTransition) -> Start {
-        let from_pred = t.pred.and_then(|i| {
-            self.built
-                .iter()
-                .find(|(k, _)| k.region == i && k.action == t.region)
-                .map(|(_, f)| Start::Outlet(f.outlet()))
-        });
-        from_pred.unwrap_or(Start::Region(self.to_map[t.region]))
+        match self.contracts.get(&(t.pred, t.region)) {
+            Some(e) => Start::Outlet(e.clone()),
+            None => Start::Region(self.to_map[t.region]),
+        }
+    }
+
+    /// The contract the funnel of `t` must end in, when already fixed.
+    fn goal(&self, t: &UsedTransition) -> Option<funnels::Ellipsoid> {
+        if t.action == t.region {
+            self.contracts.get(&(t.pred, t.region)).cloned()
+        } else {
+            self.contracts.get(&(Some(t.region), t.action)).cloned()
+        }
+    }
+
+    /// Fixes the contracts a verified funnel of `t` defines (its inlet contract, its outlet).
+    fn record(&mut self, t: &UsedTransition, f: &Funnel) {
+        if let Some(c) = &f.inlet_contract {
+            self.contracts
+                .entry((t.pred, t.region))
+                .or_insert_with(|| c.clone());
+        }
+        if t.action != t.region {
+            self.contracts
+                .entry((Some(t.region), t.action))
+                .or_insert_with(|| f.outlet());
+        }
     }
 
     fn to_map_set(&self, regions: &[RegionId]) -> RegionSet {
@@ -91,16 +117,20 @@ impl Implementer for FunnelImplementer<'_> {
     fn implement(&mut self, t: &UsedTransition, allowed: &[RegionId]) -> Result<Funnel, String> {
         if let Some(f) = self.preloaded.get(&(*t, allowed.to_vec())) {
             self.cache_hits += 1;
-            self.built.insert(*t, f.clone());
-            return Ok(f.clone());
+            let f = f.clone();
+            self.record(t, &f);
+            return Ok(f);
         }
         let start = self.start(t);
-        match self
-            .builder
-            .build(&start, self.to_map[t.action], &self.to_map_set(allowed))
-        {
+        let goal = self.goal(t);
+        match self.builder.build_to(
+            &start,
+            goal.as_ref(),
+            self.to_map[t.action],
+            &self.to_map_set(allowed),
+        ) {
             Ok(f) => {
-                self.built.insert(*t, f.clone());
+                self.record(t, &f);
                 Ok(f)
             }
             Err(e) => {
@@ -112,13 +142,20 @@ impl Implementer for FunnelImplementer<'_> {
 
     fn minimal(&mut self, t: &UsedTransition) -> Option<(Funnel, Vec<RegionId>)> {
         let target = self.to_map[t.action];
+        let goal = self.goal(t);
         let minimal = match self.start(t) {
-            Start::Outlet(outlet) => self.builder.minimal_funnel(&outlet, target).ok()?,
+            Start::Outlet(outlet) => self
+                .builder
+                .minimal_funnel_to(&outlet, goal.as_ref(), target)
+                .ok()?,
             Start::Region(r) => {
                 // No predecessor outlet (an initial state): the smallest set to start from is
                 // the region itself, so take a funnel over the free workspace and its regions.
                 let all = self.map.all_regions();
-                let f = self.builder.build(&Start::Region(r), target, &all).ok()?;
+                let f = self
+                    .builder
+                    .build_to(&Start::Region(r), goal.as_ref(), target, &all)
+                    .ok()?;
                 let invariant: Vec<usize> = f.regions_touched(self.map).iter().collect();
                 funnels::MinimalFunnel {
                     volume: f.volume_sum(),
@@ -132,7 +169,7 @@ impl Implementer for FunnelImplementer<'_> {
             .iter()
             .filter_map(|&m| self.from_map(m))
             .collect();
-        self.built.insert(*t, minimal.funnel.clone());
+        self.record(t, &minimal.funnel);
         Some((minimal.funnel, touched))
     }
 }
