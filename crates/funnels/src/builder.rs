@@ -147,7 +147,7 @@ pub struct Funnel {
     pub allowed: Vec<RegionIdx>,
     /// The set the inlet was verified to contain: the predecessor's outlet
     /// ([`Start::Outlet`]), or for [`Start::Region`] a small ellipsoid {x̃ᵀQ_f x̃ ≤
-    /// outlet_level} about the start pose (where executions start, and the goal of funnels
+    /// outlet_level / 4} about the start pose (where executions start, and the goal of funnels
     /// that must compose into this one).
     #[serde(default)]
     pub inlet_contract: Option<Ellipsoid>,
@@ -257,18 +257,19 @@ fn monte_carlo(
     samples: usize,
     seed: u64,
 ) -> McReport {
-    let mut rng = Rng::new(seed);
     let inlet = Ellipsoid {
         center: traj.states[0].clone(),
         s: s[0].clone(),
         rho: knots[0].rho,
         angles: vec![2],
     };
-    let mut rep = McReport {
-        samples,
-        ..Default::default()
-    };
-    for _ in 0..samples {
+    // One generator per sample (seeded from `seed` and the index): parallel and reproducible.
+    let one = |k: usize| {
+        let mut rng = Rng::new(seed ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let mut rep = McReport {
+            samples: 1,
+            ..Default::default()
+        };
         let z = rng.in_ball(3);
         let x = robot.normalize(&DVector::from_vec(inlet.from_unit(&z)));
         let (mut esc, mut left) = (false, false);
@@ -285,12 +286,23 @@ fn monte_carlo(
             }
             true
         });
-        rep.saturated_steps += sat;
-        rep.escapes += esc as usize;
-        rep.left_allowed += left as usize;
-        rep.missed_target += (!tset.contains_point([xf[0], xf[1]])) as usize;
-    }
-    rep
+        rep.saturated_steps = sat;
+        rep.escapes = esc as usize;
+        rep.left_allowed = left as usize;
+        rep.missed_target = (!tset.contains_point([xf[0], xf[1]])) as usize;
+        rep
+    };
+    (0..samples)
+        .into_par_iter()
+        .map(one)
+        .reduce(McReport::default, |a, b| McReport {
+            samples: a.samples + b.samples,
+            escapes: a.escapes + b.escapes,
+            left_allowed: a.left_allowed + b.left_allowed,
+            missed_target: a.missed_target + b.missed_target,
+            saturated_steps: a.saturated_steps + b.saturated_steps,
+            max_level: a.max_level.max(b.max_level),
+        })
 }
 
 /// A minimal funnel (problem (5)) and the invariant it induces (eq. (6)).
@@ -325,6 +337,8 @@ pub struct FunnelBuilder<'a> {
     map: &'a Map,
     robot: Unicycle,
     settings: Settings,
+    /// The infinite-horizon TVLQR cost-to-go of straight motion along heading 0.
+    s_inf: DMatrix<f64>,
 }
 
 struct Built {
@@ -334,11 +348,37 @@ struct Built {
 impl<'a> FunnelBuilder<'a> {
     /// A builder.
     pub fn new(map: &'a Map, robot: &Unicycle, settings: Settings) -> Self {
+        let q = DMatrix::from_diagonal(&DVector::from_column_slice(&settings.q));
+        let r = DMatrix::from_element(1, 1, settings.r);
+        let qf = DMatrix::from_diagonal(&DVector::from_column_slice(&settings.qf));
+        // Riccati backward over a long straight run: S(0) is the stationary cost-to-go.
+        let straight =
+            Trajectory::from_segments(robot, &[0.0, 0.0, 0.0], &[(200.0, vec![0.0])], 0.05);
+        let lqr = Tvlqr::solve(robot, &straight, &q, &r, &qf);
+        // The along-track (timing) error is not controllable with v fixed: its cost-to-go only
+        // grows with the horizon, so keep the terminal weight's along-track entry at Q_f.
+        let mut s_inf = lqr.s[0].clone();
+        for j in 1..3 {
+            s_inf[(0, j)] = 0.0;
+            s_inf[(j, 0)] = 0.0;
+        }
+        s_inf[(0, 0)] = settings.qf[0];
         FunnelBuilder {
             map,
             robot: *robot,
             settings,
+            s_inf,
         }
+    }
+
+    /// The terminal weight at heading θ: the stationary cost-to-go of straight motion, rotated
+    /// (so that S(T) matches the S(0) of a successor that starts straight: outlets and inlets
+    /// of chained funnels have nearly the same shape).
+    pub fn terminal_weight(&self, theta: f64) -> DMatrix<f64> {
+        let (c, s) = (theta.cos(), theta.sin());
+        let rot = DMatrix::from_row_slice(3, 3, &[c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0]);
+        let m = &rot * &self.s_inf * rot.transpose();
+        (&m + m.transpose()) * 0.5
     }
 
     /// The settings.
@@ -416,8 +456,8 @@ impl<'a> FunnelBuilder<'a> {
             Start::Outlet(e) => e.clone(),
             Start::Region(_) => Ellipsoid {
                 center: pose.to_vec(),
-                s: self.weights().2,
-                rho: self.settings.outlet_level,
+                s: self.terminal_weight(pose[2]),
+                rho: 0.25 * self.settings.outlet_level,
                 angles: vec![2],
             },
         }
@@ -642,7 +682,8 @@ impl<'a> FunnelBuilder<'a> {
         sdps: &mut SdpStats,
     ) -> Result<Built, String> {
         let traj = c.trajectory(&self.robot, self.settings.dt);
-        let (q, r, qf) = self.weights();
+        let (q, r, _) = self.weights();
+        let qf = self.terminal_weight(traj.states[traj.len()][2]);
         let lqr = Tvlqr::solve(&self.robot, &traj, &q, &r, &qf);
         let set = self.map.allowed(allowed);
         let tset = self.map.allowed(&RegionSet::from_indices([target]));
@@ -675,7 +716,7 @@ impl<'a> FunnelBuilder<'a> {
                 rho[0]
             ));
         }
-        let funnel = self.assemble(traj, lqr, &knots, &rho, target, allowed, &set, &tset);
+        let funnel = self.assemble(traj, lqr, &knots, &rho, target, allowed, &set, &tset, true);
         Ok(Built { funnel })
     }
 
@@ -690,6 +731,7 @@ impl<'a> FunnelBuilder<'a> {
         allowed: &RegionSet,
         set: &AllowedSet<'_>,
         tset: &AllowedSet<'_>,
+        with_mc: bool,
     ) -> Funnel {
         let slices: Vec<Slice> = knots
             .iter()
@@ -702,17 +744,21 @@ impl<'a> FunnelBuilder<'a> {
                 rho: r,
             })
             .collect();
-        let mc = monte_carlo(
-            &self.robot,
-            &traj,
-            &lqr.k,
-            &lqr.s,
-            &slices,
-            set,
-            tset,
-            self.settings.mc_samples,
-            self.settings.seed,
-        );
+        let mc = if with_mc {
+            monte_carlo(
+                &self.robot,
+                &traj,
+                &lqr.k,
+                &lqr.s,
+                &slices,
+                set,
+                tset,
+                self.settings.mc_samples,
+                self.settings.seed,
+            )
+        } else {
+            McReport::default()
+        };
         Funnel {
             trajectory: traj,
             gains: lqr.k,
@@ -763,7 +809,7 @@ impl<'a> FunnelBuilder<'a> {
         };
         let start = Start::Outlet(outlet.clone());
         let cands = self.candidates_for(&start, goal, target, &all)?;
-        let (q, r, qf) = self.weights();
+        let (q, r, _) = self.weights();
         let set = self.map.free_space();
         let tset = self.map.allowed(&RegionSet::from_indices([target]));
         let mut best: Option<(f64, Funnel)> = None;
@@ -773,6 +819,7 @@ impl<'a> FunnelBuilder<'a> {
         for cand in cands.iter().take(2 * self.settings.max_attempts) {
             attempts += 1;
             let traj = cand.trajectory(&self.robot, self.settings.dt);
+            let qf = self.terminal_weight(traj.states[traj.len()][2]);
             let lqr = Tvlqr::solve(&self.robot, &traj, &q, &r, &qf);
             let mut cert = Certifier {
                 dynamics: &self.robot,
@@ -826,7 +873,7 @@ impl<'a> FunnelBuilder<'a> {
                 reason = "the outlet does not fit in the target".into();
                 continue;
             }
-            let mut f = self.assemble(traj, lqr, &knots, &rho, target, &all, &set, &tset);
+            let mut f = self.assemble(traj, lqr, &knots, &rho, target, &all, &set, &tset, false);
             f.inlet_contract = Some(outlet.clone());
             let vol = f.volume_sum();
             if best.as_ref().is_none_or(|b| vol < b.0) {
@@ -840,6 +887,13 @@ impl<'a> FunnelBuilder<'a> {
                 reason,
             }),
             Some((volume, mut funnel)) => {
+                funnel.mc = funnel.monte_carlo(
+                    self.map,
+                    &self.robot,
+                    self.settings.mc_samples,
+                    self.settings.seed,
+                    1.0,
+                );
                 if !funnel.mc.passed() {
                     return Err(FunnelFailure::MonteCarlo(funnel.mc));
                 }

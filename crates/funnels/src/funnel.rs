@@ -470,6 +470,17 @@ pub fn certify_forward<D: Dynamics + ?Sized>(
         }
         let low = (r0 + h * c_cur).max(0.05 * r0);
         let ok = |c: f64, r: f64| c <= (r - r0) / h;
+        // First try half the predicted decrease: usually certified at once (one SDP), and
+        // any certified ρ_{k+1} is sound (slightly above the minimal one).
+        if c_cur < 0.0 {
+            let guess = (r0 + 0.5 * h * c_cur).max(0.05 * r0);
+            let c = cert.rate_bound(i1, guess);
+            if ok(c, guess) {
+                rho.push(guess);
+                c_cur = c;
+                continue;
+            }
+        }
         let mut hi = low;
         let mut c_hi = cert.rate_bound(i1, hi);
         let mut steps = 0;

@@ -309,7 +309,12 @@ fn corridor_funnel_monte_carlo_and_cache() {
         .unwrap();
     assert_eq!(f.mc.samples, 1000);
     assert!(f.mc.passed(), "{:?}", f.mc);
-    assert!(f.inlet_volume() > 0.05, "inlet {}", f.inlet_volume());
+    // Outlets are small goal sets (ρ(T) ≤ outlet_level) and the timing error is not
+    // contracted (v fixed), so inlets are small too; the inlet contains its start contract.
+    assert!(f.inlet_volume() > 1e-4, "inlet {}", f.inlet_volume());
+    assert!(f
+        .inlet()
+        .contains_ellipsoid(f.inlet_contract.as_ref().unwrap()));
     let dir = std::env::temp_dir().join(format!("funnels-test-{}", std::process::id()));
     let path = dir.join("cache.json");
     let key = CacheKey::new(Some("a"), "b", "c");
