@@ -75,6 +75,7 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
         max_nodes: args.max_nodes,
         deadline,
         exact_winning_region: false,
+        ..Options::default()
     };
     let solver = Solver::new(&spec, &options)?;
     let realizable = solver.realizable();

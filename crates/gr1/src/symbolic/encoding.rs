@@ -1,14 +1,22 @@
 //! The BDD encoding of a [`Spec`]: a manager, one BDD variable per spec variable and copy
 //! (unprimed, primed), the cubes the fixpoints quantify over, and the six sections as BDDs.
 //!
-//! Variable order: spec variables in declaration order, each unprimed copy directly followed
-//! by its primed copy (interleaved x/x'), so priming a set moves every node one level down
-//! and stays linear in size.
+//! Variable order: each unprimed copy directly followed by its primed copy (interleaved
+//! x/x'), so priming a set moves every node one level down and stays linear in size. The
+//! spec variables start in a static order ([`StaticOrder`]) and are then sifted as blocks
+//! (x, x') whenever the diagram doubles ([`Encoding::maybe_reorder`]). BDD variable numbers
+//! never change (2v unprimed, 2v + 1 primed); only their levels do.
 
+use super::order::{variable_order, StaticOrder};
+use super::partition::Partition;
+use super::reorder::{self, SiftLimits};
 use super::SynthError;
 use crate::spec::{Node, NodeId, Spec, VarKind};
 use oxidd::bcdd::{BCDDFunction, BCDDManagerRef};
 use oxidd::{BooleanFunction, BooleanFunctionQuant, FunctionSubst, Manager, ManagerRef, Subst};
+use std::cell::Cell;
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
 
 /// A Boolean function of the game, represented as a BDD with complement edges.
 pub type Bdd = BCDDFunction;
@@ -45,21 +53,121 @@ pub struct Encoding {
     pub(crate) env_live: Vec<Bdd>,
     /// Jˢⱼ (at least one: `TRUE` when the spec has none)
     pub(crate) sys_live: Vec<Bdd>,
+    /// ρs as clusters with an early quantification schedule (for [`Encoding::cpre`]).
+    pub(crate) partition: Option<Partition>,
+    /// Automatic sifting.
+    pub(crate) auto: AutoReorder,
+}
+
+/// Settings of the encoding (a subset of [`super::Options`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct EncodingOptions {
+    pub max_nodes: usize,
+    pub reorder: bool,
+    pub static_order: StaticOrder,
+    pub deadline: Option<Instant>,
+    pub partition: bool,
+}
+
+/// State of automatic reordering (CUDD's "autodyn"): sift when the node count passes the
+/// threshold, then set the threshold to twice the size after sifting.
+pub(crate) struct AutoReorder {
+    enabled: bool,
+    next: Cell<usize>,
+    gc_next: Cell<usize>,
+    /// Measured sifting cost (seconds per node and block).
+    cost: Cell<f64>,
+    start: Instant,
+    capacity: usize,
+    deadline: Option<Instant>,
+    pub(crate) count: Cell<usize>,
+    pub(crate) time: Cell<Duration>,
+}
+
+/// Clusters of ρs grow up to this many nodes.
+const DEFAULT_CLUSTER: usize = 1000;
+
+/// Sifting starts at this many nodes (CUDD starts at 4004).
+const FIRST_REORDER: usize = 1 << 13;
+
+/// Garbage allowed, as a multiple of the live nodes, before a collection.
+const GC_FACTOR: usize = 3;
+
+/// Garbage allowed before a collection, at least (collections clear the apply cache, and
+/// the cache's hits across fixpoint iterations pay more than a compact node table).
+const GC_MIN: usize = 1 << 20;
+
+fn gc_min() -> usize {
+    std::env::var("DYNABS_GCMIN")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(GC_MIN)
+}
+
+fn reorder_allow() -> f64 {
+    std::env::var("DYNABS_ALLOW")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0.25)
+}
+
+fn reorder_ratio() -> f64 {
+    std::env::var("DYNABS_RATIO")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1.0)
+}
+
+fn first_reorder() -> usize {
+    std::env::var("DYNABS_FIRST")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(FIRST_REORDER)
 }
 
 impl Encoding {
     /// Builds the BDDs of `spec` in a manager holding at most `max_nodes` inner nodes.
     pub fn new(spec: &Spec, max_nodes: usize) -> Result<Encoding, SynthError> {
+        Encoding::with_options(
+            spec,
+            EncodingOptions {
+                max_nodes,
+                reorder: true,
+                static_order: StaticOrder::default(),
+                deadline: None,
+                partition: true,
+            },
+        )
+    }
+
+    pub(crate) fn with_options(spec: &Spec, opts: EncodingOptions) -> Result<Encoding, SynthError> {
         let n = spec.variables.len();
-        let capacity = max_nodes.clamp(1 << 10, u32::MAX as usize >> 1) as u32;
-        // A large apply cache pays on large games but costs its allocation on small ones.
-        let cache = (spec.exprs.len() * 256)
+        let capacity = opts.max_nodes.clamp(1 << 10, u32::MAX as usize >> 1) as u32;
+        // The apply cache is cleared by every garbage collection, and collections are rare
+        // (see `GC_MIN`), so it is sized for the game: about 16k entries per BDD variable.
+        let cache = (n * 2 * (1 << 14))
             .next_power_of_two()
-            .clamp(1 << 14, 1 << 22)
+            .clamp(1 << 18, 1 << 22)
             .min(capacity as usize);
+        let cache = std::env::var("DYNABS_CACHE")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(cache);
         let manager = oxidd::bcdd::new_manager(capacity as usize, cache, 1);
+        let so = if std::env::var_os("DYNABS_DECL").is_some() {
+            StaticOrder::Declaration
+        } else {
+            opts.static_order
+        };
+        let order = variable_order(spec, so);
         let flat: Vec<Bdd> = manager.with_manager_exclusive(|m| {
             let range = m.add_vars(2 * n as u32);
+            // Variable numbers stay 2v (unprimed) and 2v + 1 (primed); only levels move.
+            let levels: Vec<u32> = order
+                .iter()
+                .flat_map(|&v| [2 * v as u32, 2 * v as u32 + 1])
+                .collect();
+            oxidd_reorder::set_var_order_seq(m, &levels);
             range
                 .map(|i| oom(Bdd::var(m, i)))
                 .collect::<Result<Vec<_>, _>>()
@@ -101,24 +209,52 @@ impl Encoding {
             sys_trans: t.clone(),
             env_live: Vec::new(),
             sys_live: Vec::new(),
+            partition: None,
+            auto: AutoReorder {
+                enabled: opts.reorder && std::env::var_os("DYNABS_NOREORDER").is_none(),
+                next: Cell::new(first_reorder()),
+                gc_next: Cell::new(0),
+                cost: Cell::new(1e-6),
+                start: Instant::now(),
+                capacity: capacity as usize,
+                deadline: opts.deadline,
+                count: Cell::new(0),
+                time: Cell::new(Duration::ZERO),
+            },
         };
-        let all_roots: Vec<NodeId> = crate::spec::Section::ALL
-            .iter()
-            .flat_map(|&s| spec.section(s).iter().map(|c| c.root))
-            .collect();
-        let bdds = enc.formula_bdds(spec, &all_roots)?;
-        let get = |id: NodeId| bdds[id.index()].clone().expect("root is in the cone");
-        let conj = |clauses: &[crate::spec::Clause]| -> Result<Bdd, SynthError> {
+        let mut roots: Vec<NodeId> = Vec::new();
+        for s in crate::spec::Section::ALL {
+            roots.extend(spec.section(s).iter().map(|c| c.root));
+        }
+        let bdds = enc.formula_bdds(spec, &roots)?;
+        let get = |id: NodeId| bdds[&id].clone();
+        let conj = |enc: &Encoding, clauses: &[crate::spec::Clause]| -> Result<Bdd, SynthError> {
             let mut acc = t.clone();
             for c in clauses {
                 acc = oom(acc.and(&get(c.root)))?;
+                enc.maybe_reorder()?;
             }
             Ok(acc)
         };
-        enc.env_init = conj(&spec.env_init)?;
-        enc.sys_init = conj(&spec.sys_init)?;
-        enc.env_trans = conj(&spec.env_trans)?;
-        enc.sys_trans = conj(&spec.sys_trans)?;
+        enc.env_init = conj(&enc, &spec.env_init)?;
+        enc.sys_init = conj(&enc, &spec.sys_init)?;
+        enc.env_trans = conj(&enc, &spec.env_trans)?;
+        enc.sys_trans = conj(&enc, &spec.sys_trans)?;
+        if opts.partition && std::env::var_os("DYNABS_MONO").is_none() {
+            let clauses: Vec<Bdd> = spec.sys_trans.iter().map(|c| get(c.root)).collect();
+            let max_cluster = std::env::var("DYNABS_CLUSTER")
+                .ok()
+                .and_then(|s| s.parse().ok())
+                .unwrap_or(DEFAULT_CLUSTER);
+            enc.partition = Some(Partition::new(
+                spec,
+                &clauses,
+                &enc.vars,
+                &t,
+                max_cluster,
+                || enc.maybe_reorder(),
+            )?);
+        }
         let live = |clauses: &[crate::spec::Clause]| -> Vec<Bdd> {
             if clauses.is_empty() {
                 vec![t.clone()]
@@ -128,15 +264,43 @@ impl Encoding {
         };
         enc.env_live = live(&spec.env_liveness);
         enc.sys_live = live(&spec.sys_liveness);
+        drop(bdds);
         Ok(enc)
     }
 
-    /// BDDs of every node in the cone of `roots` (indexed by node id), built bottom-up.
-    fn formula_bdds(&self, spec: &Spec, roots: &[NodeId]) -> Result<Vec<Option<Bdd>>, SynthError> {
+    /// BDDs of the `roots`, built bottom-up over their cone; every intermediate BDD is
+    /// dropped as soon as its last parent is built.
+    fn formula_bdds(
+        &self,
+        spec: &Spec,
+        roots: &[NodeId],
+    ) -> Result<HashMap<NodeId, Bdd>, SynthError> {
+        let cone = spec.exprs.cone(roots);
+        let children = |id: NodeId| -> [Option<NodeId>; 2] {
+            match spec.exprs.node(id) {
+                Node::Const(_) | Node::Var { .. } => [None, None],
+                Node::Not(a) => [Some(a), None],
+                Node::And(a, b)
+                | Node::Or(a, b)
+                | Node::Xor(a, b)
+                | Node::Iff(a, b)
+                | Node::Implies(a, b) => [Some(a), Some(b)],
+            }
+        };
+        // Remaining uses of each node: parents in the cone, plus one per root occurrence.
+        let mut uses = vec![0u32; spec.exprs.len()];
+        for &id in &cone {
+            for c in children(id).into_iter().flatten() {
+                uses[c.index()] += 1;
+            }
+        }
+        for r in roots {
+            uses[r.index()] += 1;
+        }
         let mut out: Vec<Option<Bdd>> = vec![None; spec.exprs.len()];
         let t = self.tru();
         let f = self.fals();
-        for id in spec.exprs.cone(roots) {
+        for id in cone {
             let g = |n: NodeId| out[n.index()].as_ref().expect("children first");
             let b = match spec.exprs.node(id) {
                 Node::Const(true) => t.clone(),
@@ -155,9 +319,84 @@ impl Encoding {
                 Node::Iff(a, b) => oom(g(a).equiv(g(b)))?,
                 Node::Implies(a, b) => oom(g(a).imp(g(b)))?,
             };
+            for c in children(id).into_iter().flatten() {
+                uses[c.index()] -= 1;
+                if uses[c.index()] == 0 {
+                    out[c.index()] = None;
+                }
+            }
             out[id.index()] = Some(b);
+            self.maybe_reorder()?;
         }
-        Ok(out)
+        Ok(roots
+            .iter()
+            .map(|&r| (r, out[r.index()].clone().expect("root built")))
+            .collect())
+    }
+
+    /// Sifts when the node count has passed the automatic threshold (and reordering is on).
+    pub(crate) fn maybe_reorder(&self) -> Result<(), SynthError> {
+        let a = &self.auto;
+        let nodes = self
+            .manager
+            .with_manager_shared(|m| m.approx_num_inner_nodes());
+        if nodes < a.gc_next.get() {
+            return Ok(());
+        }
+        // Garbage collection clears the whole apply cache: only once garbage dominates.
+        self.gc();
+        let live = self.live_nodes();
+        a.gc_next
+            .set(live + gc_min().min(a.capacity / 4).max(GC_FACTOR * live));
+        if !a.enabled || live < a.next.get() {
+            return Ok(());
+        }
+        // Sifting costs about `cost` seconds per node and block; run it only while that stays
+        // within a budget (a fixed allowance plus the work done so far).
+        let work = a.start.elapsed().saturating_sub(a.time.get()).as_secs_f64();
+        let predicted = a.cost.get() * live as f64 * self.vars.len() as f64;
+        if predicted > reorder_allow() + reorder_ratio() * work {
+            a.next.set(2 * live);
+            return Ok(());
+        }
+        self.reorder_now();
+        Ok(())
+    }
+
+    /// Sifts now (when reordering is on and there is room in the manager).
+    pub(crate) fn reorder_now(&self) {
+        let a = &self.auto;
+        if !a.enabled {
+            return;
+        }
+        let t0 = Instant::now();
+        let live = self.live_nodes();
+        // A level swap that runs out of nodes aborts: sift only with ample room.
+        if live * 4 > a.capacity {
+            a.next.set(usize::MAX);
+            return;
+        }
+        let limits = SiftLimits {
+            max_growth: 1.2,
+            hard_cap: a.capacity / 2,
+            deadline: a.deadline,
+        };
+        let (_, after) = self
+            .manager
+            .with_manager_exclusive(|m| reorder::sift(m, 2, limits));
+        if std::env::var_os("DYNABS_DEBUG").is_some() {
+            eprintln!(
+                "sift: {live} -> {after} nodes in {:.3} s",
+                t0.elapsed().as_secs_f64()
+            );
+        }
+        a.next.set((2 * after).max(first_reorder()));
+        a.gc_next
+            .set(after + gc_min().min(a.capacity / 4).max(GC_FACTOR * after));
+        a.cost
+            .set(t0.elapsed().as_secs_f64() / (live.max(1) as f64 * self.vars.len().max(1) as f64));
+        a.count.set(a.count.get() + 1);
+        a.time.set(a.time.get() + t0.elapsed());
     }
 
     /// The constant `TRUE`.
@@ -179,11 +418,14 @@ impl Encoding {
     /// cpre(T) = ∀x'. ρe → ∃y'. ρs ∧ T — the states from which the system can force a
     /// transition in T whatever legal input the environment picks.
     pub fn cpre(&self, target: &Bdd) -> Result<Bdd, SynthError> {
-        let moves = oom(self.sys_trans.apply_exists(
-            oxidd::BooleanOperator::And,
-            target,
-            &self.post_outputs,
-        ))?;
+        let moves = match &self.partition {
+            Some(p) => p.and_exists(target)?,
+            None => oom(self.sys_trans.apply_exists(
+                oxidd::BooleanOperator::And,
+                target,
+                &self.post_outputs,
+            ))?,
+        };
         oom(self
             .env_trans
             .apply_forall(oxidd::BooleanOperator::Imp, &moves, &self.post_inputs))
@@ -234,11 +476,7 @@ impl Encoding {
             } else {
                 &self.vars[v].0
             };
-            c = if b {
-                oom(c.and(x))?
-            } else {
-                and_not(&c, x)?
-            };
+            c = if b { oom(c.and(x))? } else { and_not(&c, x)? };
         }
         Ok(c)
     }

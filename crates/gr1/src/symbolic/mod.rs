@@ -20,13 +20,17 @@
 
 mod encoding;
 mod extract;
+mod order;
+mod partition;
+mod reorder;
 
 pub use encoding::{Bdd, Encoding};
+pub use order::StaticOrder;
 
 use crate::spec::{InitSemantics, Spec};
 use crate::strategy::{CounterStrategy, Strategy};
 use encoding::{is_false, is_true, oom};
-use oxidd::BooleanFunction;
+use oxidd::{BooleanFunction, Function};
 use std::time::{Duration, Instant};
 
 /// Why synthesis stopped without an answer.
@@ -52,6 +56,12 @@ pub struct Options {
     /// Compute the exact winning region even when the initial states are already lost
     /// (otherwise an unrealizable spec stops at the first outer iteration that proves it).
     pub exact_winning_region: bool,
+    /// Dynamic variable reordering (sifting of x/x' blocks when the diagram doubles).
+    pub reorder: bool,
+    /// The initial variable order.
+    pub static_order: StaticOrder,
+    /// Use a conjunctively partitioned ρs with early quantification in cpre.
+    pub partition: bool,
 }
 
 impl Default for Options {
@@ -61,6 +71,9 @@ impl Default for Options {
             max_nodes: 1 << 26,
             deadline: None,
             exact_winning_region: false,
+            reorder: true,
+            static_order: StaticOrder::default(),
+            partition: true,
         }
     }
 }
@@ -78,6 +91,10 @@ pub struct Stats {
     pub encode_time: Duration,
     /// Time spent in the fixpoint.
     pub solve_time: Duration,
+    /// Sifting passes run (during the encoding and the fixpoint).
+    pub reorderings: usize,
+    /// Time spent sifting.
+    pub reorder_time: Duration,
 }
 
 /// A solved GR(1) game: verdict, winning region, and what is needed to extract strategies.
@@ -95,8 +112,26 @@ impl Solver {
     /// Encodes `spec` and decides its realizability.
     pub fn new(spec: &Spec, options: &Options) -> Result<Solver, SynthError> {
         let t0 = Instant::now();
-        let enc = Encoding::new(spec, options.max_nodes)?;
+        let enc = Encoding::with_options(
+            spec,
+            encoding::EncodingOptions {
+                max_nodes: options.max_nodes,
+                reorder: options.reorder,
+                static_order: options.static_order,
+                deadline: options.deadline,
+                partition: options.partition,
+            },
+        )?;
         let encode_time = t0.elapsed();
+        if std::env::var_os("DYNABS_DEBUG").is_some() {
+            eprintln!(
+                "encoded in {:.3} s: {} nodes, rho_e {} rho_s {}",
+                encode_time.as_secs_f64(),
+                enc.live_nodes(),
+                enc.env_trans.node_count(),
+                enc.sys_trans.node_count()
+            );
+        }
         let mut solver = Solver {
             winning: enc.fals(),
             enc,
@@ -112,6 +147,8 @@ impl Solver {
         let t1 = Instant::now();
         solver.solve(options.exact_winning_region)?;
         solver.stats.solve_time = t1.elapsed();
+        solver.stats.reorderings = solver.enc.auto.count.get();
+        solver.stats.reorder_time = solver.enc.auto.time.get();
         Ok(solver)
     }
 
@@ -216,6 +253,14 @@ impl Solver {
                 }
             }
             let done = next == z;
+            if std::env::var_os("DYNABS_DEBUG").is_some() {
+                eprintln!(
+                    "outer {}: cpre {} nodes {}",
+                    stats.outer_iterations,
+                    stats.cpre_calls,
+                    self.enc.live_nodes()
+                );
+            }
             z = next;
             self.enc.gc();
             self.note_nodes(stats);
@@ -264,6 +309,8 @@ impl Solver {
                     paths = oom(live_y.or(&stay))?;
                     let new_x = self.enc.cpre(&paths)?;
                     stats.cpre_calls += 1;
+                    self.note_nodes(stats);
+                    self.enc.maybe_reorder()?;
                     if new_x == x {
                         break;
                     }
@@ -280,5 +327,34 @@ impl Solver {
             }
             y = good;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A node limit ends synthesis with `SynthError::NodeLimit` (never an abort, also not
+    /// from sifting, which only runs with ample room in the manager).
+    #[test]
+    fn node_limit_is_an_error() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../../shared/corpus/slugs/amba/amba_3.slugsin");
+        let Ok(spec) = crate::parse::parse_file(&path) else {
+            eprintln!("corpus not found: skipped");
+            return;
+        };
+        for max_nodes in [2_000, 20_000] {
+            let options = Options {
+                max_nodes,
+                ..Options::default()
+            };
+            assert_eq!(
+                Solver::new(&spec, &options).err(),
+                Some(SynthError::NodeLimit)
+            );
+        }
+        let solver = Solver::new(&spec, &Options::default()).expect("fits");
+        assert!(solver.realizable());
     }
 }

@@ -1,0 +1,129 @@
+//! Dynamic variable reordering: Rudell's sifting on blocks of adjacent levels, built on
+//! `oxidd-reorder`'s swap of two adjacent levels.
+//!
+//! The encoding keeps every spec variable's unprimed and primed copies next to each other
+//! (a block of two levels, unprimed on top), so priming stays a shift by one level; sifting
+//! therefore moves whole blocks. Each block in turn (largest first) is moved through every
+//! position, towards the nearer end first, and put back where the diagram was smallest. A
+//! direction is abandoned once the diagram grows past `max_growth` times the best size seen,
+//! and whenever it would come close to the manager's capacity (a level swap that runs out of
+//! nodes aborts the process, so we never let it).
+
+use oxidd::{HasLevel, LevelNo, Manager};
+use oxidd_core::LevelView;
+use std::time::Instant;
+
+/// Limits of one sifting pass.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SiftLimits {
+    /// Stop moving a block in a direction once the size exceeds this factor times the best.
+    pub max_growth: f64,
+    /// Never let the node count pass this (a safe fraction of the manager's capacity).
+    pub hard_cap: usize,
+    /// Give up (leaving a valid, possibly partly improved order) at this instant.
+    pub deadline: Option<Instant>,
+}
+
+/// Sifts blocks of `block` adjacent levels. Returns the node counts before and after.
+pub(crate) fn sift<M>(m: &mut M, block: u32, limits: SiftLimits) -> (usize, usize)
+where
+    M: Manager,
+    M::InnerNode: HasLevel,
+{
+    m.reorder(|m| {
+        m.gc();
+        let before = m.num_inner_nodes();
+        let levels = m.num_levels();
+        let blocks = levels / block;
+        if blocks < 2 {
+            return (before, before);
+        }
+        let block_size = |m: &M, b: u32| -> usize {
+            (0..block)
+                .map(|k| level_len(m, b * block + k))
+                .sum::<usize>()
+        };
+        // Blocks are identified by the variable at their top level.
+        let mut todo: Vec<(usize, u32)> = (0..blocks)
+            .map(|b| (block_size(m, b), m.level_to_var(b * block)))
+            .filter(|&(s, _)| s > 0)
+            .collect();
+        todo.sort_by_key(|&(s, _)| std::cmp::Reverse(s));
+        for (_, var) in todo {
+            if limits.deadline.is_some_and(|d| Instant::now() >= d) {
+                break;
+            }
+            let start = m.var_to_level(var) / block;
+            let mut pos = start;
+            let mut best = m.num_inner_nodes();
+            let mut best_pos = pos;
+            let down_first = blocks - 1 - pos < pos;
+            for phase in 0..2 {
+                let down = (phase == 0) == down_first;
+                loop {
+                    let next = if down {
+                        if pos + 1 >= blocks {
+                            break;
+                        }
+                        pos + 1
+                    } else {
+                        if pos == 0 {
+                            break;
+                        }
+                        pos - 1
+                    };
+                    let upper = pos.min(next);
+                    // A swap at most adds twice the nodes of the levels involved.
+                    let growth = 2 * (block_size(m, upper) + block_size(m, upper + 1));
+                    if m.num_inner_nodes() + growth > limits.hard_cap {
+                        break;
+                    }
+                    swap_blocks(m, upper, block);
+                    pos = next;
+                    let size = m.num_inner_nodes();
+                    if size < best {
+                        best = size;
+                        best_pos = pos;
+                    }
+                    if size as f64 > best as f64 * limits.max_growth {
+                        break;
+                    }
+                }
+            }
+            // Back to the best position (sizes on the way were all seen, so within the cap).
+            while pos < best_pos {
+                swap_blocks(m, pos, block);
+                pos += 1;
+            }
+            while pos > best_pos {
+                swap_blocks(m, pos - 1, block);
+                pos -= 1;
+            }
+            m.gc();
+        }
+        (before, m.num_inner_nodes())
+    })
+}
+
+fn level_len<M: Manager>(m: &M, level: LevelNo) -> usize {
+    LevelView::len(&m.level(level))
+}
+
+/// Swaps the block at block position `p` with the one below it.
+fn swap_blocks<M>(m: &M, p: u32, block: u32)
+where
+    M: Manager,
+    M::InnerNode: HasLevel,
+{
+    let base = p * block;
+    // Bubble each level of the lower block up past the upper block.
+    for j in 0..block {
+        let mut l = base + block + j;
+        while l > base + j {
+            // SAFETY: called inside `Manager::reorder` on a manager we hold exclusively
+            // (`sift` takes `&mut M`); no other operation runs concurrently.
+            unsafe { oxidd_reorder::level_down(m, l - 1) };
+            l -= 1;
+        }
+    }
+}
