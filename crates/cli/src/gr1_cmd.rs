@@ -105,15 +105,22 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
                 StrategyFormat::Dot => viz::dot::strategy_dot(&strategy, &|_, _| None),
             };
             write_atomic(path, text.as_bytes())?;
-            eprintln!("strategy: {} states written to {}", strategy.nodes.len(), path.display());
+            eprintln!(
+                "strategy: {} states written to {}",
+                strategy.nodes.len(),
+                path.display()
+            );
         }
     }
     if !realizable && (args.counterstrategy.is_some() || args.check) {
         let counter = solver.counter_strategy(&spec)?.expect("unrealizable");
         if args.check {
-            let report = gr1::check::check_counterstrategy(&spec, &counter, semantics).map_err(|e| {
-                CliError::Internal(format!("the counter-strategy fails the explicit-state check: {e}"))
-            })?;
+            let report =
+                gr1::check::check_counterstrategy(&spec, &counter, semantics).map_err(|e| {
+                    CliError::Internal(format!(
+                        "the counter-strategy fails the explicit-state check: {e}"
+                    ))
+                })?;
             eprintln!(
                 "check: counter-strategy verified ({} reachable states, {} transitions)",
                 report.reachable_nodes, report.edges
@@ -121,7 +128,11 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
         }
         if let Some(path) = &args.counterstrategy {
             write_atomic(path, counter.to_json().as_bytes())?;
-            eprintln!("counter-strategy: {} states written to {}", counter.nodes.len(), path.display());
+            eprintln!(
+                "counter-strategy: {} states written to {}",
+                counter.nodes.len(),
+                path.display()
+            );
         }
     }
     if args.stats {

@@ -20,9 +20,17 @@ fn every_bad_input_gets_its_exit_code_and_message() {
             .output()
             .expect("runs");
         count += 1;
-        let all = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+        let all = format!(
+            "{}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
         if out.status.code() != Some(code) || !all.contains(fragment) {
-            failures.push(format!("{file}: exit {:?} (want {code}), output: {}", out.status.code(), all.chars().take(300).collect::<String>()));
+            failures.push(format!(
+                "{file}: exit {:?} (want {code}), output: {}",
+                out.status.code(),
+                all.chars().take(300).collect::<String>()
+            ));
         }
         if code == 2 && !out.stdout.is_empty() {
             failures.push(format!("{file}: printed a verdict for bad input"));

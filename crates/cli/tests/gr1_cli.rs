@@ -19,7 +19,8 @@ fn temp_file(name: &str, text: &str) -> PathBuf {
     path
 }
 
-const ARBITER: &str = "[INPUT]\nreq\n[OUTPUT]\ngrant\n[SYS_TRANS]\n| ! req grant'\n[SYS_LIVENESS]\n| ! req grant\n";
+const ARBITER: &str =
+    "[INPUT]\nreq\n[OUTPUT]\ngrant\n[SYS_TRANS]\n| ! req grant'\n[SYS_LIVENESS]\n| ! req grant\n";
 const UNREAL: &str = "[INPUT]\nx\n[OUTPUT]\ny\n[SYS_TRANS]\n! ^ x' y'\n[SYS_LIVENESS]\n^ x y\n";
 
 #[test]
@@ -27,18 +28,36 @@ fn realizable_spec_prints_verdict_and_exits_10() {
     let spec = temp_file("arbiter.slugsin", ARBITER);
     let out = dynabs(&["gr1", spec.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(10));
-    assert_eq!(String::from_utf8_lossy(&out.stdout).lines().next(), Some("REALIZABLE"));
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout).lines().next(),
+        Some("REALIZABLE")
+    );
 }
 
 #[test]
 fn unrealizable_spec_exits_20_and_writes_a_checked_counterstrategy() {
     let spec = temp_file("unreal.slugsin", UNREAL);
     let counter = spec.with_extension("counter.json");
-    let out = dynabs(&["gr1", spec.to_str().unwrap(), "--counterstrategy", counter.to_str().unwrap(), "--check"]);
-    assert_eq!(out.status.code(), Some(20), "{}", String::from_utf8_lossy(&out.stderr));
-    assert_eq!(String::from_utf8_lossy(&out.stdout).lines().next(), Some("UNREALIZABLE"));
+    let out = dynabs(&[
+        "gr1",
+        spec.to_str().unwrap(),
+        "--counterstrategy",
+        counter.to_str().unwrap(),
+        "--check",
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(20),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout).lines().next(),
+        Some("UNREALIZABLE")
+    );
     assert!(String::from_utf8_lossy(&out.stderr).contains("counter-strategy verified"));
-    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(counter).unwrap()).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(counter).unwrap()).unwrap();
     assert!(!json["nodes"].as_object().unwrap().is_empty());
 }
 
@@ -46,7 +65,13 @@ fn unrealizable_spec_exits_20_and_writes_a_checked_counterstrategy() {
 fn strategy_is_written_in_slugs_json_layout_and_checks() {
     let spec = temp_file("arbiter2.slugsin", ARBITER);
     let strat = spec.with_extension("json");
-    let out = dynabs(&["gr1", spec.to_str().unwrap(), "--strategy", strat.to_str().unwrap(), "--check"]);
+    let out = dynabs(&[
+        "gr1",
+        spec.to_str().unwrap(),
+        "--strategy",
+        strat.to_str().unwrap(),
+        "--check",
+    ]);
     assert_eq!(out.status.code(), Some(10));
     let text = std::fs::read_to_string(&strat).unwrap();
     let s = gr1::strategy::Strategy::from_json(&text).unwrap();
@@ -54,15 +79,27 @@ fn strategy_is_written_in_slugs_json_layout_and_checks() {
     let parsed = gr1::parse::slugsin::parse_str("arbiter", ARBITER).unwrap();
     gr1::check::check_strategy(&parsed, &s, gr1::InitSemantics::Default).unwrap();
     for format in ["text", "dot"] {
-        let out = dynabs(&["gr1", spec.to_str().unwrap(), "--strategy", strat.to_str().unwrap(), "--strategy-format", format]);
+        let out = dynabs(&[
+            "gr1",
+            spec.to_str().unwrap(),
+            "--strategy",
+            strat.to_str().unwrap(),
+            "--strategy-format",
+            format,
+        ]);
         assert_eq!(out.status.code(), Some(10));
     }
-    assert!(std::fs::read_to_string(&strat).unwrap().starts_with("digraph"));
+    assert!(std::fs::read_to_string(&strat)
+        .unwrap()
+        .starts_with("digraph"));
 }
 
 #[test]
 fn bad_input_names_file_and_line_and_exits_2() {
-    let spec = temp_file("bad.slugsin", "[INPUT]\nx\n[OUTPUT]\ny\n[ENV_TRANS]\n& x y'\n");
+    let spec = temp_file(
+        "bad.slugsin",
+        "[INPUT]\nx\n[OUTPUT]\ny\n[ENV_TRANS]\n& x y'\n",
+    );
     let out = dynabs(&["gr1", spec.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);

@@ -83,7 +83,11 @@ fn children(node: Node) -> Vec<NodeId> {
     match node {
         Node::Const(_) | Node::Var { .. } => vec![],
         Node::Not(a) => vec![a],
-        Node::And(a, b) | Node::Or(a, b) | Node::Xor(a, b) | Node::Iff(a, b) | Node::Implies(a, b) => {
+        Node::And(a, b)
+        | Node::Or(a, b)
+        | Node::Xor(a, b)
+        | Node::Iff(a, b)
+        | Node::Implies(a, b) => {
             vec![a, b]
         }
     }
@@ -143,8 +147,11 @@ fn polish(spec: &Spec, root: NodeId) -> String {
         .into_iter()
         .filter(|&id| leaf(spec, spec.exprs.node(id), false).is_none())
         .collect();
-    let slot: std::collections::HashMap<NodeId, usize> =
-        internal.iter().enumerate().map(|(k, &id)| (id, k)).collect();
+    let slot: std::collections::HashMap<NodeId, usize> = internal
+        .iter()
+        .enumerate()
+        .map(|(k, &id)| (id, k))
+        .collect();
     let mut out = format!("$ {}", internal.len());
     for &id in &internal {
         let n = spec.exprs.node(id);

@@ -40,7 +40,12 @@ fn rows(dir: &std::path::Path) -> Vec<Row> {
                 "robotics" => InitSemantics::Robotics,
                 _ => InitSemantics::Default,
             };
-            Some(Row { file: f[0].to_string(), semantics, realizable, slugs_seconds: f[3].parse().unwrap_or(f64::MAX) })
+            Some(Row {
+                file: f[0].to_string(),
+                semantics,
+                realizable,
+                slugs_seconds: f[3].parse().unwrap_or(f64::MAX),
+            })
         })
         .collect()
 }
@@ -59,29 +64,46 @@ fn run(select: impl Fn(&Row) -> bool) {
         count += 1;
         let path = dir.join(&row.file);
         let spec = gr1::parse::parse_file(&path).unwrap_or_else(|e| panic!("{e}"));
-        let options = Options { semantics: row.semantics, ..Options::default() };
+        let options = Options {
+            semantics: row.semantics,
+            ..Options::default()
+        };
         let solver = Solver::new(&spec, &options).expect("no limit set");
         if solver.realizable() != row.realizable {
-            failures.push(format!("{} ({:?}): expected realizable = {}", row.file, row.semantics, row.realizable));
+            failures.push(format!(
+                "{} ({:?}): expected realizable = {}",
+                row.file, row.semantics, row.realizable
+            ));
             continue;
         }
         if let Some(s) = solver.strategy(&spec).expect("no limit") {
             if s.nodes.len() <= CHECK_LIMIT {
                 if let Err(e) = gr1::check::check_strategy(&spec, &s, row.semantics) {
-                    failures.push(format!("{} ({:?}): strategy rejected: {e}", row.file, row.semantics));
+                    failures.push(format!(
+                        "{} ({:?}): strategy rejected: {e}",
+                        row.file, row.semantics
+                    ));
                 }
             }
         }
         if let Some(c) = solver.counter_strategy(&spec).expect("no limit") {
             if c.nodes.len() <= CHECK_LIMIT {
                 if let Err(e) = gr1::check::check_counterstrategy(&spec, &c, row.semantics) {
-                    failures.push(format!("{} ({:?}): counter-strategy rejected: {e}", row.file, row.semantics));
+                    failures.push(format!(
+                        "{} ({:?}): counter-strategy rejected: {e}",
+                        row.file, row.semantics
+                    ));
                 }
             }
         }
     }
     assert!(count > 0, "no corpus row selected");
-    assert!(failures.is_empty(), "{} of {count} failed:\n{}", failures.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} of {count} failed:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
     eprintln!("{count} corpus instances agree with slugs");
 }
 

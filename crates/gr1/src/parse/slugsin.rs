@@ -243,7 +243,10 @@ pub fn parse_formula(
 
 /// Splits on whitespace, remembering each token's column.
 fn tokenize(text: &str, loc: SourceLoc) -> Vec<(&str, SourceLoc)> {
-    let at = |col: u32| SourceLoc { line: loc.line, col };
+    let at = |col: u32| SourceLoc {
+        line: loc.line,
+        col,
+    };
     let mut out = Vec::new();
     let mut start: Option<(usize, u32)> = None;
     for (col, (b, c)) in (loc.col..).zip(text.char_indices()) {
