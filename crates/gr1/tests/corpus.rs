@@ -6,7 +6,7 @@
 //! `corpus_slow` (ignored by default; run with `--release -- --ignored`) covers the rest that
 //! have a reference verdict.
 
-use gr1::symbolic::{Options, Solver};
+use gr1::symbolic::{Options, Solver, SynthError};
 use gr1::InitSemantics;
 use std::path::PathBuf;
 
@@ -50,7 +50,7 @@ fn rows(dir: &std::path::Path) -> Vec<Row> {
         .collect()
 }
 
-/// Strategies larger than this are not explicitly checked in the debug suite.
+/// Strategies larger than this are not extracted (nor checked) in the test suite.
 const CHECK_LIMIT: usize = 20_000;
 
 fn run(select: impl Fn(&Row) -> bool) {
@@ -60,12 +60,15 @@ fn run(select: impl Fn(&Row) -> bool) {
     };
     let mut failures = Vec::new();
     let mut count = 0;
+    let mut checked = 0;
+    let mut too_large: Vec<String> = Vec::new();
     for row in rows(&dir).iter().filter(|r| select(r)) {
         count += 1;
         let path = dir.join(&row.file);
         let spec = gr1::parse::parse_file(&path).unwrap_or_else(|e| panic!("{e}"));
         let options = Options {
             semantics: row.semantics,
+            max_strategy_states: CHECK_LIMIT,
             ..Options::default()
         };
         let solver = Solver::new(&spec, &options).expect("no limit set");
@@ -76,8 +79,9 @@ fn run(select: impl Fn(&Row) -> bool) {
             ));
             continue;
         }
-        if let Some(s) = solver.strategy(&spec).expect("no limit") {
-            if s.nodes.len() <= CHECK_LIMIT {
+        match solver.strategy(&spec) {
+            Ok(Some(s)) => {
+                checked += 1;
                 if let Err(e) = gr1::check::check_strategy(&spec, &s, row.semantics) {
                     failures.push(format!(
                         "{} ({:?}): strategy rejected: {e}",
@@ -85,9 +89,13 @@ fn run(select: impl Fn(&Row) -> bool) {
                     ));
                 }
             }
+            Ok(None) => {}
+            Err(SynthError::StrategyTooLarge(_)) => too_large.push(row.file.clone()),
+            Err(e) => panic!("{}: {e}", row.file),
         }
-        if let Some(c) = solver.counter_strategy(&spec).expect("no limit") {
-            if c.nodes.len() <= CHECK_LIMIT {
+        match solver.counter_strategy(&spec) {
+            Ok(Some(c)) => {
+                checked += 1;
                 if let Err(e) = gr1::check::check_counterstrategy(&spec, &c, row.semantics) {
                     failures.push(format!(
                         "{} ({:?}): counter-strategy rejected: {e}",
@@ -95,6 +103,9 @@ fn run(select: impl Fn(&Row) -> bool) {
                     ));
                 }
             }
+            Ok(None) => {}
+            Err(SynthError::StrategyTooLarge(_)) => too_large.push(row.file.clone()),
+            Err(e) => panic!("{}: {e}", row.file),
         }
     }
     assert!(count > 0, "no corpus row selected");
@@ -104,7 +115,11 @@ fn run(select: impl Fn(&Row) -> bool) {
         failures.len(),
         failures.join("\n")
     );
-    eprintln!("{count} corpus instances agree with slugs");
+    eprintln!(
+        "{count} corpus instances agree with slugs; {checked} strategies checked, {} larger than {CHECK_LIMIT} states not extracted: {}",
+        too_large.len(),
+        too_large.join(", ")
+    );
 }
 
 #[test]

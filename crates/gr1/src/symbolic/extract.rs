@@ -120,6 +120,9 @@ pub(crate) fn strategy(solver: &Solver, spec: &Spec) -> Result<Strategy, SynthEr
     let goals = enc.sys_live.len();
     while let Some(id) = queue.pop_front() {
         solver.check_time()?;
+        if nodes.len() > solver.max_strategy_states {
+            return Err(SynthError::StrategyTooLarge(solver.max_strategy_states));
+        }
         let (state, rank) = (nodes[id].state.clone(), nodes[id].rank);
         let cube = enc.minterm(&l.order, &state, false)?;
         let env_moves = oom(enc.env_trans.restrict(&cube))?;
@@ -291,6 +294,9 @@ pub(crate) fn counter_strategy(
     let assumptions = enc.env_live.len();
     while let Some(id) = queue.pop_front() {
         solver.check_time()?;
+        if nodes.len() > solver.max_strategy_states {
+            return Err(SynthError::StrategyTooLarge(solver.max_strategy_states));
+        }
         let (state, goal, assumption) = (
             nodes[id].state.clone(),
             nodes[id].goal,

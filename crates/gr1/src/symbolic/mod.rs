@@ -42,6 +42,9 @@ pub enum SynthError {
     /// The time limit passed.
     #[error("the time limit was reached")]
     Timeout,
+    /// An explicit strategy would have more states than [`Options::max_strategy_states`].
+    #[error("the explicit strategy has more than {0} states (raise the limit)")]
+    StrategyTooLarge(usize),
 }
 
 /// Settings of a synthesis run.
@@ -51,6 +54,8 @@ pub struct Options {
     pub semantics: InitSemantics,
     /// Upper bound on live BDD nodes (the manager's capacity).
     pub max_nodes: usize,
+    /// Upper bound on the states of an extracted explicit (counter-)strategy.
+    pub max_strategy_states: usize,
     /// Give up at this instant.
     pub deadline: Option<Instant>,
     /// Compute the exact winning region even when the initial states are already lost
@@ -69,6 +74,7 @@ impl Default for Options {
         Options {
             semantics: InitSemantics::Default,
             max_nodes: 1 << 26,
+            max_strategy_states: usize::MAX,
             deadline: None,
             exact_winning_region: false,
             reorder: true,
@@ -102,6 +108,7 @@ pub struct Solver {
     pub(crate) enc: Encoding,
     pub(crate) semantics: InitSemantics,
     pub(crate) deadline: Option<Instant>,
+    pub(crate) max_strategy_states: usize,
     winning: Bdd,
     exact: bool,
     realizable: bool,
@@ -137,6 +144,7 @@ impl Solver {
             enc,
             semantics: options.semantics,
             deadline: options.deadline,
+            max_strategy_states: options.max_strategy_states,
             exact: false,
             realizable: false,
             stats: Stats {
