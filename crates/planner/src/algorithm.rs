@@ -13,12 +13,18 @@ use gr1::symbolic::{Options, Solver, SynthError};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
+/// Reads a region (or an action's target region) off a strategy state.
+pub type StateReader = Box<dyn Fn(&[bool]) -> Option<RegionId>>;
+
+/// The encoding of an abstraction: the spec φ' and how to read its strategy states.
+pub type Encoder<'a> = &'a dyn Fn(&ControlledAbstraction) -> Result<(Spec, Propositions), String>;
+
 /// Where the robot is and which controller is active in a strategy state.
 pub struct Propositions {
     /// π_j of a state (inputs then outputs, as in [`Strategy`] nodes).
-    pub region_of: Box<dyn Fn(&[bool]) -> Option<RegionId>>,
+    pub region_of: StateReader,
     /// π_ak of a state.
-    pub action_of: Box<dyn Fn(&[bool]) -> Option<RegionId>>,
+    pub action_of: StateReader,
 }
 
 /// How atomic controllers are built.
@@ -132,7 +138,7 @@ pub type OnIteration<'a> = &'a mut dyn FnMut(usize, &Iteration);
 /// and tells how to read regions and actions from strategy states.
 pub fn run<I: Implementer>(
     mut abstraction: ControlledAbstraction,
-    encode: &dyn Fn(&ControlledAbstraction) -> Result<(Spec, Propositions), String>,
+    encode: Encoder<'_>,
     implementer: &mut I,
     settings: &Settings,
     on_iteration: OnIteration<'_>,

@@ -106,7 +106,7 @@ impl<'a> FunnelImplementer<'a> {
         RegionSet::from_indices(regions.iter().map(|&r| self.to_map[r]))
     }
 
-    fn from_map(&self, m: usize) -> Option<RegionId> {
+    fn abstraction_id(&self, m: usize) -> Option<RegionId> {
         self.to_map.iter().position(|&x| x == m)
     }
 }
@@ -167,7 +167,7 @@ impl Implementer for FunnelImplementer<'_> {
         let touched: Vec<RegionId> = minimal
             .invariant
             .iter()
-            .filter_map(|&m| self.from_map(m))
+            .filter_map(|&m| self.abstraction_id(m))
             .collect();
         self.record(t, &minimal.funnel);
         Some((minimal.funnel, touched))

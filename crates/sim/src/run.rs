@@ -363,7 +363,7 @@ pub fn simulate<'a>(
         }
         let a = active.as_ref().expect("a controller is active");
         let tau = t - a.started;
-        if step_no % record_every.max(1) == 0 {
+        if step_no.is_multiple_of(record_every.max(1)) {
             run.samples.push(Sample {
                 t,
                 x: x.clone(),

@@ -145,7 +145,11 @@ impl Canvas {
         let _ = writeln!(self.body, "<polygon points=\"{outer}\" {}/>", style.attrs());
         for hole in poly.interiors() {
             let h = ring(&mut hole.points().map(|p| [p.x(), p.y()]), self);
-            let _ = writeln!(self.body, "<polygon points=\"{h}\" {}/>", Style::stroke("#333", 1.0).attrs());
+            let _ = writeln!(
+                self.body,
+                "<polygon points=\"{h}\" {}/>",
+                Style::stroke("#333", 1.0).attrs()
+            );
         }
     }
 
@@ -158,7 +162,12 @@ impl Canvas {
                 format!("{x:.2},{y:.2}")
             })
             .collect();
-        let _ = writeln!(self.body, "<polyline points=\"{}\" {}/>", pts.join(" "), style.attrs());
+        let _ = writeln!(
+            self.body,
+            "<polyline points=\"{}\" {}/>",
+            pts.join(" "),
+            style.attrs()
+        );
     }
 
     /// The ellipse {p : (p−c)ᵀM(p−c) ≤ 1} (M symmetric positive definite).
@@ -173,7 +182,11 @@ impl Canvas {
             return;
         }
         let angle = if b.abs() < 1e-15 {
-            if a <= d { 0.0 } else { std::f64::consts::FRAC_PI_2 }
+            if a <= d {
+                0.0
+            } else {
+                std::f64::consts::FRAC_PI_2
+            }
         } else {
             (l2 - a).atan2(b)
         };
@@ -191,7 +204,10 @@ impl Canvas {
     /// A filled circle of `radius` pixels at a world point.
     pub fn dot(&mut self, p: [f64; 2], radius: f64, colour: &str) {
         let (x, y) = self.px(p);
-        let _ = writeln!(self.body, "<circle cx=\"{x:.2}\" cy=\"{y:.2}\" r=\"{radius:.2}\" fill=\"{colour}\"/>");
+        let _ = writeln!(
+            self.body,
+            "<circle cx=\"{x:.2}\" cy=\"{y:.2}\" r=\"{radius:.2}\" fill=\"{colour}\"/>"
+        );
     }
 
     /// Centered text at a world point.
@@ -232,10 +248,18 @@ mod tests {
 
     #[test]
     fn ellipse_axes_follow_the_matrix() {
-        let map = Map::from_toml_str("[[regions]]\nname = \"r\"\npoints = [[0, 0], [10, 0], [10, 10], [0, 10]]\n", "m").unwrap();
+        let map = Map::from_toml_str(
+            "[[regions]]\nname = \"r\"\npoints = [[0, 0], [10, 0], [10, 10], [0, 10]]\n",
+            "m",
+        )
+        .unwrap();
         let mut c = Canvas::new(&map, 100.0);
         // semi-axes 2 (x) and 1 (y): M = diag(1/4, 1)
-        c.ellipse([5.0, 5.0], [[0.25, 0.0], [0.0, 1.0]], &Style::stroke("#000", 1.0));
+        c.ellipse(
+            [5.0, 5.0],
+            [[0.25, 0.0], [0.0, 1.0]],
+            &Style::stroke("#000", 1.0),
+        );
         let svg = c.finish();
         assert!(svg.contains("rx=\"20.00\" ry=\"10.00\""), "{svg}");
     }
