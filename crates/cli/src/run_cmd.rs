@@ -227,6 +227,14 @@ pub fn plan<'m>(
     Ok((outcome, implementer))
 }
 
+/// Removes outputs of an earlier run that this run does not produce (so no stale strategy
+/// or picture is mistaken for this run's).
+fn remove_stale(out: &Path, files: &[&str]) {
+    for f in files {
+        let _ = std::fs::remove_file(out.join(f));
+    }
+}
+
 /// The robot model of a mission.
 pub fn robot_of(mission: &Mission) -> funnels::Unicycle {
     funnels::Unicycle::new(mission.robot.v, mission.robot.omega_max)
@@ -257,6 +265,8 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
             &out.join("strategy.dot"),
             viz::dot::strategy_dot(strategy, &label).as_bytes(),
         )?;
+    } else {
+        remove_stale(&out, &["strategy.json", "strategy.dot"]);
     }
     let env = Environment::Random {
         seed: 1,
@@ -266,6 +276,8 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
     write_pictures(&mission, &outcome, &out)?;
     if let Some(r) = &run {
         write_atomic(&out.join("run.svg"), run_svg(&mission, r).as_bytes())?;
+    } else {
+        remove_stale(&out, &["run.svg"]);
     }
     let report = report_json(
         &outcome,
@@ -531,5 +543,18 @@ fn print_summary(
         outcome.synthesis_time.as_secs_f64(),
         outcome.funnel_time.as_secs_f64()
     );
-    println!("outputs in {}: report.json strategy.json strategy.dot funnels.json abstraction.slugsin map.svg funnels.svg run.svg", out.display());
+    let mut files = vec![
+        "report.json",
+        "funnels.json",
+        "abstraction.slugsin",
+        "map.svg",
+        "funnels.svg",
+    ];
+    if outcome.strategy.is_some() {
+        files.extend(["strategy.json", "strategy.dot"]);
+    }
+    if run.is_some() {
+        files.push("run.svg");
+    }
+    println!("outputs in {}: {}", out.display(), files.join(" "));
 }
