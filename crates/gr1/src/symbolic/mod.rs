@@ -14,7 +14,7 @@
 //! [INPUT]\nreq\n[OUTPUT]\ngrant\n[SYS_LIVENESS]\n| ! req grant\n").unwrap();
 //! let solver = Solver::new(&spec, &Options::default()).unwrap();
 //! assert!(solver.realizable());
-//! let strategy = solver.strategy(&spec).unwrap();
+//! let strategy = solver.strategy(&spec).unwrap().expect("realizable");
 //! assert!(!strategy.nodes.is_empty());
 //! ```
 
