@@ -1,0 +1,78 @@
+//! `dynabs run` end to end on the paper's Fig. 1 mission: the stay-in-r2 controller cannot be
+//! built, Algorithm 1 adapts the abstraction and ends implementable with verified funnels; a
+//! second run reuses the cached funnels.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn run(out: &std::path::Path) -> serde_json::Value {
+    let mission = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/three-regions");
+    let status = Command::new(env!("CARGO_BIN_EXE_dynabs"))
+        .args([
+            "run",
+            mission.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--sim-time",
+            "60",
+        ])
+        .env("OPENBLAS_NUM_THREADS", "1")
+        .output()
+        .expect("runs");
+    assert_eq!(
+        status.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn three_regions_is_adapted_until_implementable() {
+    let out = std::env::temp_dir().join(format!("dynabs-run-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let report = run(&out);
+    assert_eq!(report["implementable"], true);
+    assert!(
+        report["realizability_calls"].as_u64().unwrap() >= 2,
+        "{report}"
+    );
+    assert!(!report["memory_propositions"].as_array().unwrap().is_empty());
+    let first = &report["iterations"][0];
+    assert!(
+        first["p_fail"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|t| t["region"] == "r2" && t["action"] == "r2"),
+        "the first strategy's stay in r2 must fail: {first}"
+    );
+    for f in report["funnels"].as_array().unwrap() {
+        assert_eq!(f["verified"], true, "{f}");
+        assert_eq!(f["mc_escapes"], 0, "{f}");
+        assert!(f["mc_samples"].as_u64().unwrap() >= 1000);
+    }
+    assert!(
+        report["simulation"]["violations"]
+            .as_array()
+            .unwrap()
+            .is_empty(),
+        "{report}"
+    );
+    for file in [
+        "strategy.json",
+        "strategy.dot",
+        "funnels.json",
+        "abstraction.slugsin",
+        "map.svg",
+        "funnels.svg",
+        "run.svg",
+    ] {
+        assert!(out.join(file).exists(), "{file} missing");
+    }
+    let again = run(&out);
+    assert_eq!(again["implementable"], true);
+    assert!(again["funnels_from_cache"].as_u64().unwrap() > 0, "{again}");
+    let _ = std::fs::remove_dir_all(&out);
+}
