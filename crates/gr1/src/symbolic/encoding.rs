@@ -97,33 +97,11 @@ const GC_FACTOR: usize = 3;
 /// the cache's hits across fixpoint iterations pay more than a compact node table).
 const GC_MIN: usize = 1 << 20;
 
-fn gc_min() -> usize {
-    std::env::var("DYNABS_GCMIN")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(GC_MIN)
-}
+/// Sifting may cost this many seconds beyond the time already spent on real work.
+const REORDER_ALLOW: f64 = 0.25;
 
-fn reorder_allow() -> f64 {
-    std::env::var("DYNABS_ALLOW")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0.25)
-}
-
-fn reorder_ratio() -> f64 {
-    std::env::var("DYNABS_RATIO")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(1.0)
-}
-
-fn first_reorder() -> usize {
-    std::env::var("DYNABS_FIRST")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(FIRST_REORDER)
-}
+/// Sifting may cost this fraction of the time already spent on real work.
+const REORDER_RATIO: f64 = 1.0;
 
 impl Encoding {
     /// Builds the BDDs of `spec` in a manager holding at most `max_nodes` inner nodes.
@@ -149,17 +127,8 @@ impl Encoding {
             .next_power_of_two()
             .clamp(1 << 18, 1 << 22)
             .min(capacity as usize);
-        let cache = std::env::var("DYNABS_CACHE")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(cache);
         let manager = oxidd::bcdd::new_manager(capacity as usize, cache, 1);
-        let so = if std::env::var_os("DYNABS_DECL").is_some() {
-            StaticOrder::Declaration
-        } else {
-            opts.static_order
-        };
-        let order = variable_order(spec, so);
+        let order = variable_order(spec, opts.static_order);
         let flat: Vec<Bdd> = manager.with_manager_exclusive(|m| {
             let range = m.add_vars(2 * n as u32);
             // Variable numbers stay 2v (unprimed) and 2v + 1 (primed); only levels move.
@@ -211,8 +180,8 @@ impl Encoding {
             sys_live: Vec::new(),
             partition: None,
             auto: AutoReorder {
-                enabled: opts.reorder && std::env::var_os("DYNABS_NOREORDER").is_none(),
-                next: Cell::new(first_reorder()),
+                enabled: opts.reorder,
+                next: Cell::new(FIRST_REORDER),
                 gc_next: Cell::new(0),
                 cost: Cell::new(1e-6),
                 start: Instant::now(),
@@ -240,12 +209,9 @@ impl Encoding {
         enc.sys_init = conj(&enc, &spec.sys_init)?;
         enc.env_trans = conj(&enc, &spec.env_trans)?;
         enc.sys_trans = conj(&enc, &spec.sys_trans)?;
-        if opts.partition && std::env::var_os("DYNABS_MONO").is_none() {
+        if opts.partition {
             let clauses: Vec<Bdd> = spec.sys_trans.iter().map(|c| get(c.root)).collect();
-            let max_cluster = std::env::var("DYNABS_CLUSTER")
-                .ok()
-                .and_then(|s| s.parse().ok())
-                .unwrap_or(DEFAULT_CLUSTER);
+            let max_cluster = DEFAULT_CLUSTER;
             enc.partition = Some(Partition::new(
                 spec,
                 &clauses,
@@ -347,7 +313,7 @@ impl Encoding {
         self.gc();
         let live = self.live_nodes();
         a.gc_next
-            .set(live + gc_min().min(a.capacity / 4).max(GC_FACTOR * live));
+            .set(live + GC_MIN.min(a.capacity / 4).max(GC_FACTOR * live));
         if !a.enabled || live < a.next.get() {
             return Ok(());
         }
@@ -355,7 +321,7 @@ impl Encoding {
         // within a budget (a fixed allowance plus the work done so far).
         let work = a.start.elapsed().saturating_sub(a.time.get()).as_secs_f64();
         let predicted = a.cost.get() * live as f64 * self.vars.len() as f64;
-        if predicted > reorder_allow() + reorder_ratio() * work {
+        if predicted > REORDER_ALLOW + REORDER_RATIO * work {
             a.next.set(2 * live);
             return Ok(());
         }
@@ -384,15 +350,9 @@ impl Encoding {
         let (_, after) = self
             .manager
             .with_manager_exclusive(|m| reorder::sift(m, 2, limits));
-        if std::env::var_os("DYNABS_DEBUG").is_some() {
-            eprintln!(
-                "sift: {live} -> {after} nodes in {:.3} s",
-                t0.elapsed().as_secs_f64()
-            );
-        }
-        a.next.set((2 * after).max(first_reorder()));
+        a.next.set((2 * after).max(FIRST_REORDER));
         a.gc_next
-            .set(after + gc_min().min(a.capacity / 4).max(GC_FACTOR * after));
+            .set(after + GC_MIN.min(a.capacity / 4).max(GC_FACTOR * after));
         a.cost
             .set(t0.elapsed().as_secs_f64() / (live.max(1) as f64 * self.vars.len().max(1) as f64));
         a.count.set(a.count.get() + 1);

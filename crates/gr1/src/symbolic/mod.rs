@@ -30,7 +30,7 @@ pub use order::StaticOrder;
 use crate::spec::{InitSemantics, Spec};
 use crate::strategy::{CounterStrategy, Strategy};
 use encoding::{is_false, is_true, oom};
-use oxidd::{BooleanFunction, Function};
+use oxidd::BooleanFunction;
 use std::time::{Duration, Instant};
 
 /// Why synthesis stopped without an answer.
@@ -130,15 +130,6 @@ impl Solver {
             },
         )?;
         let encode_time = t0.elapsed();
-        if std::env::var_os("DYNABS_DEBUG").is_some() {
-            eprintln!(
-                "encoded in {:.3} s: {} nodes, rho_e {} rho_s {}",
-                encode_time.as_secs_f64(),
-                enc.live_nodes(),
-                enc.env_trans.node_count(),
-                enc.sys_trans.node_count()
-            );
-        }
         let mut solver = Solver {
             winning: enc.fals(),
             enc,
@@ -261,14 +252,6 @@ impl Solver {
                 }
             }
             let done = next == z;
-            if std::env::var_os("DYNABS_DEBUG").is_some() {
-                eprintln!(
-                    "outer {}: cpre {} nodes {}",
-                    stats.outer_iterations,
-                    stats.cpre_calls,
-                    self.enc.live_nodes()
-                );
-            }
             z = next;
             self.enc.gc();
             self.note_nodes(stats);
