@@ -138,13 +138,15 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
     if args.stats {
         let s = solver.stats();
         eprintln!(
-            "stats: vars {} | encode {:.3} s | solve {:.3} s | outer iterations {} | cpre {} | peak nodes {} | total {:.3} s",
+            "stats: vars {} | encode {:.3} s | solve {:.3} s | outer iterations {} | cpre {} | peak nodes {} | reorderings {} ({:.3} s) | total {:.3} s",
             spec.variables.len(),
             s.encode_time.as_secs_f64(),
             s.solve_time.as_secs_f64(),
             s.outer_iterations,
             s.cpre_calls,
             s.peak_nodes,
+            s.reorderings,
+            s.reorder_time.as_secs_f64(),
             start.elapsed().as_secs_f64()
         );
     }
