@@ -79,6 +79,12 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
     };
     let solver = Solver::new(&spec, &options)?;
     let realizable = solver.realizable();
+    if let Some(why) = solver.vacuous_assumptions()? {
+        eprintln!(
+            "warning: {}: the environment assumptions admit no run ({why}); every guarantee holds vacuously",
+            args.spec.display()
+        );
+    }
     println!(
         "{}",
         if realizable {

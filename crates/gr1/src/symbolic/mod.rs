@@ -179,6 +179,26 @@ impl Solver {
         self.exact
     }
 
+    /// Why the environment assumptions admit no run at all, if they do not: then every spec is
+    /// "realizable", but only vacuously, and a user wants to know.
+    pub fn vacuous_assumptions(&self) -> Result<Option<&'static str>, SynthError> {
+        let e = &self.enc;
+        if is_false(&e.env_init) {
+            return Ok(Some("ENV_INIT is unsatisfiable"));
+        }
+        if is_false(&e.env_trans) {
+            return Ok(Some("ENV_TRANS allows no environment move from any state"));
+        }
+        let can_move = e.exists(&e.env_trans, &e.post_inputs)?;
+        let init = oom(e.env_init.and(&e.sys_init))?;
+        if is_false(&oom(init.and(&can_move))?) {
+            return Ok(Some(
+                "ENV_TRANS allows the environment no move from any initial state",
+            ));
+        }
+        Ok(None)
+    }
+
     /// The encoding (for queries on the winning region).
     pub fn encoding(&self) -> &Encoding {
         &self.enc
@@ -327,6 +347,26 @@ mod tests {
 
     /// A node limit ends synthesis with `SynthError::NodeLimit` (never an abort, also not
     /// from sifting, which only runs with ample room in the manager).
+    #[test]
+    fn vacuous_assumptions_are_detected() {
+        let vacuous = |text: &str| {
+            let spec = crate::parse::slugsin::parse_str("t", text).unwrap();
+            let solver = Solver::new(&spec, &Options::default()).unwrap();
+            solver.vacuous_assumptions().unwrap()
+        };
+        let base = "[INPUT]\nx\n[OUTPUT]\ny\n[SYS_LIVENESS]\n& y ! y\n";
+        assert_eq!(vacuous(base), None);
+        assert!(vacuous(&format!("{base}[ENV_INIT]\n& x ! x\n"))
+            .unwrap()
+            .contains("ENV_INIT"));
+        assert!(vacuous(&format!("{base}[ENV_TRANS]\n0\n"))
+            .unwrap()
+            .contains("no environment move"));
+        assert!(vacuous(&format!("{base}[ENV_INIT]\nx\n[ENV_TRANS]\n! x\n"))
+            .unwrap()
+            .contains("initial"));
+    }
+
     #[test]
     fn node_limit_is_an_error() {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
