@@ -116,24 +116,13 @@ pub fn check_strategy(
         .iter()
         .map(|n| (&n.state[..], &n.successors[..]))
         .collect();
-    game.check_shape(
-        &strategy.variables,
-        strategy.num_inputs,
-        &nodes,
-        &strategy.initial,
-    )?;
-    let mut report = CheckReport {
-        nodes: nodes.len(),
-        initial_nodes: strategy.initial.len(),
-        ..CheckReport::default()
+    let machine = Machine {
+        variables: &strategy.variables,
+        num_inputs: strategy.num_inputs,
+        nodes,
+        initial: &strategy.initial,
     };
-    game.check_strategy_initial(&nodes, &strategy.initial, semantics, &mut report)?;
-    let graph = game.explore(&nodes, &strategy.initial);
-    game.check_strategy_moves(&nodes, &graph, &mut report)?;
-    report.reachable_nodes = graph.order.len();
-    report.edges = graph.edges.len();
-    game.check_strategy_liveness(&nodes, &graph, &mut report)?;
-    Ok(report)
+    check_machine(&game, &machine, Side::System, semantics)
 }
 
 /// Checks that `counter` is a winning strategy of the environment for `spec` under
@@ -159,23 +148,62 @@ pub fn check_counterstrategy(
         .iter()
         .map(|n| (&n.state[..], &n.successors[..]))
         .collect();
-    game.check_shape(
-        &counter.variables,
-        counter.num_inputs,
-        &nodes,
-        &counter.initial,
-    )?;
+    let machine = Machine {
+        variables: &counter.variables,
+        num_inputs: counter.num_inputs,
+        nodes,
+        initial: &counter.initial,
+    };
+    check_machine(&game, &machine, Side::Environment, semantics)
+}
+
+/// Whose strategy a machine is.
+#[derive(Clone, Copy)]
+enum Side {
+    System,
+    Environment,
+}
+
+/// The parts of a strategy or counter-strategy the checks read.
+struct Machine<'a> {
+    variables: &'a [String],
+    num_inputs: usize,
+    nodes: Vec<(&'a [bool], &'a [usize])>,
+    initial: &'a [usize],
+}
+
+/// The checks common to both players, with the side-specific ones for initial states, moves
+/// and liveness.
+fn check_machine(
+    game: &Game<'_>,
+    m: &Machine<'_>,
+    side: Side,
+    semantics: InitSemantics,
+) -> Result<CheckReport, CheckFailure> {
+    let nodes = &m.nodes;
+    game.check_shape(m.variables, m.num_inputs, nodes, m.initial)?;
     let mut report = CheckReport {
         nodes: nodes.len(),
-        initial_nodes: counter.initial.len(),
+        initial_nodes: m.initial.len(),
         ..CheckReport::default()
     };
-    game.check_counter_initial(&nodes, &counter.initial, semantics, &mut report)?;
-    let graph = game.explore(&nodes, &counter.initial);
-    game.check_counter_moves(&nodes, &graph, &mut report)?;
+    match side {
+        Side::System => game.check_strategy_initial(nodes, m.initial, semantics, &mut report)?,
+        Side::Environment => {
+            game.check_counter_initial(nodes, m.initial, semantics, &mut report)?
+        }
+    }
+    let graph = game.explore(nodes, m.initial);
+    match side {
+        Side::System => game.check_strategy_moves(nodes, &graph, &mut report)?,
+        Side::Environment => game.check_counter_moves(nodes, &graph, &mut report)?,
+    }
     report.reachable_nodes = graph.order.len();
     report.edges = graph.edges.len();
-    game.check_counter_liveness(&nodes, &graph, &mut report)?;
+    match side {
+        Side::System => game.check_strategy_liveness(nodes, &graph, &mut report)?,
+        Side::Environment => game.check_counter_liveness(nodes, &graph, &mut report)?,
+    }
     Ok(report)
 }
 
