@@ -83,6 +83,22 @@ pub enum Node {
     Implies(NodeId, NodeId),
 }
 
+impl Node {
+    /// The operands of this node, left to right (none for constants and variables).
+    pub fn children(self) -> impl DoubleEndedIterator<Item = NodeId> {
+        let (a, b) = match self {
+            Node::Const(_) | Node::Var { .. } => (None, None),
+            Node::Not(a) => (Some(a), None),
+            Node::And(a, b)
+            | Node::Or(a, b)
+            | Node::Xor(a, b)
+            | Node::Iff(a, b)
+            | Node::Implies(a, b) => (Some(a), Some(b)),
+        };
+        a.into_iter().chain(b)
+    }
+}
+
 /// Hash-consed storage of formula nodes (structurally equal nodes are stored once).
 #[derive(Clone, Debug, Default)]
 pub struct ExprArena {
@@ -100,18 +116,8 @@ impl ExprArena {
             return id;
         }
         let n = self.nodes.len() as u32;
-        let check = |c: NodeId| assert!(c.0 < n, "child {} of a new node must exist", c.0);
-        match node {
-            Node::Const(_) | Node::Var { .. } => {}
-            Node::Not(a) => check(a),
-            Node::And(a, b)
-            | Node::Or(a, b)
-            | Node::Xor(a, b)
-            | Node::Iff(a, b)
-            | Node::Implies(a, b) => {
-                check(a);
-                check(b)
-            }
+        for c in node.children() {
+            assert!(c.0 < n, "child {} of a new node must exist", c.0);
         }
         let id = NodeId(n);
         self.nodes.push(node);
@@ -202,18 +208,7 @@ impl ExprArena {
             if std::mem::replace(&mut seen[id.index()], true) {
                 continue;
             }
-            match self.nodes[id.index()] {
-                Node::Const(_) | Node::Var { .. } => {}
-                Node::Not(a) => stack.push(a),
-                Node::And(a, b)
-                | Node::Or(a, b)
-                | Node::Xor(a, b)
-                | Node::Iff(a, b)
-                | Node::Implies(a, b) => {
-                    stack.push(a);
-                    stack.push(b)
-                }
-            }
+            stack.extend(self.nodes[id.index()].children());
         }
         (0..self.nodes.len() as u32)
             .filter(|&i| seen[i as usize])

@@ -79,26 +79,12 @@ fn leaf(spec: &Spec, node: Node, infix: bool) -> Option<String> {
     }
 }
 
-fn children(node: Node) -> Vec<NodeId> {
-    match node {
-        Node::Const(_) | Node::Var { .. } => vec![],
-        Node::Not(a) => vec![a],
-        Node::And(a, b)
-        | Node::Or(a, b)
-        | Node::Xor(a, b)
-        | Node::Iff(a, b)
-        | Node::Implies(a, b) => {
-            vec![a, b]
-        }
-    }
-}
-
 /// Whether some internal node of the formula is used twice (a tree can be written plainly).
 fn has_sharing(spec: &Spec, root: NodeId) -> bool {
     let cone = spec.exprs.cone(&[root]);
     let mut uses = std::collections::HashMap::new();
     for &id in &cone {
-        for c in children(spec.exprs.node(id)) {
+        for c in spec.exprs.node(id).children() {
             if leaf(spec, spec.exprs.node(c), false).is_none() {
                 *uses.entry(c).or_insert(0usize) += 1;
             }
@@ -135,7 +121,7 @@ fn polish(spec: &Spec, root: NodeId) -> String {
                 Some(l) => out.push(l),
                 None => {
                     out.push(polish_op(n).to_string());
-                    stack.extend(children(n).into_iter().rev());
+                    stack.extend(n.children().rev());
                 }
             }
         }
@@ -156,7 +142,7 @@ fn polish(spec: &Spec, root: NodeId) -> String {
     for &id in &internal {
         let n = spec.exprs.node(id);
         let _ = write!(out, " {}", polish_op(n));
-        for c in children(n) {
+        for c in n.children() {
             match leaf(spec, spec.exprs.node(c), false) {
                 Some(l) => {
                     let _ = write!(out, " {l}");

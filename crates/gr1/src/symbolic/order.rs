@@ -51,16 +51,8 @@ pub(crate) fn variable_order(spec: &Spec, kind: StaticOrder) -> Vec<usize> {
                             order.push(var);
                         }
                     }
-                    Node::Not(a) => stack.push(a),
-                    Node::And(a, b)
-                    | Node::Or(a, b)
-                    | Node::Xor(a, b)
-                    | Node::Iff(a, b)
-                    | Node::Implies(a, b) => {
-                        // Left child first.
-                        stack.push(b);
-                        stack.push(a);
-                    }
+                    // Left child first.
+                    node => stack.extend(node.children().rev()),
                 }
             }
         }
