@@ -2,6 +2,7 @@
 //! (paper Sec. IV-A) and minimal funnels for failed ones (problem (5), invariant (6)).
 
 use crate::dynamics::{Dynamics, Unicycle};
+use crate::entry::EntryWindow;
 use crate::funnel::{
     certify_backward, certify_forward, simulate, Certifier, Ellipsoid, McReport, Rng, SdpStats,
     Slice,
@@ -151,6 +152,10 @@ pub struct Funnel {
     /// that must compose into this one).
     #[serde(default)]
     pub inlet_contract: Option<Ellipsoid>,
+    /// The entry window: the executor may start the clock at any grid index 0..=entry_steps
+    /// (the straight pre-roll through the contract, see [`crate::entry`]).
+    #[serde(default)]
+    pub entry_steps: usize,
 }
 
 impl Funnel {
@@ -175,9 +180,9 @@ impl Funnel {
     pub fn outlet(&self) -> Ellipsoid {
         self.slice_at(self.trajectory.len())
     }
-    /// Is x in the inlet?
+    /// Is x in the inlet (a slice of the entry window, see [`Funnel::entry_index`])?
     pub fn inlet_contains(&self, x: &[f64]) -> bool {
-        self.inlet().contains(x)
+        self.entry_index(x).is_some()
     }
     /// Volume of the inlet (m²·rad).
     pub fn inlet_volume(&self) -> f64 {
@@ -214,21 +219,19 @@ impl Funnel {
     ) -> McReport {
         let set = map.allowed(&RegionSet::from_indices(self.allowed.iter().copied()));
         let tset = map.allowed(&RegionSet::from_indices([self.target]));
-        let mut knots = self.knots.clone();
-        for k in &mut knots {
-            k.rho *= scale;
-        }
-        monte_carlo(
-            robot,
-            &self.trajectory,
-            &self.gains,
-            &self.s,
-            &knots,
-            &set,
-            &tset,
-            samples,
-            seed,
-        )
+        monte_carlo(robot, self, &set, &tset, samples, seed, scale)
+    }
+
+    /// Where the executor starts this funnel's clock for a robot at `x`: the grid index of the
+    /// entry window whose slice has the lowest level V/ρ, if x is in that slice (None: x is
+    /// outside the inlet). Along-track freedom of a constant-speed robot, see
+    /// [`crate::entry`].
+    pub fn entry_index(&self, x: &[f64]) -> Option<usize> {
+        (0..=self.entry_steps.min(self.trajectory.len()))
+            .map(|i| (i, self.slice_at(i).level(x)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .filter(|&(_, l)| l <= 1.0)
+            .map(|(i, _)| i)
     }
 }
 
@@ -245,23 +248,25 @@ fn rho_interp(knots: &[Slice], i: usize) -> f64 {
     a.rho * (1.0 - s) + b.rho * s
 }
 
-#[allow(clippy::too_many_arguments)]
+/// The Monte Carlo cross-check of a funnel (ρ and the contract's level scaled by `scale`):
+/// half of the samples are drawn in the start contract and enter by the executor's rule ([`Funnel::entry_index`]),
+/// the others in a random slice of the entry window and start there; every one is simulated
+/// in closed loop and must stay in the funnel and the allowed set at every grid time, and end
+/// in the target.
 fn monte_carlo(
     robot: &Unicycle,
-    traj: &Trajectory,
-    gains: &[DMatrix<f64>],
-    s: &[DMatrix<f64>],
-    knots: &[Slice],
+    f: &Funnel,
     set: &AllowedSet<'_>,
     tset: &AllowedSet<'_>,
     samples: usize,
     seed: u64,
+    scale: f64,
 ) -> McReport {
-    let inlet = Ellipsoid {
-        center: traj.states[0].clone(),
-        s: s[0].clone(),
-        rho: knots[0].rho,
-        angles: vec![2],
+    let traj = &f.trajectory;
+    let rho = |i: usize| scale * rho_interp(&f.knots, i);
+    let level = |i: usize, x: &DVector<f64>| {
+        let e = robot.state_error(x, &traj.state(i));
+        (e.transpose() * &f.s[i] * &e)[(0, 0)] / rho(i)
     };
     // One generator per sample (seeded from `seed` and the index): parallel and reproducible.
     let one = |k: usize| {
@@ -271,12 +276,27 @@ fn monte_carlo(
             ..Default::default()
         };
         let z = rng.in_ball(3);
-        let x = robot.normalize(&DVector::from_vec(inlet.from_unit(&z)));
+        let (x, i0) = match &f.inlet_contract {
+            Some(c) if k.is_multiple_of(2) => {
+                let mut c = c.clone();
+                c.rho *= scale;
+                let x = robot.normalize(&DVector::from_vec(c.from_unit(&z)));
+                let i0 = (0..=f.entry_steps)
+                    .min_by(|&a, &b| level(a, &x).total_cmp(&level(b, &x)))
+                    .unwrap_or(0);
+                (x, i0)
+            }
+            _ => {
+                let i0 = (rng.uniform() * (f.entry_steps + 1) as f64) as usize;
+                let i0 = i0.min(f.entry_steps);
+                let mut slice = f.slice_at(i0);
+                slice.rho = rho(i0);
+                (robot.normalize(&DVector::from_vec(slice.from_unit(&z))), i0)
+            }
+        };
         let (mut esc, mut left) = (false, false);
-        let (xf, sat) = simulate(robot, traj, gains, &x, |i, x| {
-            let e = robot.state_error(x, &traj.state(i));
-            let v = (e.transpose() * &s[i] * &e)[(0, 0)];
-            let lvl = v / rho_interp(knots, i);
+        let (xf, sat) = simulate(robot, traj, &f.gains, i0, &x, |i, x| {
+            let lvl = level(i, x);
             rep.max_level = rep.max_level.max(lvl);
             if lvl > 1.0 + 1e-6 {
                 esc = true;
@@ -303,6 +323,21 @@ fn monte_carlo(
             saturated_steps: a.saturated_steps + b.saturated_steps,
             max_level: a.max_level.max(b.max_level),
         })
+}
+
+/// The certified slices at the knots.
+fn slices_of(traj: &Trajectory, lqr: &Tvlqr, knots: &[usize], rho: &[f64]) -> Vec<Slice> {
+    knots
+        .iter()
+        .zip(rho)
+        .map(|(&i, &r)| Slice {
+            t: i as f64 * traj.dt,
+            index: i,
+            x0: traj.states[i].clone(),
+            s: lqr.s[i].clone(),
+            rho: r,
+        })
+        .collect()
 }
 
 /// A minimal funnel (problem (5)) and the invariant it induces (eq. (6)).
@@ -343,6 +378,14 @@ pub struct FunnelBuilder<'a> {
 
 struct Built {
     funnel: Funnel,
+}
+
+/// A candidate path with the start contract its inlet must cover and the entry window that
+/// covers it.
+struct Planned {
+    candidate: Candidate,
+    contract: Ellipsoid,
+    window: EntryWindow,
 }
 
 impl<'a> FunnelBuilder<'a> {
@@ -463,18 +506,20 @@ impl<'a> FunnelBuilder<'a> {
         }
     }
 
-    /// Candidates from `start` into `target` inside `allowed`: to the fixed pose of `goal`
-    /// when given; self-loops (start in `target`) return to their own start pose; otherwise
-    /// Dubins paths to sampled poses of the target.
+    /// Candidates from `start` into `target` inside `allowed`, each with its start contract and
+    /// entry window: the path begins with the window's straight pre-roll through the
+    /// contract's center, then goes to the fixed pose of `goal` when given; self-loops (start
+    /// in `target`) return to their own contract's center; otherwise Dubins paths to sampled
+    /// poses of the target.
     fn candidates_for(
         &self,
         start: &Start,
         goal: Option<&Ellipsoid>,
         target: RegionIdx,
         allowed: &RegionSet,
-    ) -> Result<Vec<Candidate>, FunnelFailure> {
+    ) -> Result<Vec<Planned>, FunnelFailure> {
         let opt = self.plan_options();
-        let (starts, self_loop) = match start {
+        let (centers, self_loop) = match start {
             Start::Region(r) => {
                 self.check_regions([*r])?;
                 (plan::region_starts(self.map, *r, &opt), *r == target)
@@ -485,23 +530,61 @@ impl<'a> FunnelBuilder<'a> {
                 (vec![[c[0], c[1], c[2]]], r == Some(target))
             }
         };
+        let (v, dt) = (self.robot.v, self.settings.dt);
+        // Per contract center: the contract, its window, and where planning starts.
+        let entries: Vec<(Ellipsoid, EntryWindow, [f64; 3])> = centers
+            .iter()
+            .filter_map(|&p| {
+                let contract = self.start_contract(start, p);
+                let w = EntryWindow::new(&contract, v, dt)?;
+                let from = w.end_pose();
+                Some((contract, w, from))
+            })
+            .collect();
+        let froms: Vec<[f64; 3]> = entries.iter().map(|e| e.2).collect();
         let mut cands = match (goal, self_loop) {
             (Some(g), _) => {
                 let gp = [g.center[0], g.center[1], g.center[2]];
-                plan::candidates_to(self.map, &self.robot, &starts, gp, target, allowed, &opt)
+                plan::candidates_to(self.map, &self.robot, &froms, gp, target, allowed, &opt)
             }
-            (None, true) => starts
+            (None, true) => entries
                 .iter()
-                .flat_map(|&s| {
-                    plan::candidates_to(self.map, &self.robot, &[s], s, target, allowed, &opt)
+                .flat_map(|(c, _, from)| {
+                    let back = [c.center[0], c.center[1], c.center[2]];
+                    plan::candidates_to(
+                        self.map,
+                        &self.robot,
+                        &[*from],
+                        back,
+                        target,
+                        allowed,
+                        &opt,
+                    )
                 })
                 .collect(),
             (None, false) => {
-                plan::candidates(self.map, &self.robot, &starts, target, allowed, false, &opt)
+                plan::candidates(self.map, &self.robot, &froms, target, allowed, false, &opt)
             }
         };
         cands.sort_by(|a, b| b.score.total_cmp(&a.score));
-        if cands.is_empty() {
+        let planned: Vec<Planned> = cands
+            .into_iter()
+            .filter_map(|c| {
+                let (contract, window, _) = entries.iter().find(|e| e.2 == c.start)?;
+                let mut segments = vec![(window.duration(v), 0.0)];
+                segments.extend(c.segments);
+                Some(Planned {
+                    candidate: Candidate {
+                        start: window.start_pose(),
+                        segments,
+                        ..c
+                    },
+                    contract: contract.clone(),
+                    window: window.clone(),
+                })
+            })
+            .collect();
+        if planned.is_empty() {
             return Err(FunnelFailure::NoTrajectory {
                 target,
                 reason: format!(
@@ -513,7 +596,7 @@ impl<'a> FunnelBuilder<'a> {
                 ),
             });
         }
-        Ok(cands)
+        Ok(planned)
     }
 
     /// The funnel for a transition into `target` staying in `allowed` (the target is added),
@@ -540,19 +623,14 @@ impl<'a> FunnelBuilder<'a> {
         let mut reason = String::new();
         let mut attempts = 0;
         let mut sdps = SdpStats::default();
-        for c in cands.iter().take(self.settings.max_attempts) {
+        for p in cands.iter().take(self.settings.max_attempts) {
             attempts += 1;
-            let contract = self.start_contract(start, c.start);
             // A self-loop from a region start returns into its own start contract.
-            let own;
             let goal = match (goal, start) {
-                (None, Start::Region(r)) if *r == target => {
-                    own = contract.clone();
-                    Some(&own)
-                }
+                (None, Start::Region(r)) if *r == target => Some(&p.contract),
                 (g, _) => g,
             };
-            match self.verify_max(c, &contract, goal, target, &allowed, &mut sdps) {
+            match self.verify_max(p, goal, target, &allowed, &mut sdps) {
                 Ok(mut b) => {
                     b.funnel.sdp_count = sdps.count;
                     b.funnel.sdp_time = sdps.time;
@@ -560,7 +638,6 @@ impl<'a> FunnelBuilder<'a> {
                         return Err(FunnelFailure::MonteCarlo(b.funnel.mc));
                     }
                     b.funnel.build_time = t0.elapsed().as_secs_f64();
-                    b.funnel.inlet_contract = Some(contract);
                     return Ok(b.funnel);
                 }
                 Err(e) => reason = e,
@@ -674,14 +751,13 @@ impl<'a> FunnelBuilder<'a> {
 
     fn verify_max(
         &self,
-        c: &Candidate,
-        contract: &Ellipsoid,
+        p: &Planned,
         goal: Option<&Ellipsoid>,
         target: RegionIdx,
         allowed: &RegionSet,
         sdps: &mut SdpStats,
     ) -> Result<Built, String> {
-        let traj = c.trajectory(&self.robot, self.settings.dt);
+        let traj = p.candidate.trajectory(&self.robot, self.settings.dt);
         let (q, r, _) = self.weights();
         let qf = self.terminal_weight(traj.states[traj.len()][2]);
         let lqr = Tvlqr::solve(&self.robot, &traj, &q, &r, &qf);
@@ -709,15 +785,45 @@ impl<'a> FunnelBuilder<'a> {
         sdps.count += cert.stats.count;
         sdps.time += cert.stats.time;
         let rho = res.map_err(|e| format!("knot {} (t = {:.2} s): {}", e.knot, e.t, e.reason))?;
-        let need = Ellipsoid::required_level(&traj.states[0], &lqr.s[0], &[2], contract);
-        if need > rho[0] {
+        let slices = slices_of(&traj, &lqr, &knots, &rho);
+        self.window_covers(&p.window, &traj, &lqr, &slices)?;
+        let funnel = self.assemble(traj, lqr, slices, p, target, allowed, &set, &tset, true);
+        Ok(Built { funnel })
+    }
+
+    /// Ok when every grid point of the entry window has ρ ≥ the level that covers the start
+    /// contract ([`EntryWindow::need`]): the contract lies in the union of the window's
+    /// slices, so sequential composition holds with the executor's entry rule.
+    fn window_covers(
+        &self,
+        window: &EntryWindow,
+        traj: &Trajectory,
+        lqr: &Tvlqr,
+        slices: &[Slice],
+    ) -> Result<(), String> {
+        let (i, need, have) = self.window_shortfall(window, traj, lqr, slices);
+        if need > have {
             return Err(format!(
-                "not composable: the inlet needs ρ(0) ≥ {need:.4}, certified {:.4}",
-                rho[0]
+                "not composable: the entry window needs ρ ≥ {need:.4} at t = {:.2} s, certified {have:.4}",
+                i as f64 * traj.dt
             ));
         }
-        let funnel = self.assemble(traj, lqr, &knots, &rho, target, allowed, &set, &tset, true);
-        Ok(Built { funnel })
+        Ok(())
+    }
+
+    /// The grid point of the entry window with the largest need/ρ ratio: (index, need, ρ).
+    fn window_shortfall(
+        &self,
+        window: &EntryWindow,
+        traj: &Trajectory,
+        lqr: &Tvlqr,
+        slices: &[Slice],
+    ) -> (usize, f64, f64) {
+        let v = self.robot.v;
+        (0..=window.steps(v, traj.dt).min(traj.len()))
+            .map(|i| (i, window.need(&lqr.s[i], v, traj.dt), rho_interp(slices, i)))
+            .max_by(|a, b| (a.1 / a.2).total_cmp(&(b.1 / b.2)))
+            .expect("the window has index 0")
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -725,41 +831,16 @@ impl<'a> FunnelBuilder<'a> {
         &self,
         traj: Trajectory,
         lqr: Tvlqr,
-        knots: &[usize],
-        rho: &[f64],
+        slices: Vec<Slice>,
+        p: &Planned,
         target: RegionIdx,
         allowed: &RegionSet,
         set: &AllowedSet<'_>,
         tset: &AllowedSet<'_>,
         with_mc: bool,
     ) -> Funnel {
-        let slices: Vec<Slice> = knots
-            .iter()
-            .zip(rho)
-            .map(|(&i, &r)| Slice {
-                t: i as f64 * traj.dt,
-                index: i,
-                x0: traj.states[i].clone(),
-                s: lqr.s[i].clone(),
-                rho: r,
-            })
-            .collect();
-        let mc = if with_mc {
-            monte_carlo(
-                &self.robot,
-                &traj,
-                &lqr.k,
-                &lqr.s,
-                &slices,
-                set,
-                tset,
-                self.settings.mc_samples,
-                self.settings.seed,
-            )
-        } else {
-            McReport::default()
-        };
-        Funnel {
+        let mut f = Funnel {
+            entry_steps: p.window.steps(self.robot.v, traj.dt).min(traj.len()),
             trajectory: traj,
             gains: lqr.k,
             s: lqr.s,
@@ -767,11 +848,23 @@ impl<'a> FunnelBuilder<'a> {
             sdp_count: 0,
             sdp_time: 0.0,
             build_time: 0.0,
-            mc,
+            mc: McReport::default(),
             target,
             allowed: allowed.iter().collect(),
-            inlet_contract: None,
+            inlet_contract: Some(p.contract.clone()),
+        };
+        if with_mc {
+            f.mc = monte_carlo(
+                &self.robot,
+                &f,
+                set,
+                tset,
+                self.settings.mc_samples,
+                self.settings.seed,
+                1.0,
+            );
         }
+        f
     }
 
     /// Problem (5): the smallest funnel whose inlet contains `outlet` (L_ij(T)), that ends in
@@ -816,9 +909,9 @@ impl<'a> FunnelBuilder<'a> {
         let mut reason = String::new();
         let mut sdps = SdpStats::default();
         let mut attempts = 0;
-        for cand in cands.iter().take(2 * self.settings.max_attempts) {
+        for p in cands.iter().take(2 * self.settings.max_attempts) {
             attempts += 1;
-            let traj = cand.trajectory(&self.robot, self.settings.dt);
+            let traj = p.candidate.trajectory(&self.robot, self.settings.dt);
             let qf = self.terminal_weight(traj.states[traj.len()][2]);
             let lqr = Tvlqr::solve(&self.robot, &traj, &q, &r, &qf);
             let mut cert = Certifier {
@@ -829,7 +922,11 @@ impl<'a> FunnelBuilder<'a> {
                 r: &r,
                 stats: SdpStats::default(),
             };
-            let rho0 = Ellipsoid::required_level(&traj.states[0], &lqr.s[0], &[2], outlet);
+            // The smallest start level that covers the outlet over the whole entry window.
+            let v = self.robot.v;
+            let rho0 = (0..=p.window.steps(v, traj.dt).min(traj.len()))
+                .map(|i| p.window.need(&lqr.s[i], v, traj.dt))
+                .fold(0.0, f64::max);
             let (caps, mut end) = self.caps(&cert, &set, &tset);
             if let Some(g) = goal {
                 let n = traj.len();
@@ -840,27 +937,32 @@ impl<'a> FunnelBuilder<'a> {
                 continue;
             }
             let knots = self.knots_of(&traj);
-            let res = certify_forward(&mut cert, &knots, rho0, self.settings.rho_tol);
+            // The forward pass may shrink ρ inside the window: start higher until it covers.
+            let mut start = rho0;
+            let mut certified = None;
+            for _ in 0..4 {
+                let res = certify_forward(&mut cert, &knots, start, self.settings.rho_tol);
+                let rho = match res {
+                    Ok(r) => r,
+                    Err(e) => {
+                        reason = e.reason;
+                        break;
+                    }
+                };
+                let slices = slices_of(&traj, &lqr, &knots, &rho);
+                let (_, need, have) = self.window_shortfall(&p.window, &traj, &lqr, &slices);
+                if need <= have {
+                    certified = Some((rho, slices));
+                    break;
+                }
+                reason = format!("the entry window needs ρ ≥ {need:.4}, certified {have:.4}");
+                start *= 1.02 * need / have;
+            }
             sdps.count += cert.stats.count;
             sdps.time += cert.stats.time;
-            let rho = match res {
-                Ok(r) => r,
-                Err(e) => {
-                    reason = e.reason;
-                    continue;
-                }
+            let Some((rho, slices)) = certified else {
+                continue;
             };
-            let slices: Vec<Slice> = knots
-                .iter()
-                .zip(&rho)
-                .map(|(&i, &r)| Slice {
-                    t: i as f64 * traj.dt,
-                    index: i,
-                    x0: traj.states[i].clone(),
-                    s: lqr.s[i].clone(),
-                    rho: r,
-                })
-                .collect();
             let n = traj.len();
             if let Some(i) = (0..=n).find(|&i| rho_interp(&slices, i) > caps[i]) {
                 reason = format!(
@@ -873,8 +975,7 @@ impl<'a> FunnelBuilder<'a> {
                 reason = "the outlet does not fit in the target".into();
                 continue;
             }
-            let mut f = self.assemble(traj, lqr, &knots, &rho, target, &all, &set, &tset, false);
-            f.inlet_contract = Some(outlet.clone());
+            let f = self.assemble(traj, lqr, slices, p, target, &all, &set, &tset, false);
             let vol = f.volume_sum();
             if best.as_ref().is_none_or(|b| vol < b.0) {
                 best = Some((vol, f));

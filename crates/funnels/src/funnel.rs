@@ -572,12 +572,13 @@ impl Rng {
 }
 
 /// Simulate the closed loop u = sat(u₀(t) − K(t)x̃) with RK4 (K linear between grid points)
-/// from `x_init` and call `visit(i, x)` at every grid time; returns the final state and the
-/// number of saturated steps.
+/// from `x_init` at grid index `start` and call `visit(i, x)` at every grid time from there;
+/// returns the final state and the number of saturated steps.
 pub fn simulate<D: Dynamics + ?Sized>(
     dynamics: &D,
     traj: &Trajectory,
     gains: &[DMatrix<f64>],
+    start: usize,
     x_init: &DVector<f64>,
     mut visit: impl FnMut(usize, &DVector<f64>) -> bool,
 ) -> (DVector<f64>, usize) {
@@ -585,7 +586,7 @@ pub fn simulate<D: Dynamics + ?Sized>(
     let dt = traj.dt;
     let mut x = x_init.clone();
     let mut sat = 0;
-    for i in 0..traj.len() {
+    for i in start..traj.len() {
         if !visit(i, &x) {
             return (x, sat);
         }

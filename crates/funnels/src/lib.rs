@@ -22,6 +22,7 @@
 pub mod builder;
 pub mod cache;
 pub mod dynamics;
+pub mod entry;
 pub mod funnel;
 pub mod plan;
 pub mod poly;

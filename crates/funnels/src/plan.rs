@@ -299,27 +299,58 @@ fn candidates_at(
         }
     } else {
         let goals = deep_points(map, target, 0.2, 0.6, opt.points);
+        let push = |s: [f64; 3], segs: Vec<(f64, f64)>, gc: f64, out: &mut Vec<Candidate>| {
+            if let Some((minc, _)) = check_path(robot, &set, s, &segs, opt.clearance, opt.check_dt)
+            {
+                let dur: f64 = segs.iter().map(|x| x.0).sum();
+                out.push(Candidate {
+                    start: s,
+                    segments: segs,
+                    min_clearance: minc,
+                    end_clearance: gc,
+                    score: score(minc, gc, dur),
+                });
+            }
+        };
+        let goal_poses: Vec<([f64; 3], f64)> = goals
+            .iter()
+            .filter(|(_, gc)| *gc >= opt.end_clearance)
+            .flat_map(|&(g, gc)| {
+                headings(opt.headings)
+                    .into_iter()
+                    .map(move |h| ([g[0], g[1], h], gc))
+            })
+            .collect();
+        // Every Dubins word straight to the goal poses ...
         for &s in starts {
-            for (g, gc) in &goals {
-                if *gc < opt.end_clearance {
-                    continue;
+            for &(gp, gc) in &goal_poses {
+                for segs in dubins_all(s, gp, radius, robot.v) {
+                    push(s, segs, gc, &mut out);
                 }
-                for h in headings(opt.headings) {
-                    let gp = [g[0], g[1], h];
-                    let Some(segs) = dubins(s, gp, radius, robot.v) else {
-                        continue;
-                    };
-                    if let Some((minc, _)) =
-                        check_path(robot, &set, s, &segs, opt.clearance, opt.check_dt)
-                    {
-                        let dur: f64 = segs.iter().map(|x| x.0).sum();
-                        out.push(Candidate {
-                            start: s,
-                            segments: segs,
-                            min_clearance: minc,
-                            end_clearance: *gc,
-                            score: score(minc, *gc, dur),
-                        });
+            }
+        }
+        // ... and, when none fits (winding corridors), two shortest words through a waypoint.
+        if out.is_empty() {
+            let ways: Vec<[f64; 2]> = allowed
+                .iter()
+                .flat_map(|r| deep_points(map, r, 0.25, 1.0, opt.points))
+                .map(|(p, _)| p)
+                .collect();
+            for &s in starts {
+                for wp in &ways {
+                    for h in headings(opt.headings) {
+                        let w = [wp[0], wp[1], h];
+                        let Some(a) = dubins(s, w, radius, robot.v) else {
+                            continue;
+                        };
+                        if check_path(robot, &set, s, &a, opt.clearance, opt.check_dt).is_none() {
+                            continue;
+                        }
+                        for &(gp, gc) in &goal_poses {
+                            if let Some(b) = dubins(w, gp, radius, robot.v) {
+                                push(s, a.iter().copied().chain(b).collect(), gc, &mut out);
+                            }
+                        }
                     }
                 }
             }

@@ -168,7 +168,7 @@ fn ellipsoid_containment_vs_sampling() {
 }
 
 /// A funnel on the inspection map (r1 → target1): 1,000 Monte Carlo samples with the
-/// saturated TVLQR law, zero escapes; a ρ scaled up 30× must be caught.
+/// saturated TVLQR law, zero escapes; a ρ scaled up past the allowed set must be caught.
 #[test]
 #[cfg_attr(
     debug_assertions,
@@ -201,8 +201,22 @@ fn inspection_funnel_monte_carlo() {
     let tset = map.allowed(&RegionSet::from_indices([t1]));
     assert!(tset.contains_ellipse(&f.outlet().xy_projection().unwrap()));
     assert!(f.inlet_contains(&f.trajectory.states[0]));
-    let bad = f.monte_carlo(&map, &robot, 300, 3, 30.0);
-    assert!(!bad.passed(), "a 30× too large ρ must be caught: {bad:?}");
+    // A ρ scaled until the inlet sticks out of the allowed set (then 4× more) must be
+    // caught: samples leave the allowed set or the scaled funnel.
+    let mut scale = 1.0;
+    while {
+        let mut e = f.inlet();
+        e.rho *= scale;
+        set.contains_ellipse(&e.xy_projection().unwrap())
+    } {
+        scale *= 2.0;
+    }
+    let bad = f.monte_carlo(&map, &robot, 300, 3, 4.0 * scale);
+    assert!(
+        !bad.passed(),
+        "a {}× too large ρ must be caught: {bad:?}",
+        4.0 * scale
+    );
 }
 
 fn corridor(height: f64) -> Map {
@@ -230,9 +244,24 @@ fn small_outlet(x: [f64; 3]) -> Ellipsoid {
     }
 }
 
+/// The largest, over points sampled in `e`, of the lowest level V/ρ over the funnel's entry
+/// window (≤ 1: every point can enter). Fails the test when a point has no entry.
+fn entry_levels(f: &funnels::Funnel, e: &Ellipsoid, samples: usize) -> f64 {
+    let mut rng = funnels::funnel::Rng::new(5);
+    let mut worst: f64 = 0.0;
+    for _ in 0..samples {
+        let x = e.from_unit(&rng.in_ball(3));
+        let i = f
+            .entry_index(&x)
+            .unwrap_or_else(|| panic!("{x:?} has no entry"));
+        worst = worst.max(f.slice_at(i).level(&x));
+    }
+    worst
+}
+
 /// Problem (5) on a corridor a | b | c: from an outlet in b heading east (toward c), the
 /// target a is behind, so the robot must make a U-turn (diameter 3.33 m). In a 6 m corridor the
-/// minimal funnel exists in the free workspace; its inlet contains the outlet, it ends in a,
+/// minimal funnel exists in the free workspace; its entry window covers the outlet, it ends in a,
 /// its Π̂_inv (6) contains a and b; in a 2.5 m corridor no funnel exists.
 #[test]
 #[cfg_attr(debug_assertions, ignore = "release only")]
@@ -249,7 +278,10 @@ fn minimal_funnel_on_corridor() {
     );
     let outlet = small_outlet([6.0, 1.5, 0.0]);
     let m = b.minimal_funnel(&outlet, 0).unwrap();
-    assert!(m.funnel.inlet().contains_ellipsoid(&outlet));
+    // The entry window covers the outlet, and tightly: the worst sampled outlet point sits
+    // near the boundary of its best slice (the minimal funnel has no slack to give away).
+    let worst = entry_levels(&m.funnel, &outlet, 3000);
+    assert!(worst <= 1.0 && worst > 0.7, "worst entry level {worst}");
     assert_eq!(
         m.funnel.mc.escapes + m.funnel.mc.left_allowed + m.funnel.mc.missed_target,
         0
@@ -265,10 +297,6 @@ fn minimal_funnel_on_corridor() {
     }
     let a = map.allowed(&RegionSet::from_indices([0]));
     assert!(a.contains_ellipse(&m.funnel.outlet().xy_projection().unwrap()));
-    // the minimal inlet is the smallest level containing the outlet: scaled down 10 % it is not
-    let mut smaller = m.funnel.inlet();
-    smaller.rho *= 0.9;
-    assert!(!smaller.contains_ellipsoid(&outlet));
 
     let narrow = corridor(2.5);
     let b = FunnelBuilder::new(
@@ -310,11 +338,16 @@ fn corridor_funnel_monte_carlo_and_cache() {
     assert_eq!(f.mc.samples, 1000);
     assert!(f.mc.passed(), "{:?}", f.mc);
     // Outlets are small goal sets (ρ(T) ≤ outlet_level) and the timing error is not
-    // contracted (v fixed), so inlets are small too; the inlet contains its start contract.
+    // contracted (v fixed), so slices are small too; the entry window's slices cover the
+    // start contract: every sampled point of it has an entry index.
     assert!(f.inlet_volume() > 1e-4, "inlet {}", f.inlet_volume());
-    assert!(f
-        .inlet()
-        .contains_ellipsoid(f.inlet_contract.as_ref().unwrap()));
+    assert!(f.entry_steps > 0);
+    let contract = f.inlet_contract.as_ref().unwrap();
+    let mut rng = funnels::funnel::Rng::new(11);
+    for _ in 0..2000 {
+        let x = contract.from_unit(&rng.in_ball(3));
+        assert!(f.inlet_contains(&x), "contract point {x:?} has no entry");
+    }
     let dir = std::env::temp_dir().join(format!("funnels-test-{}", std::process::id()));
     let path = dir.join("cache.json");
     let key = CacheKey::new(Some("a"), "b", "c");

@@ -52,6 +52,11 @@ impl AtomicController for FunnelController<'_> {
         self.funnel.slice_at(i).contains(x)
     }
 
+    fn entry(&self, x: &[f64]) -> Option<f64> {
+        let f = self.funnel;
+        f.entry_index(x).map(|i| i as f64 * f.trajectory.dt)
+    }
+
     fn allows_region(&self, r: RegionId) -> bool {
         self.allowed.contains(&r)
     }

@@ -25,6 +25,11 @@ pub trait AtomicController {
     fn step(&self, t: f64, x: &[f64], dt: f64) -> Vec<f64>;
     /// Whether `x` lies in the funnel slice at controller time `t`.
     fn in_funnel(&self, t: f64, x: &[f64]) -> bool;
+    /// The controller time to start at for a robot at `x` (a constant-speed robot enters a
+    /// funnel where its along-track position matches), or None when `x` is outside the inlet.
+    fn entry(&self, x: &[f64]) -> Option<f64> {
+        self.in_funnel(0.0, x).then_some(0.0)
+    }
     /// Whether the invariant of this transition allows the robot in region `r`.
     fn allows_region(&self, r: RegionId) -> bool;
 }
@@ -229,7 +234,8 @@ pub fn simulate<'a>(
         }
         match (setup.controller)(&key) {
             Some(c) => {
-                if !c.in_funnel(0.0, x) {
+                let entry = c.entry(x);
+                if entry.is_none() {
                     run.violations.push(Violation {
                         t,
                         kind: ViolationKind::NotInInlet,
@@ -239,7 +245,7 @@ pub fn simulate<'a>(
                 *active = Some(Active {
                     key,
                     controller: c,
-                    started: t,
+                    started: t - entry.unwrap_or(0.0),
                 });
                 true
             }
