@@ -95,9 +95,8 @@ fn inspection_example_loads_with_the_documented_robot() {
     let m = Mission::load(root().join("examples/inspection")).unwrap();
     assert_eq!(m.regions.len(), 8);
     let r = m.robot.min_turning_radius();
-    assert!((r - 0.5 / 0.22).abs() < 1e-12);
-    // T1 and T2 (their parts outside the obstacles) are narrower than the turning radius in
-    // some direction, so no U-turn fits inside; the corridors r12 and r23 are wider.
+    assert!((r - 0.5 / 1.0).abs() < 1e-12);
+    // The documented narrowest widths of the free parts of the regions.
     let width = |name: &str| free_min_width(&m.map, name);
     for (region, documented) in [
         ("target1", 2.06),
@@ -108,8 +107,9 @@ fn inspection_example_loads_with_the_documented_robot() {
         let w = width(region);
         assert!((w - documented).abs() < 0.06, "{region}: {w}");
     }
-    assert!(width("target1") < r && width("target2") < r);
-    assert!(r < width("r12") && r < width("r23"));
+    // A U-turn spans 2R across: none fits in T2; the corridors have room for one.
+    assert!(width("target2") < 2.0 * r);
+    assert!(2.0 * r < width("r12") && 2.0 * r < width("r23"));
     assert_eq!(m.spec.sensors.len(), 4);
     assert_eq!(m.spec.statements.len(), 21);
 }

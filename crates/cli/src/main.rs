@@ -3,6 +3,7 @@
 
 mod compile_cmd;
 mod exit;
+mod funnels_cmd;
 mod gr1_cmd;
 mod output;
 mod run_cmd;
@@ -22,6 +23,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// One funnel for one transition, for debugging (FROM:TO, optionally after a
+    /// predecessor); prints its figures and writes an SVG over the map (exit code 0 when
+    /// verified, 1 when no funnel was found, 2 for bad input).
+    Funnels(funnels_cmd::FunnelsArgs),
     /// The GR(1) engine alone, slugs-compatible: prints REALIZABLE or UNREALIZABLE
     /// (exit code 10 or 20; 2 for bad input, 3 for a resource limit).
     Gr1(gr1_cmd::Gr1Args),
@@ -45,6 +50,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Gr1(args) => gr1_cmd::run(&args),
         Command::Run(args) => run_cmd::run(&args),
+        Command::Funnels(args) => funnels_cmd::run(&args),
         Command::Simulate(args) => simulate_cmd::run(&args),
         Command::Compile(args) => compile_cmd::run(&args),
         Command::Synth(args) => synth_cmd::run(&args),

@@ -402,14 +402,7 @@ fn write_pictures(
             .conditioned_invariant(t.pred, t.region, t.action)
             .is_some();
         let colour = if adapted { "#d62728" } else { "#2171b5" };
-        let step = (f.trajectory.len() / 12).max(1);
-        for i in (0..=f.trajectory.len()).step_by(step) {
-            if let Some(e) = f.slice_at(i).xy_projection() {
-                canvas.ellipse(e.center(), e.matrix(), &Style::filled(colour, 0.12));
-            }
-        }
-        let path: Vec<[f64; 2]> = f.trajectory.states.iter().map(|s| [s[0], s[1]]).collect();
-        canvas.polyline(&path, &Style::stroke(colour, 1.2));
+        draw_funnel(&mut canvas, f, colour);
     }
     canvas.caption(
         0,
@@ -420,6 +413,18 @@ fn write_pictures(
     );
     write_atomic(&out.join("funnels.svg"), canvas.finish().as_bytes())?;
     Ok(())
+}
+
+/// A funnel over the map: a dozen slices' xy-projections and the nominal path.
+pub fn draw_funnel(canvas: &mut Canvas, f: &Funnel, colour: &str) {
+    let step = (f.trajectory.len() / 12).max(1);
+    for i in (0..=f.trajectory.len()).step_by(step) {
+        if let Some(e) = f.slice_at(i).xy_projection() {
+            canvas.ellipse(e.center(), e.matrix(), &Style::filled(colour, 0.12));
+        }
+    }
+    let path: Vec<[f64; 2]> = f.trajectory.states.iter().map(|s| [s[0], s[1]]).collect();
+    canvas.polyline(&path, &Style::stroke(colour, 1.2));
 }
 
 /// run.svg: the simulated execution, red while some sensor is true (the paper's Fig. 6).

@@ -299,16 +299,20 @@ fn candidates_at(
         }
     } else {
         let goals = deep_points(map, target, 0.2, 0.6, opt.points);
+        let free = map.free_space();
         let push = |s: [f64; 3], segs: Vec<(f64, f64)>, gc: f64, out: &mut Vec<Candidate>| {
-            if let Some((minc, _)) = check_path(robot, &set, s, &segs, opt.clearance, opt.check_dt)
+            if let Some((minc, end)) =
+                check_path(robot, &set, s, &segs, opt.clearance, opt.check_dt)
             {
                 let dur: f64 = segs.iter().map(|x| x.0).sum();
+                // The successors are not known yet: prefer ends with room to turn either way.
+                let room = maneuver_room(&free, end, radius, opt.clearance);
                 out.push(Candidate {
                     start: s,
                     segments: segs,
                     min_clearance: minc,
                     end_clearance: gc,
-                    score: score(minc, gc, dur),
+                    score: score(minc, gc, dur) + room,
                 });
             }
         };
@@ -358,6 +362,27 @@ fn candidates_at(
     }
     out.sort_by(|a, b| b.score.total_cmp(&a.score));
     out
+}
+
+/// How freely a robot can leave `pose`: for each of its two turning circles of `radius`, the
+/// fraction of the circle (sampled every 15°) with clearance ≥ `clear` in `free`; 0..=2.
+pub fn maneuver_room(free: &AllowedSet<'_>, pose: [f64; 3], radius: f64, clear: f64) -> f64 {
+    let (c, s) = (pose[2].cos(), pose[2].sin());
+    let mut room = 0.0;
+    for side in [1.0, -1.0] {
+        // Center of the turning circle: to the left (side 1) or right of the heading.
+        let center = [pose[0] - side * radius * s, pose[1] + side * radius * c];
+        let n = 24;
+        let ok = (0..n)
+            .filter(|&k| {
+                let a = 2.0 * PI * k as f64 / n as f64;
+                let p = [center[0] + radius * a.cos(), center[1] + radius * a.sin()];
+                clearance(free, p) >= clear
+            })
+            .count();
+        room += ok as f64 / n as f64;
+    }
+    room
 }
 
 /// Candidate nominal paths from the start poses to the fixed end pose `goal` (inside
