@@ -392,6 +392,14 @@ impl MissionSpec {
         for (s, chars) in raw {
             statements.push(statement(file, s, &chars, &vocab)?);
         }
+        if statements.is_empty() {
+            return Err(MissionError::new(
+                file,
+                1,
+                1,
+                "the mission has no statement: write them under `assumptions:` or `guarantees:`",
+            ));
+        }
         mission.statements = statements;
         // Compile once against the abstraction: every remaining error surfaces now.
         abs.encode(&mission)?;
@@ -520,6 +528,27 @@ fn check_section(
     Ok(())
 }
 
+/// The proposition of the abstraction that `name` would collide with, if any: `a_r` is the
+/// activation of region `r`, `m_p_q` the memory of the move from `p` to `q`, which the
+/// adaptation may add later (so the clash is reported now rather than in the middle of a run).
+pub(crate) fn abstraction_clash(name: &str, regions: &[String]) -> Option<String> {
+    let is_region = |r: &str| regions.iter().any(|x| x == r);
+    if let Some(r) = name.strip_prefix("a_").filter(|r| is_region(r)) {
+        return Some(format!(
+            "the activation proposition of region `{r}` (heading({r}))"
+        ));
+    }
+    let rest = name.strip_prefix("m_")?;
+    regions.iter().find_map(|p| {
+        let q = rest.strip_prefix(p.as_str())?.strip_prefix('_')?;
+        is_region(q).then(|| {
+            format!(
+                "the memory proposition of the moves from `{p}` to `{q}` (adaptation may add it)"
+            )
+        })
+    })
+}
+
 /// Parses `a, b, level: 0...3` (the text after `sensors:` or `actions:`).
 fn parse_declarations(
     file: &str,
@@ -573,6 +602,12 @@ fn parse_declarations(
             return Err(err(format!(
                 "`{name}` is a region of the map: a region name already means \"the robot is in it\""
             )));
+        }
+        // (`a_REGION` is reported by the encoder; memories exist only after an adaptation.)
+        if let Some(clash) =
+            abstraction_clash(name, abs.regions()).filter(|_| name.starts_with("m_"))
+        {
+            return Err(err(format!("`{name}` is the name of {clash}: rename it")));
         }
         if so_far
             .sensors

@@ -117,8 +117,9 @@ impl Mission {
         let dir = dir.as_ref().to_path_buf();
         let toml_path = dir.join("mission.toml");
         let file = toml_path.display().to_string();
-        let text = std::fs::read_to_string(&toml_path)
+        let bytes = std::fs::read(&toml_path)
             .map_err(|e| MissionError::new(&file, 0, 0, format!("cannot read the file: {e}")))?;
+        let text = gr1::error::decode_utf8(&file, &bytes)?;
         let at = |span: std::ops::Range<usize>, msg: String| {
             let (l, c) = line_col(&text, span.start);
             MissionError::new(&file, l, c, msg)
@@ -190,14 +191,28 @@ impl Mission {
                 format!("{e} (in the regions of {})", map_file.display()),
             )
         })?;
+        if let Some((r, clash)) = regions
+            .iter()
+            .find_map(|r| Some((r, crate::lang::abstraction_clash(r, &regions)?)))
+        {
+            let span = mf.regions.as_ref().map_or(mf.map.span(), |r| r.span());
+            return Err(at(
+                span,
+                format!(
+                    "region `{r}` of {} has the name of {clash}: rename it",
+                    map_file.display()
+                ),
+            ));
+        }
         let spec_file = dir.join(mf.spec.get_ref());
         let spec_name = spec_file.display().to_string();
-        let spec_text = std::fs::read_to_string(&spec_file).map_err(|e| {
+        let spec_bytes = std::fs::read(&spec_file).map_err(|e| {
             at(
                 mf.spec.span(),
                 format!("cannot read the spec file `{spec_name}`: {e}"),
             )
         })?;
+        let spec_text = gr1::error::decode_utf8(&spec_name, &spec_bytes)?;
         let spec = MissionSpec::parse(&spec_name, &spec_text, &abstraction)?;
         let name = mf.name.unwrap_or_else(|| {
             dir.canonicalize()

@@ -37,14 +37,18 @@ impl fmt::Display for ParseError {
 
 impl std::error::Error for ParseError {}
 
-/// Turns raw file bytes into text, rejecting non-UTF-8 input with the line of the first bad byte.
+/// Turns raw file bytes into text, rejecting non-UTF-8 input with the line and column (in
+/// characters) of the first bad byte.
 pub fn decode_utf8(file: &str, bytes: &[u8]) -> Result<String, ParseError> {
     match std::str::from_utf8(bytes) {
         Ok(s) => Ok(s.to_string()),
         Err(e) => {
             let good = &bytes[..e.valid_up_to()];
             let line = good.iter().filter(|&&b| b == b'\n').count() as u32 + 1;
-            let col = good.iter().rev().take_while(|&&b| b != b'\n').count() as u32 + 1;
+            // The prefix is valid UTF-8: the column counts its characters on that line.
+            let tail = &good[good.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1)..];
+            let col =
+                std::str::from_utf8(tail).map_or(tail.len(), |s| s.chars().count()) as u32 + 1;
             Err(ParseError::new(
                 file,
                 SourceLoc { line, col },
@@ -54,5 +58,22 @@ pub fn decode_utf8(file: &str, bytes: &[u8]) -> Result<String, ParseError> {
                 ),
             ))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn non_utf8_is_located_in_characters() {
+        let mut bytes = "ab\n\u{e9}\u{2192}x".as_bytes().to_vec();
+        bytes.push(0xff);
+        let e = decode_utf8("f", &bytes).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "f:2:4: the file is not UTF-8 text (byte 0xff)"
+        );
+        assert_eq!(decode_utf8("f", b"ok\n").unwrap(), "ok\n");
     }
 }

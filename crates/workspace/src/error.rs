@@ -9,6 +9,15 @@ pub enum MapErrorKind {
     /// The file could not be read.
     #[error("cannot read the file: {0}")]
     Io(String),
+    /// The file is not UTF-8 text: the first bad byte and its column (in characters) on the
+    /// error's line.
+    #[error("the file is not UTF-8 text (byte 0x{byte:02x} at column {col})")]
+    NotUtf8 {
+        /// The first byte that is not part of a UTF-8 character.
+        byte: u8,
+        /// Its 1-based column, in characters.
+        col: usize,
+    },
     /// The text is not valid TOML / JSON / LTLMoP, or has the wrong shape.
     #[error("syntax: {0}")]
     Syntax(String),

@@ -45,6 +45,25 @@ fn line_of(text: &str, offset: usize) -> usize {
         + 1
 }
 
+/// File bytes as text; non-UTF-8 input is an error at the line and column of the first bad byte.
+fn decode_utf8(file: &str, bytes: Vec<u8>) -> Result<String, MapError> {
+    String::from_utf8(bytes).map_err(|e| {
+        let bytes = e.as_bytes();
+        let at = e.utf8_error().valid_up_to();
+        let good = &bytes[..at];
+        let start = good.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+        let col = std::str::from_utf8(&good[start..]).map_or(at - start, |s| s.chars().count()) + 1;
+        MapError::new(
+            file,
+            Some(good.iter().filter(|&&b| b == b'\n').count() + 1),
+            MapErrorKind::NotUtf8 {
+                byte: bytes[at],
+                col,
+            },
+        )
+    })
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct TomlMap {
@@ -133,6 +152,10 @@ pub fn parse_toml(text: &str, file: &str) -> Result<MapSpec, MapError> {
             line: Some(line),
         })
     };
+    if raw.regions.is_empty() {
+        // The whole file is at fault: point at its start.
+        return Err(MapError::new(file, Some(1), MapErrorKind::Empty));
+    }
     let mut spec = MapSpec::default();
     if let Some(s) = raw.scale {
         spec.scale_line = Some(line_of(text, s.span().start));
@@ -214,8 +237,9 @@ impl Map {
     pub fn from_file(path: impl AsRef<Path>) -> Result<Map, MapError> {
         let path = path.as_ref();
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path)
+        let bytes = std::fs::read(path)
             .map_err(|e| MapError::new(&file, None, MapErrorKind::Io(e.to_string())))?;
+        let text = decode_utf8(&file, bytes)?;
         match path.extension().and_then(|e| e.to_str()) {
             Some("regions") | Some("json") => parse_ltlmop(&text, &file, None)?.build(&file),
             _ => Map::from_toml_str(&text, &file),

@@ -318,7 +318,7 @@ fn bad_maps_name_file_line_and_cause() {
         ),
         (
             "empty.toml",
-            None,
+            Some(1),
             |k| matches!(k, K::Empty),
             "the map has no region",
         ),

@@ -1,0 +1,2 @@
+guarantees:
+  always eventually a_a

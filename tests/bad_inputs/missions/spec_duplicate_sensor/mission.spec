@@ -1,0 +1,3 @@
+sensors: person, door, person
+guarantees:
+  always eventually b

@@ -1,0 +1,2 @@
+guarantees:
+  eventually b

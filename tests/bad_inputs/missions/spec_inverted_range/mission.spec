@@ -1,0 +1,3 @@
+sensors: level: 3...1
+guarantees:
+  always eventually b

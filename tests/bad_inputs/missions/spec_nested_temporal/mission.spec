@@ -1,0 +1,2 @@
+guarantees:
+  always a -> eventually b

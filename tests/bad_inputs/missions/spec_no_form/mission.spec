@@ -1,0 +1,2 @@
+guarantees:
+  heading(a) -> a

@@ -1,0 +1,2 @@
+guarantees:
+  always eventually b # café

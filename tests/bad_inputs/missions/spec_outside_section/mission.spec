@@ -1,0 +1,2 @@
+sensors: person
+always eventually b

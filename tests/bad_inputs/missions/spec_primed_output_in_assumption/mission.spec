@@ -1,0 +1,4 @@
+assumptions:
+  always next(heading(a)) -> next(a)
+guarantees:
+  always eventually b

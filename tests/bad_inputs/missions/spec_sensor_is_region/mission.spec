@@ -1,0 +1,3 @@
+sensors: a
+guarantees:
+  always eventually b

@@ -1,0 +1,3 @@
+guarantees:
+  always eventually (a or b
+  initially heading(a)

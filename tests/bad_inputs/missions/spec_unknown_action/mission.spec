@@ -1,0 +1,4 @@
+actions: camera
+
+guarantees:
+  always eventually b and cam

@@ -1,0 +1,3 @@
+guarantees:
+  initially heading(a)
+  always eventually heading(bb)

@@ -1,0 +1,6 @@
+sensors: person
+
+assumptions:
+  always eventually not persn
+guarantees:
+  always eventually b
