@@ -2,6 +2,7 @@
 //! a simulated closed-loop run, the report and the pictures.
 
 use crate::exit::CliError;
+use crate::funnel_file;
 use crate::output::write_atomic;
 use abstraction::{ControlledAbstraction, Mission};
 use clap::Args;
@@ -32,22 +33,6 @@ pub struct RunArgs {
     /// Seconds of closed-loop simulation for run.svg.
     #[arg(long, default_value_t = 120.0)]
     pub sim_time: f64,
-}
-
-/// One cached funnel: the transition, its invariant, the funnel.
-#[derive(serde::Serialize, serde::Deserialize)]
-struct CachedFunnel {
-    pred: Option<String>,
-    region: String,
-    action: String,
-    allowed: Vec<String>,
-    funnel: Funnel,
-}
-
-#[derive(serde::Serialize, serde::Deserialize)]
-struct FunnelFile {
-    fingerprint: String,
-    funnels: Vec<CachedFunnel>,
 }
 
 fn propositions(
@@ -89,55 +74,6 @@ fn propositions(
     Ok((props, layout))
 }
 
-fn names(abs: &ControlledAbstraction, ids: impl IntoIterator<Item = RegionId>) -> Vec<String> {
-    ids.into_iter().map(|r| abs.name(r).to_string()).collect()
-}
-
-fn load_cache(
-    path: &Path,
-    fingerprint: &str,
-    abs: &ControlledAbstraction,
-) -> Vec<((UsedTransition, Vec<RegionId>), Funnel)> {
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return Vec::new();
-    };
-    let Ok(file) = serde_json::from_str::<FunnelFile>(&text) else {
-        eprintln!(
-            "warning: {} is not a funnel cache of this version; recomputing",
-            path.display()
-        );
-        return Vec::new();
-    };
-    if file.fingerprint != fingerprint {
-        eprintln!(
-            "note: {} was computed for another map, robot or settings; recomputing",
-            path.display()
-        );
-        return Vec::new();
-    }
-    let id = |n: &str| abs.region_id(n);
-    file.funnels
-        .into_iter()
-        .filter_map(|c| {
-            let pred = match &c.pred {
-                Some(p) => Some(id(p)?),
-                None => None,
-            };
-            let t = UsedTransition {
-                pred,
-                region: id(&c.region)?,
-                action: id(&c.action)?,
-            };
-            let allowed = c
-                .allowed
-                .iter()
-                .map(|n| id(n))
-                .collect::<Option<Vec<_>>>()?;
-            Some(((t, allowed), c.funnel))
-        })
-        .collect()
-}
-
 /// Loads a mission and runs Algorithm 1 on it, reusing the funnels cached in `out` unless
 /// `no_cache`; writes the controller library back to the cache.
 pub fn plan<'m>(
@@ -158,19 +94,20 @@ pub fn plan<'m>(
             .map_err(CliError::BadInput)?;
     let cache_path = out.join("funnels.json");
     if !no_cache {
-        let cached = load_cache(
+        let memo = funnel_file::load_memo(
             &cache_path,
             &implementer.fingerprint(),
             &mission.abstraction,
         );
-        if !cached.is_empty() {
+        if !memo.attempts.is_empty() || !memo.minimal.is_empty() {
             eprintln!(
-                "cache: {} verified funnels from {}",
-                cached.len(),
+                "cache: {} funnel attempts and {} minimal funnels from {}",
+                memo.attempts.len(),
+                memo.minimal.len(),
                 cache_path.display()
             );
         }
-        implementer.preload(cached);
+        implementer.preload(memo);
     }
     let encode = |abs: &ControlledAbstraction| -> Result<(gr1::Spec, Propositions), String> {
         let spec = mission.encode(abs).map_err(|e| e.to_string())?;
@@ -196,34 +133,14 @@ pub fn plan<'m>(
         }
     })
     .map_err(|e| CliError::Limit(e.to_string()))?;
-    let abs = &outcome.abstraction;
-    // The controller library, also the cache of the next run.
-    let library: Vec<CachedFunnel> = outcome
-        .controllers
-        .iter()
-        .map(|(t, f)| CachedFunnel {
-            pred: t.pred.map(|p| abs.name(p).to_string()),
-            region: abs.name(t.region).to_string(),
-            action: abs.name(t.action).to_string(),
-            allowed: names(
-                abs,
-                abs.effective_invariant(t.pred, t.region, t.action)
-                    .map(|s| s.iter().copied().collect::<Vec<_>>())
-                    .unwrap_or_default(),
-            ),
-            funnel: f.clone(),
-        })
-        .collect();
-    let file = FunnelFile {
-        fingerprint: implementer.fingerprint(),
-        funnels: library,
-    };
-    write_atomic(
-        &cache_path,
-        serde_json::to_string(&file)
-            .expect("serializable")
-            .as_bytes(),
-    )?;
+    // The controller library, and the memo that is the cache of the next run.
+    let text = funnel_file::to_json(
+        &implementer.fingerprint(),
+        &outcome.abstraction,
+        &outcome.controllers,
+        implementer.memo(),
+    );
+    write_atomic(&cache_path, text.as_bytes())?;
     Ok((outcome, implementer))
 }
 

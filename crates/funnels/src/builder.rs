@@ -4,7 +4,7 @@
 use crate::dynamics::{Dynamics, Unicycle};
 use crate::entry::EntryWindow;
 use crate::funnel::{
-    certify_backward, certify_forward, simulate, Certifier, Ellipsoid, McReport, Rng, SdpStats,
+    certify_backward, certify_forward, Certifier, ClosedLoop, Ellipsoid, McReport, Rng, SdpStats,
     Slice,
 };
 use crate::plan::{self, Candidate, PlanOptions};
@@ -268,6 +268,7 @@ fn monte_carlo(
         let e = robot.state_error(x, &traj.state(i));
         (e.transpose() * &f.s[i] * &e)[(0, 0)] / rho(i)
     };
+    let closed_loop = ClosedLoop::new(robot, traj, &f.gains);
     // One generator per sample (seeded from `seed` and the index): parallel and reproducible.
     let one = |k: usize| {
         let mut rng = Rng::new(seed ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
@@ -295,7 +296,7 @@ fn monte_carlo(
             }
         };
         let (mut esc, mut left) = (false, false);
-        let (xf, sat) = simulate(robot, traj, &f.gains, i0, &x, |i, x| {
+        let (xf, sat) = closed_loop.simulate(i0, &x, |i, x| {
             let lvl = level(i, x);
             rep.max_level = rep.max_level.max(lvl);
             if lvl > 1.0 + 1e-6 {

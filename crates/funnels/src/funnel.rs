@@ -571,59 +571,89 @@ impl Rng {
     }
 }
 
-/// Simulate the closed loop u = sat(u₀(t) − K(t)x̃) with RK4 (K linear between grid points)
-/// from `x_init` at grid index `start` and call `visit(i, x)` at every grid time from there;
-/// returns the final state and the number of saturated steps.
-pub fn simulate<D: Dynamics + ?Sized>(
-    dynamics: &D,
-    traj: &Trajectory,
-    gains: &[DMatrix<f64>],
-    start: usize,
-    x_init: &DVector<f64>,
-    mut visit: impl FnMut(usize, &DVector<f64>) -> bool,
-) -> (DVector<f64>, usize) {
-    let (lo, hi) = dynamics.input_bounds();
-    let dt = traj.dt;
-    let mut x = x_init.clone();
-    let mut sat = 0;
-    for i in start..traj.len() {
-        if !visit(i, &x) {
-            return (x, sat);
+/// The closed loop u = sat(u₀(t) − K(t)x̃) along a trajectory, with the nominal states and the
+/// gains (K linear between grid points) evaluated once at the RK4 stage times of every cell:
+/// simulating many initial states (the Monte Carlo check) then costs no nominal integration.
+pub struct ClosedLoop<'a, D: Dynamics + ?Sized> {
+    dynamics: &'a D,
+    traj: &'a Trajectory,
+    /// Per cell: nominal state at τ = 0, dt/2, dt.
+    x0: Vec<[DVector<f64>; 3]>,
+    /// Per cell: gain at τ = 0, dt/2, dt.
+    k: Vec<[DMatrix<f64>; 3]>,
+    lo: DVector<f64>,
+    hi: DVector<f64>,
+}
+
+impl<'a, D: Dynamics + ?Sized> ClosedLoop<'a, D> {
+    /// The closed loop of `traj` with the TVLQR `gains` (one per grid point).
+    pub fn new(dynamics: &'a D, traj: &'a Trajectory, gains: &[DMatrix<f64>]) -> Self {
+        let dt = traj.dt;
+        let mut x0 = Vec::with_capacity(traj.len());
+        let mut k = Vec::with_capacity(traj.len());
+        for i in 0..traj.len() {
+            let (xa, u0) = (traj.state(i), traj.input(i));
+            let mid = dynamics.step(&xa, &u0, dt / 2.0);
+            x0.push([xa, mid, traj.state(i + 1)]);
+            k.push([
+                gains[i].clone(),
+                (&gains[i] + &gains[i + 1]) * 0.5,
+                gains[i + 1].clone(),
+            ]);
         }
-        let x0a = traj.state(i);
-        let u0 = traj.input(i);
-        let ctrl = |tau: f64, x: &DVector<f64>, sat: &mut usize| {
-            let x0 = if tau == 0.0 {
-                x0a.clone()
-            } else {
-                dynamics.step(&x0a, &u0, tau)
-            };
-            let s = tau / dt;
-            let k = &gains[i] * (1.0 - s) + &gains[i + 1] * s;
-            let mut u = &u0 - k * dynamics.state_error(x, &x0);
-            for j in 0..u.len() {
-                if u[j] > hi[j] || u[j] < lo[j] {
-                    *sat += 1;
-                    u[j] = u[j].clamp(lo[j], hi[j]);
-                }
-            }
-            u
-        };
-        let mut sc = 0;
-        let k1 = dynamics.f(&x, &ctrl(0.0, &x, &mut sc));
-        let xa = &x + &k1 * (dt / 2.0);
-        let k2 = dynamics.f(&xa, &ctrl(dt / 2.0, &xa, &mut sc));
-        let xb = &x + &k2 * (dt / 2.0);
-        let k3 = dynamics.f(&xb, &ctrl(dt / 2.0, &xb, &mut sc));
-        let xc = &x + &k3 * dt;
-        let k4 = dynamics.f(&xc, &ctrl(dt, &xc, &mut sc));
-        x = dynamics.normalize(&(&x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0)));
-        if sc > 0 {
-            sat += 1;
+        let (lo, hi) = dynamics.input_bounds();
+        ClosedLoop {
+            dynamics,
+            traj,
+            x0,
+            k,
+            lo,
+            hi,
         }
     }
-    visit(traj.len(), &x);
-    (x, sat)
+
+    /// Simulate with RK4 from `x_init` at grid index `start` and call `visit(i, x)` at every
+    /// grid time from there (stop early when it returns false); returns the final state and
+    /// the number of saturated steps.
+    pub fn simulate(
+        &self,
+        start: usize,
+        x_init: &DVector<f64>,
+        mut visit: impl FnMut(usize, &DVector<f64>) -> bool,
+    ) -> (DVector<f64>, usize) {
+        let (dynamics, traj) = (self.dynamics, self.traj);
+        let dt = traj.dt;
+        let mut x = x_init.clone();
+        let mut sat = 0;
+        for i in start..traj.len() {
+            if !visit(i, &x) {
+                return (x, sat);
+            }
+            let u0 = traj.input(i);
+            let mut saturated = false;
+            let mut ctrl = |stage: usize, x: &DVector<f64>| {
+                let mut u = &u0 - &self.k[i][stage] * dynamics.state_error(x, &self.x0[i][stage]);
+                for j in 0..u.len() {
+                    if u[j] > self.hi[j] || u[j] < self.lo[j] {
+                        saturated = true;
+                        u[j] = u[j].clamp(self.lo[j], self.hi[j]);
+                    }
+                }
+                u
+            };
+            let k1 = dynamics.f(&x, &ctrl(0, &x));
+            let xa = &x + &k1 * (dt / 2.0);
+            let k2 = dynamics.f(&xa, &ctrl(1, &xa));
+            let xb = &x + &k2 * (dt / 2.0);
+            let k3 = dynamics.f(&xb, &ctrl(1, &xb));
+            let xc = &x + &k3 * dt;
+            let k4 = dynamics.f(&xc, &ctrl(2, &xc));
+            x = dynamics.normalize(&(&x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0)));
+            sat += saturated as usize;
+        }
+        visit(traj.len(), &x);
+        (x, sat)
+    }
 }
 
 #[cfg(test)]

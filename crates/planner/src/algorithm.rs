@@ -37,6 +37,15 @@ pub trait Implementer {
         t: &UsedTransition,
         allowed: &[RegionId],
     ) -> Result<Self::Controller, String>;
+    /// [`Implementer::implement`] for several transitions, given in walk order; the results
+    /// must be those of implementing them one by one in that order (an implementer may build
+    /// independent ones in parallel).
+    fn implement_all(
+        &mut self,
+        jobs: &[(UsedTransition, Vec<RegionId>)],
+    ) -> Vec<Result<Self::Controller, String>> {
+        jobs.iter().map(|(t, a)| self.implement(t, a)).collect()
+    }
     /// Problem (5): the smallest controller for `t` that ignores the invariant and stays in the
     /// free workspace; `Some((controller, regions it touches))` gives Π̂_inv by (6), `None`
     /// means infeasible.
@@ -166,20 +175,25 @@ pub fn run<I: Implementer>(
                 let used = used_transitions(strategy, &*props.region_of, &*props.action_of)?;
                 it.transitions = used.len();
                 let t1 = Instant::now();
+                let mut jobs = Vec::new();
                 for t in &used {
                     let key = (*t, invariant_of(&abstraction, t));
-                    if let Some(c) = library.get(&key) {
-                        it.funnels_reused += 1;
-                        controllers.insert(*t, c.clone());
-                        continue;
+                    match library.get(&key) {
+                        Some(c) => {
+                            it.funnels_reused += 1;
+                            controllers.insert(*t, c.clone());
+                        }
+                        None => jobs.push(key),
                     }
-                    match implementer.implement(t, &key.1) {
+                }
+                for (key, result) in jobs.iter().zip(implementer.implement_all(&jobs)) {
+                    match result {
                         Ok(c) => {
                             it.funnels_computed += 1;
-                            controllers.insert(*t, c.clone());
-                            library.insert(key, c);
+                            controllers.insert(key.0, c.clone());
+                            library.insert(key.clone(), c);
                         }
-                        Err(_) => it.p_fail.push(*t),
+                        Err(_) => it.p_fail.push(key.0),
                     }
                 }
                 if it.p_fail.is_empty() {

@@ -4,17 +4,68 @@
 //! Sequential composition (Definition 4) by contracts: every arrival (π_i, π_j) has one small
 //! ellipsoid E_ij in r_j, fixed by the first funnel that needs it. Every funnel of a move
 //! π_i → π_j (whatever came before π_i) ends at E_ij's center with its outlet inside E_ij, and
-//! every funnel of (π_i, π_j, π_ak) starts at E_ij's center with its inlet containing E_ij, so
-//! any outlet L_ij(T) lies in every successor's inlet. A self-loop (π_ak = π_j) returns into
-//! E_ij: its outlet lies in its own inlet and in those of the moves that follow it. Initial
-//! transitions (no π_i) share E_·j: a small ellipsoid about the first one's start pose. The
-//! abstraction's regions are matched to the map's by name.
+//! every funnel of (π_i, π_j, π_ak) enters through E_ij (its entry window covers E_ij, see
+//! `funnels::entry`), so any outlet L_ij(T) lies in every successor's inlet. A self-loop
+//! (π_ak = π_j) returns into E_ij: its outlet lies in its own inlet and in those of the moves
+//! that follow it. Initial transitions (no π_i) share E_·j: a small ellipsoid about the first
+//! one's start pose. The abstraction's regions are matched to the map's by name.
+//!
+//! Funnels of one strategy are built in waves, in parallel: a wave takes, in walk order, every
+//! transition whose contracts are fixed or that is the first to fix them (a later transition
+//! that would fix the same contract waits for the next wave), so the result is the one of the
+//! sequential walk. Every attempt (funnel or failure) and every minimal funnel is remembered
+//! with the contracts it was computed for: [`FunnelImplementer::memo`] is what a later run
+//! preloads, and a remembered attempt is reused only when its contracts are the current ones.
 
 use crate::algorithm::Implementer;
 use crate::walk::{RegionId, UsedTransition};
-use funnels::{Funnel, FunnelBuilder, Start};
-use std::collections::BTreeMap;
+use funnels::{Ellipsoid, Funnel, FunnelBuilder, Start};
+use rayon::prelude::*;
+use std::collections::{BTreeMap, BTreeSet};
 use workspace::RegionSet;
+
+/// Key of a contract: the arrival (π_i, π_j).
+type ContractKey = (Option<RegionId>, RegionId);
+
+/// One remembered attempt: the transition, its invariant, the contracts it started from and
+/// had to end in, and what came out.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Attempt {
+    /// The transition.
+    pub transition: UsedTransition,
+    /// The invariant it was built in.
+    pub allowed: Vec<RegionId>,
+    /// The start contract (None: anywhere in the region).
+    pub start: Option<Ellipsoid>,
+    /// The goal contract (None: free end).
+    pub goal: Option<Ellipsoid>,
+    /// The verified funnel, or why none was found.
+    pub result: Result<Funnel, String>,
+}
+
+/// One remembered problem (5): as [`Attempt`], with the minimal funnel and the regions it
+/// touches (None: infeasible).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MinimalAttempt {
+    /// The transition.
+    pub transition: UsedTransition,
+    /// The start contract.
+    pub start: Option<Ellipsoid>,
+    /// The goal contract.
+    pub goal: Option<Ellipsoid>,
+    /// The minimal funnel and Π̂_inv by (6), or None when infeasible.
+    pub result: Option<(Funnel, Vec<RegionId>)>,
+}
+
+/// Remembered results: what [`FunnelImplementer::preload`] takes and
+/// [`FunnelImplementer::memo`] gives.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Memo {
+    /// Funnels and failures.
+    pub attempts: Vec<Attempt>,
+    /// Problems (5).
+    pub minimal: Vec<MinimalAttempt>,
+}
 
 /// Builds funnels for the transitions of a strategy, remembering every verified one.
 pub struct FunnelImplementer<'a> {
@@ -24,13 +75,32 @@ pub struct FunnelImplementer<'a> {
     to_map: Vec<usize>,
     /// E_ij by (π_i, π_j): where funnels of the move π_i → π_j end and funnels from π_j
     /// after π_i start.
-    contracts: BTreeMap<(Option<RegionId>, RegionId), funnels::Ellipsoid>,
+    contracts: BTreeMap<ContractKey, Ellipsoid>,
     /// Failure messages, by transition (for the report).
     pub failures: BTreeMap<UsedTransition, String>,
-    /// Whether each call ran the SOS search (false: taken from `preloaded`).
-    preloaded: BTreeMap<(UsedTransition, Vec<RegionId>), Funnel>,
-    /// How many funnels came from the preloaded cache.
+    /// Results of an earlier run (same map, robot and settings).
+    preloaded: Memo,
+    /// Everything computed or reused in this run.
+    memo: Memo,
+    /// How many results came from the preloaded memo.
     pub cache_hits: usize,
+}
+
+/// Approximate equality of contracts (a JSON round trip may move the last bit).
+fn same_contract(a: Option<&Ellipsoid>, b: Option<&Ellipsoid>) -> bool {
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * (1.0 + x.abs().max(y.abs()));
+    match (a, b) {
+        (None, None) => true,
+        (Some(a), Some(b)) => {
+            a.angles == b.angles
+                && close(a.rho, b.rho)
+                && a.center.len() == b.center.len()
+                && a.center.iter().zip(&b.center).all(|(x, y)| close(*x, *y))
+                && a.s.shape() == b.s.shape()
+                && a.s.iter().zip(b.s.iter()).all(|(x, y)| close(*x, *y))
+        }
+        _ => false,
+    }
 }
 
 impl<'a> FunnelImplementer<'a> {
@@ -53,18 +123,22 @@ impl<'a> FunnelImplementer<'a> {
             to_map,
             contracts: BTreeMap::new(),
             failures: BTreeMap::new(),
-            preloaded: BTreeMap::new(),
+            preloaded: Memo::default(),
+            memo: Memo::default(),
             cache_hits: 0,
         })
     }
 
-    /// Funnels verified in an earlier run (same map, robot and settings), by transition and
-    /// invariant: they are reused instead of recomputed.
-    pub fn preload(
-        &mut self,
-        funnels: impl IntoIterator<Item = ((UsedTransition, Vec<RegionId>), Funnel)>,
-    ) {
-        self.preloaded.extend(funnels);
+    /// Results of an earlier run with the same map, robot and settings (same
+    /// [`FunnelImplementer::fingerprint`]): reused when their contracts are the current ones.
+    pub fn preload(&mut self, memo: Memo) {
+        self.preloaded.attempts.extend(memo.attempts);
+        self.preloaded.minimal.extend(memo.minimal);
+    }
+
+    /// Every attempt and problem (5) of this run, with its contracts: the cache of a later run.
+    pub fn memo(&self) -> &Memo {
+        &self.memo
     }
 
     /// The builder's fingerprint (map, robot, settings): the cache key of a funnel file.
@@ -72,32 +146,54 @@ impl<'a> FunnelImplementer<'a> {
         self.builder.fingerprint()
     }
 
-    fn start(&self, t: &UsedTransition) -> Start {
-        match self.contracts.get(&(t.pred, t.region)) {
+    fn start_key(t: &UsedTransition) -> ContractKey {
+        (t.pred, t.region)
+    }
+
+    /// The contract the funnel of `t` ends in (a self-loop returns into its own start one).
+    fn goal_key(t: &UsedTransition) -> ContractKey {
+        if t.action == t.region {
+            (t.pred, t.region)
+        } else {
+            (Some(t.region), t.action)
+        }
+    }
+
+    fn start_contract(&self, t: &UsedTransition) -> Option<Ellipsoid> {
+        self.contracts.get(&Self::start_key(t)).cloned()
+    }
+
+    fn goal_contract(&self, t: &UsedTransition) -> Option<Ellipsoid> {
+        self.contracts.get(&Self::goal_key(t)).cloned()
+    }
+
+    fn start(&self, contract: &Option<Ellipsoid>, t: &UsedTransition) -> Start {
+        match contract {
             Some(e) => Start::Outlet(e.clone()),
             None => Start::Region(self.to_map[t.region]),
         }
     }
 
-    /// The contract the funnel of `t` must end in, when already fixed.
-    fn goal(&self, t: &UsedTransition) -> Option<funnels::Ellipsoid> {
-        if t.action == t.region {
-            self.contracts.get(&(t.pred, t.region)).cloned()
-        } else {
-            self.contracts.get(&(Some(t.region), t.action)).cloned()
+    /// The contracts that implementing `t` now would fix.
+    fn would_fix(&self, t: &UsedTransition) -> Vec<ContractKey> {
+        let mut keys = vec![Self::start_key(t)];
+        if t.action != t.region {
+            keys.push(Self::goal_key(t));
         }
+        keys.retain(|k| !self.contracts.contains_key(k));
+        keys
     }
 
     /// Fixes the contracts a verified funnel of `t` defines (its inlet contract, its outlet).
     fn record(&mut self, t: &UsedTransition, f: &Funnel) {
         if let Some(c) = &f.inlet_contract {
             self.contracts
-                .entry((t.pred, t.region))
+                .entry(Self::start_key(t))
                 .or_insert_with(|| c.clone());
         }
         if t.action != t.region {
             self.contracts
-                .entry((Some(t.region), t.action))
+                .entry(Self::goal_key(t))
                 .or_insert_with(|| f.outlet());
         }
     }
@@ -109,41 +205,154 @@ impl<'a> FunnelImplementer<'a> {
     fn abstraction_id(&self, m: usize) -> Option<RegionId> {
         self.to_map.iter().position(|&x| x == m)
     }
+
+    /// A preloaded attempt for `t` in `allowed` with the current contracts.
+    fn recall(
+        &self,
+        t: &UsedTransition,
+        allowed: &[RegionId],
+        start: &Option<Ellipsoid>,
+        goal: &Option<Ellipsoid>,
+    ) -> Option<Result<Funnel, String>> {
+        self.preloaded
+            .attempts
+            .iter()
+            .find(|a| {
+                a.transition == *t
+                    && a.allowed == allowed
+                    && same_contract(a.start.as_ref(), start.as_ref())
+                    && same_contract(a.goal.as_ref(), goal.as_ref())
+            })
+            .map(|a| a.result.clone())
+    }
+
+    /// Takes the result of one attempt: contracts, failures, memo.
+    fn settle(
+        &mut self,
+        t: &UsedTransition,
+        allowed: &[RegionId],
+        start: Option<Ellipsoid>,
+        goal: Option<Ellipsoid>,
+        result: Result<Funnel, String>,
+    ) -> Result<Funnel, String> {
+        match &result {
+            Ok(f) => self.record(t, f),
+            Err(e) => {
+                self.failures.insert(*t, e.clone());
+            }
+        }
+        self.memo.attempts.push(Attempt {
+            transition: *t,
+            allowed: allowed.to_vec(),
+            start,
+            goal,
+            result: result.clone(),
+        });
+        result
+    }
 }
 
 impl Implementer for FunnelImplementer<'_> {
     type Controller = Funnel;
 
     fn implement(&mut self, t: &UsedTransition, allowed: &[RegionId]) -> Result<Funnel, String> {
-        if let Some(f) = self.preloaded.get(&(*t, allowed.to_vec())) {
-            self.cache_hits += 1;
-            let f = f.clone();
-            self.record(t, &f);
-            return Ok(f);
-        }
-        let start = self.start(t);
-        let goal = self.goal(t);
-        match self.builder.build_to(
-            &start,
-            goal.as_ref(),
-            self.to_map[t.action],
-            &self.to_map_set(allowed),
-        ) {
-            Ok(f) => {
-                self.record(t, &f);
-                Ok(f)
+        self.implement_all(&[(*t, allowed.to_vec())])
+            .pop()
+            .expect("one job, one result")
+    }
+
+    fn implement_all(
+        &mut self,
+        jobs: &[(UsedTransition, Vec<RegionId>)],
+    ) -> Vec<Result<Funnel, String>> {
+        let mut results: Vec<Option<Result<Funnel, String>>> = vec![None; jobs.len()];
+        let mut pending: Vec<usize> = (0..jobs.len()).collect();
+        while !pending.is_empty() {
+            // This wave: in walk order, every job whose contracts no earlier pending job
+            // fixes. Jobs remembered from an earlier run are settled in order on the way.
+            let mut claimed: BTreeSet<ContractKey> = BTreeSet::new();
+            let mut wave: Vec<(usize, Option<Ellipsoid>, Option<Ellipsoid>)> = Vec::new();
+            let mut deferred = Vec::new();
+            for &j in &pending {
+                let (t, allowed) = &jobs[j];
+                let fixes = self.would_fix(t);
+                if fixes.iter().any(|k| claimed.contains(k)) {
+                    claimed.extend(fixes);
+                    deferred.push(j);
+                    continue;
+                }
+                let (start, goal) = (self.start_contract(t), self.goal_contract(t));
+                if let Some(r) = self.recall(t, allowed, &start, &goal) {
+                    self.cache_hits += 1;
+                    results[j] = Some(self.settle(t, allowed, start, goal, r));
+                    continue;
+                }
+                claimed.extend(fixes);
+                wave.push((j, start, goal));
             }
-            Err(e) => {
-                self.failures.insert(*t, e.to_string());
-                Err(e.to_string())
+            let built: Vec<Result<Funnel, String>> = wave
+                .par_iter()
+                .map(|(j, start, goal)| {
+                    let (t, allowed) = &jobs[*j];
+                    self.builder
+                        .build_to(
+                            &self.start(start, t),
+                            goal.as_ref(),
+                            self.to_map[t.action],
+                            &self.to_map_set(allowed),
+                        )
+                        .map_err(|e| e.to_string())
+                })
+                .collect();
+            for ((j, start, goal), r) in wave.into_iter().zip(built) {
+                let (t, allowed) = &jobs[j];
+                results[j] = Some(self.settle(t, allowed, start, goal, r));
             }
+            pending = deferred;
         }
+        results
+            .into_iter()
+            .map(|r| r.expect("every job settled"))
+            .collect()
     }
 
     fn minimal(&mut self, t: &UsedTransition) -> Option<(Funnel, Vec<RegionId>)> {
+        let (start, goal) = (self.start_contract(t), self.goal_contract(t));
+        let remembered = self.preloaded.minimal.iter().find(|m| {
+            m.transition == *t
+                && same_contract(m.start.as_ref(), start.as_ref())
+                && same_contract(m.goal.as_ref(), goal.as_ref())
+        });
+        let result = match remembered {
+            Some(m) => {
+                self.cache_hits += 1;
+                m.result.clone()
+            }
+            None => self.solve_minimal(t, &start, &goal),
+        };
+        if let Some((f, _)) = &result {
+            self.record(t, f);
+        }
+        self.memo.minimal.push(MinimalAttempt {
+            transition: *t,
+            start,
+            goal,
+            result: result.clone(),
+        });
+        result
+    }
+}
+
+impl FunnelImplementer<'_> {
+    /// Problem (5) for `t` from its start contract (or, initially, its whole region).
+    fn solve_minimal(
+        &self,
+        t: &UsedTransition,
+        start: &Option<Ellipsoid>,
+        goal: &Option<Ellipsoid>,
+    ) -> Option<(Funnel, Vec<RegionId>)> {
         let target = self.to_map[t.action];
-        let goal = self.goal(t);
-        let minimal = match self.start(t) {
+        let minimal = match self.start(start, t) {
             Start::Outlet(outlet) => self
                 .builder
                 .minimal_funnel_to(&outlet, goal.as_ref(), target)
@@ -169,7 +378,6 @@ impl Implementer for FunnelImplementer<'_> {
             .iter()
             .filter_map(|&m| self.abstraction_id(m))
             .collect();
-        self.record(t, &minimal.funnel);
         Some((minimal.funnel, touched))
     }
 }

@@ -1,0 +1,231 @@
+//! `funnels.json`: the controller library of a run (one verified funnel per transition the
+//! final strategy uses) and the memo of every attempt — funnels, failures and problems (5),
+//! each with the contracts it was computed for — that a later run with the same map, robot and
+//! settings reuses. Regions are stored by name; a funnel of the memo that is also in the
+//! library is stored once.
+
+use abstraction::ControlledAbstraction;
+use funnels::{Ellipsoid, Funnel};
+use planner::funnel_impl::{Attempt, Memo, MinimalAttempt};
+use planner::walk::{RegionId, UsedTransition};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// A transition by region names.
+#[derive(Serialize, Deserialize, Clone, PartialEq, Eq, PartialOrd, Ord)]
+struct Names {
+    pred: Option<String>,
+    region: String,
+    action: String,
+}
+
+/// One funnel of the controller library: the transition, its invariant, the funnel.
+#[derive(Serialize, Deserialize)]
+struct LibraryFunnel {
+    #[serde(flatten)]
+    transition: Names,
+    allowed: Vec<String>,
+    funnel: Funnel,
+}
+
+/// One remembered attempt. `funnel` is absent when it is the library's funnel of the same
+/// transition and invariant; `failure` is set when no funnel was found.
+#[derive(Serialize, Deserialize)]
+struct StoredAttempt {
+    #[serde(flatten)]
+    transition: Names,
+    allowed: Vec<String>,
+    start: Option<Ellipsoid>,
+    goal: Option<Ellipsoid>,
+    #[serde(default)]
+    funnel: Option<Funnel>,
+    #[serde(default)]
+    failure: Option<String>,
+}
+
+/// One remembered problem (5): the minimal funnel and the regions it touches, or none.
+#[derive(Serialize, Deserialize)]
+struct StoredMinimal {
+    #[serde(flatten)]
+    transition: Names,
+    start: Option<Ellipsoid>,
+    goal: Option<Ellipsoid>,
+    funnel: Option<Funnel>,
+    touched: Vec<String>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct FunnelFile {
+    fingerprint: String,
+    funnels: Vec<LibraryFunnel>,
+    #[serde(default)]
+    attempts: Vec<StoredAttempt>,
+    #[serde(default)]
+    minimal: Vec<StoredMinimal>,
+}
+
+struct Naming<'a>(&'a ControlledAbstraction);
+
+impl Naming<'_> {
+    fn transition(&self, t: &UsedTransition) -> Names {
+        Names {
+            pred: t.pred.map(|p| self.0.name(p).to_string()),
+            region: self.0.name(t.region).to_string(),
+            action: self.0.name(t.action).to_string(),
+        }
+    }
+    fn regions(&self, ids: &[RegionId]) -> Vec<String> {
+        ids.iter().map(|&r| self.0.name(r).to_string()).collect()
+    }
+    fn ids(&self, names: &[String]) -> Option<Vec<RegionId>> {
+        names.iter().map(|n| self.0.region_id(n)).collect()
+    }
+    fn used(&self, n: &Names) -> Option<UsedTransition> {
+        Some(UsedTransition {
+            pred: match &n.pred {
+                Some(p) => Some(self.0.region_id(p)?),
+                None => None,
+            },
+            region: self.0.region_id(&n.region)?,
+            action: self.0.region_id(&n.action)?,
+        })
+    }
+}
+
+/// The JSON text of `funnels.json`: the library (transition → funnel, with the invariant in
+/// force) and the memo.
+pub fn to_json(
+    fingerprint: &str,
+    abs: &ControlledAbstraction,
+    library: &BTreeMap<UsedTransition, Funnel>,
+    memo: &Memo,
+) -> String {
+    let naming = Naming(abs);
+    let invariant = |t: &UsedTransition| -> Vec<RegionId> {
+        abs.effective_invariant(t.pred, t.region, t.action)
+            .map(|s| s.iter().copied().collect())
+            .unwrap_or_default()
+    };
+    let funnels: Vec<LibraryFunnel> = library
+        .iter()
+        .map(|(t, f)| LibraryFunnel {
+            transition: naming.transition(t),
+            allowed: naming.regions(&invariant(t)),
+            funnel: f.clone(),
+        })
+        .collect();
+    let in_library = |a: &Attempt, f: &Funnel| {
+        library.get(&a.transition) == Some(f) && invariant(&a.transition) == a.allowed
+    };
+    let attempts = memo
+        .attempts
+        .iter()
+        .map(|a| {
+            let (funnel, failure) = match &a.result {
+                Ok(f) if in_library(a, f) => (None, None),
+                Ok(f) => (Some(f.clone()), None),
+                Err(e) => (None, Some(e.clone())),
+            };
+            StoredAttempt {
+                transition: naming.transition(&a.transition),
+                allowed: naming.regions(&a.allowed),
+                start: a.start.clone(),
+                goal: a.goal.clone(),
+                funnel,
+                failure,
+            }
+        })
+        .collect();
+    let minimal = memo
+        .minimal
+        .iter()
+        .map(|m| StoredMinimal {
+            transition: naming.transition(&m.transition),
+            start: m.start.clone(),
+            goal: m.goal.clone(),
+            funnel: m.result.as_ref().map(|r| r.0.clone()),
+            touched: m
+                .result
+                .as_ref()
+                .map(|r| naming.regions(&r.1))
+                .unwrap_or_default(),
+        })
+        .collect();
+    serde_json::to_string(&FunnelFile {
+        fingerprint: fingerprint.to_string(),
+        funnels,
+        attempts,
+        minimal,
+    })
+    .expect("funnels serialize")
+}
+
+/// The memo stored in `path` for this fingerprint and abstraction (empty, with a note on
+/// stderr, when the file is missing, of another version, or for another map, robot or
+/// settings). Entries naming regions the abstraction does not have are skipped.
+pub fn load_memo(path: &Path, fingerprint: &str, abs: &ControlledAbstraction) -> Memo {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Memo::default();
+    };
+    let Ok(file) = serde_json::from_str::<FunnelFile>(&text) else {
+        eprintln!(
+            "warning: {} is not a funnel cache of this version; recomputing",
+            path.display()
+        );
+        return Memo::default();
+    };
+    if file.fingerprint != fingerprint {
+        eprintln!(
+            "note: {} was computed for another map, robot or settings; recomputing",
+            path.display()
+        );
+        return Memo::default();
+    }
+    let naming = Naming(abs);
+    let library: BTreeMap<(Names, Vec<String>), &Funnel> = file
+        .funnels
+        .iter()
+        .map(|l| ((l.transition.clone(), l.allowed.clone()), &l.funnel))
+        .collect();
+    let mut memo = Memo::default();
+    for a in &file.attempts {
+        let (Some(t), Some(allowed)) = (naming.used(&a.transition), naming.ids(&a.allowed)) else {
+            continue;
+        };
+        let result = match (&a.funnel, &a.failure) {
+            (_, Some(e)) => Err(e.clone()),
+            (Some(f), None) => Ok(f.clone()),
+            (None, None) => match library.get(&(a.transition.clone(), a.allowed.clone())) {
+                Some(f) => Ok((*f).clone()),
+                None => continue,
+            },
+        };
+        memo.attempts.push(Attempt {
+            transition: t,
+            allowed,
+            start: a.start.clone(),
+            goal: a.goal.clone(),
+            result,
+        });
+    }
+    for m in &file.minimal {
+        let Some(t) = naming.used(&m.transition) else {
+            continue;
+        };
+        let result = match &m.funnel {
+            Some(f) => match naming.ids(&m.touched) {
+                Some(touched) => Some((f.clone(), touched)),
+                None => continue,
+            },
+            None => None,
+        };
+        memo.minimal.push(MinimalAttempt {
+            transition: t,
+            start: m.start.clone(),
+            goal: m.goal.clone(),
+            result,
+        });
+    }
+    memo
+}
