@@ -1,0 +1,158 @@
+//! SIGINT in the middle of `dynabs run`: every file of the output folder is then absent or
+//! complete (JSON parses, SVGs end with `</svg>`, …), never truncated, and no temporary file is
+//! left behind — in a fresh folder and over the complete outputs of an earlier run, whose
+//! funnel cache must stay readable.
+
+#![cfg(unix)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const SIGINT: i32 = 2;
+
+extern "C" {
+    fn kill(pid: i32, sig: i32) -> i32;
+}
+
+/// The files `dynabs run` writes on three-regions.
+const OUTPUTS: [&str; 8] = [
+    "funnels.json",
+    "abstraction.slugsin",
+    "strategy.json",
+    "strategy.dot",
+    "map.svg",
+    "funnels.svg",
+    "run.svg",
+    "report.json",
+];
+
+fn start_run(out: &Path) -> Child {
+    let mission = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/three-regions");
+    Command::new(env!("CARGO_BIN_EXE_dynabs"))
+        .arg("run")
+        .arg(&mission)
+        .arg("--out")
+        .arg(out)
+        .args(["--sim-time", "5"])
+        .env("OPENBLAS_NUM_THREADS", "1")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("dynabs starts")
+}
+
+/// Modification times of the folder's entries (names starting with `.` included).
+fn entries(out: &Path) -> Vec<(String, std::time::SystemTime)> {
+    let Ok(rd) = std::fs::read_dir(out) else {
+        return Vec::new();
+    };
+    rd.flatten()
+        .filter_map(|e| {
+            let t = e.metadata().ok()?.modified().ok()?;
+            Some((e.file_name().to_string_lossy().into_owned(), t))
+        })
+        .collect()
+}
+
+/// Waits until the run starts writing into `out` (a temporary file appears, or a file
+/// changes from `before`), then sends SIGINT; returns the exit status.
+fn interrupt_when_writing(out: &Path, before: &[(String, std::time::SystemTime)]) -> String {
+    let mut child = start_run(out);
+    let deadline = Instant::now() + Duration::from_secs(240);
+    loop {
+        if let Some(status) = child.try_wait().expect("wait") {
+            panic!("the run ended before it was interrupted: {status}");
+        }
+        let now = entries(out);
+        if now
+            .iter()
+            .any(|e| e.0.starts_with('.') || !before.contains(e))
+        {
+            break;
+        }
+        assert!(Instant::now() < deadline, "no output after 240 s");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    // Directly rather than through `kill -INT` (a fork and an exec later).
+    // SAFETY: kill(2) on our own child, which has not been waited for yet.
+    let sent = unsafe { kill(child.id() as i32, SIGINT) };
+    assert_eq!(sent, 0, "kill failed");
+    let output = child.wait_with_output().expect("wait");
+    let code = output.status.code();
+    // Killed by the signal, or exited with 130 (128 + SIGINT) once the current write was done.
+    assert!(
+        code.is_none() || code == Some(130),
+        "exit {:?}: {}",
+        code,
+        String::from_utf8_lossy(&output.stderr)
+    );
+    format!("{:?}", output.status)
+}
+
+/// Every entry of `out` is one of the run's outputs and complete; returns the ones present.
+fn check_complete(out: &Path) -> Vec<String> {
+    let mut present = Vec::new();
+    for (name, _) in entries(out) {
+        let path = out.join(&name);
+        assert!(
+            OUTPUTS.contains(&name.as_str()),
+            "unexpected file {name} (a temporary file left behind?)"
+        );
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let ok = match name.rsplit('.').next() {
+            Some("json") => serde_json::from_str::<serde_json::Value>(&text).is_ok(),
+            Some("svg") => text.trim_end().ends_with("</svg>"),
+            Some("dot") => text.trim_end().ends_with('}'),
+            Some("slugsin") => gr1::parse::slugsin::parse_str(&name, &text).is_ok(),
+            _ => false,
+        };
+        assert!(ok, "{name} is truncated ({} bytes)", text.len());
+        present.push(name);
+    }
+    present.sort();
+    present
+}
+
+fn check_cache(out: &Path) {
+    let text = std::fs::read_to_string(out.join("funnels.json")).expect("funnels.json");
+    let cache: serde_json::Value = serde_json::from_str(&text).expect("the cache parses");
+    assert!(cache["fingerprint"].is_string(), "no fingerprint");
+    assert!(
+        !cache["funnels"].as_array().expect("funnels").is_empty(),
+        "an empty cache"
+    );
+}
+
+#[test]
+fn sigint_leaves_previous_or_complete_files_only() {
+    let out = std::env::temp_dir().join(format!("dynabs-interrupt-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+
+    // 1. A fresh folder, interrupted as the first file is written (the funnel cache).
+    let status = interrupt_when_writing(&out, &[]);
+    let present = check_complete(&out);
+    eprintln!("fresh folder: {status}, left {present:?}");
+
+    // 2. Completed by a second run (reusing the cache if it was written).
+    let done = start_run(&out).wait_with_output().expect("wait");
+    assert_eq!(
+        done.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+    let mut all: Vec<String> = OUTPUTS.iter().map(|s| s.to_string()).collect();
+    all.sort();
+    assert_eq!(check_complete(&out), all);
+
+    // 3. Over those complete outputs: interrupted as it writes again, every file is still
+    //    there and complete (the previous version or the new one), the cache readable.
+    let before = entries(&out);
+    let status = interrupt_when_writing(&out, &before);
+    eprintln!("complete folder: {status}");
+    assert_eq!(check_complete(&out), all, "{status}");
+    check_cache(&out);
+
+    std::fs::remove_dir_all(&out).unwrap();
+}
