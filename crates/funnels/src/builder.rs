@@ -227,7 +227,19 @@ impl Funnel {
     /// outside the inlet). Along-track freedom of a constant-speed robot, see
     /// [`crate::entry`].
     pub fn entry_index(&self, x: &[f64]) -> Option<usize> {
-        (0..=self.entry_steps.min(self.trajectory.len()))
+        self.lowest_level(0..=self.entry_steps.min(self.trajectory.len()), x)
+    }
+
+    /// Where a robot at `x` can take this funnel over mid-flight (reactive composition,
+    /// Definition 4: the state lies in some slice L(t)): the entry window's index when it
+    /// has one, else the grid index of the lowest-level slice containing x.
+    pub fn takeover_index(&self, x: &[f64]) -> Option<usize> {
+        self.entry_index(x)
+            .or_else(|| self.lowest_level(0..=self.trajectory.len(), x))
+    }
+
+    fn lowest_level(&self, range: std::ops::RangeInclusive<usize>, x: &[f64]) -> Option<usize> {
+        range
             .map(|i| (i, self.slice_at(i).level(x)))
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .filter(|&(_, l)| l <= 1.0)
@@ -879,21 +891,24 @@ impl<'a> FunnelBuilder<'a> {
         outlet: &Ellipsoid,
         target: RegionIdx,
     ) -> Result<MinimalFunnel, FunnelFailure> {
-        self.minimal_funnel_to(outlet, None, target)
+        self.minimal_funnel_to(outlet, None, target, &self.map.all_regions())
     }
 
     /// Problem (5) with a fixed goal: as [`FunnelBuilder::minimal_funnel`], and the nominal path
     /// ends at `goal`'s center with the outlet inside `goal` (a self-loop without a goal
-    /// returns into `outlet` itself, so it can be repeated).
+    /// returns into `outlet` itself, so it can be repeated). W is the union of the regions
+    /// `workspace` (those of the abstraction: a funnel through a region the abstraction does
+    /// not know could not be given an invariant) minus obstacles.
     pub fn minimal_funnel_to(
         &self,
         outlet: &Ellipsoid,
         goal: Option<&Ellipsoid>,
         target: RegionIdx,
+        workspace: &RegionSet,
     ) -> Result<MinimalFunnel, FunnelFailure> {
         let t0 = Instant::now();
-        self.check_regions([target])?;
-        let all = self.map.all_regions();
+        self.check_regions(workspace.iter().chain([target]))?;
+        let all = workspace.clone();
         let c = &outlet.center;
         let self_loop = self.map.region_containing([c[0], c[1]]) == Some(target);
         let goal = match goal {
@@ -904,7 +919,7 @@ impl<'a> FunnelBuilder<'a> {
         let start = Start::Outlet(outlet.clone());
         let cands = self.candidates_for(&start, goal, target, &all)?;
         let (q, r, _) = self.weights();
-        let set = self.map.free_space();
+        let set = self.map.allowed(&all);
         let tset = self.map.allowed(&RegionSet::from_indices([target]));
         let mut best: Option<(f64, Funnel)> = None;
         let mut reason = String::new();

@@ -352,15 +352,16 @@ impl FunnelImplementer<'_> {
         goal: &Option<Ellipsoid>,
     ) -> Option<(Funnel, Vec<RegionId>)> {
         let target = self.to_map[t.action];
+        // W: the abstraction's regions minus obstacles.
+        let all = RegionSet::from_indices(self.to_map.iter().copied());
         let minimal = match self.start(start, t) {
             Start::Outlet(outlet) => self
                 .builder
-                .minimal_funnel_to(&outlet, goal.as_ref(), target)
+                .minimal_funnel_to(&outlet, goal.as_ref(), target, &all)
                 .ok()?,
             Start::Region(r) => {
                 // No predecessor outlet (an initial state): the smallest set to start from is
                 // the region itself, so take a funnel over the free workspace and its regions.
-                let all = self.map.all_regions();
                 let f = self
                     .builder
                     .build_to(&Start::Region(r), goal.as_ref(), target, &all)
@@ -376,6 +377,7 @@ impl FunnelImplementer<'_> {
         let touched: Vec<RegionId> = minimal
             .invariant
             .iter()
+            // Slices lie inside W; another region can only be met on W's boundary.
             .filter_map(|&m| self.abstraction_id(m))
             .collect();
         Some((minimal.funnel, touched))

@@ -54,7 +54,7 @@ impl AtomicController for FunnelController<'_> {
 
     fn entry(&self, x: &[f64]) -> Option<f64> {
         let f = self.funnel;
-        f.entry_index(x).map(|i| i as f64 * f.trajectory.dt)
+        f.takeover_index(x).map(|i| i as f64 * f.trajectory.dt)
     }
 
     fn allows_region(&self, r: RegionId) -> bool {

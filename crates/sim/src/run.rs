@@ -49,7 +49,8 @@ pub struct Layout {
 
 /// Where the sensor values come from.
 pub enum Environment<'a> {
-    /// A script; sensors it never sets keep the initial state's values.
+    /// A script; sensors it never sets keep the initial state's values. A scripted change
+    /// the assumptions (ρe) forbid in the current state is held back until they allow it.
     Script(&'a Script),
     /// Random changes that respect ρe: on average one every `mean_interval` seconds.
     Random {
@@ -270,9 +271,22 @@ pub fn simulate<'a>(
         let mut new_sensors = sensors.clone();
         match env {
             Environment::Script(script) => {
+                // A scripted value takes effect as soon as the assumptions allow it (a defect
+                // at T2 is seen when the robot is near T2): until then it is held back.
+                let mut wanted = sensors.clone();
                 for (k, (name, _)) in layout.sensors.iter().enumerate() {
                     if let Some(v) = script.value_at(name, t) {
-                        new_sensors[k] = v;
+                        wanted[k] = v;
+                    }
+                }
+                if wanted != sensors {
+                    let current = &strategy.nodes[node].state;
+                    let mut next_inputs = current[..ni].to_vec();
+                    for (k, &(_, idx)) in layout.sensors.iter().enumerate() {
+                        next_inputs[idx] = wanted[k];
+                    }
+                    if env_allows(setup.spec, strategy, current, &next_inputs) {
+                        new_sensors = wanted;
                     }
                 }
             }

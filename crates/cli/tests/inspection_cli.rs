@@ -1,0 +1,117 @@
+//! The paper's inspection task end to end (release only: ~1 min of funnels): `dynabs run`
+//! ends implementable after adapting the abstraction, every funnel verified with zero Monte
+//! Carlo escapes; a second run takes everything from the cache; `dynabs simulate` with no
+//! defect patrols T1..T4, and with a defect at T2 goes there and stays in T2's neighbourhood,
+//! the monitor seeing no violation in either.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn dynabs(args: &[&str]) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_dynabs"))
+        .args(args)
+        .env("OPENBLAS_NUM_THREADS", "1")
+        .output()
+        .expect("runs");
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.code().is_some(),
+        "killed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (out.status.code().unwrap(), text)
+}
+
+fn report(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap()
+}
+
+/// The regions completed, from `dynabs simulate`'s "regions completed: a → b → …" line.
+fn visits(stdout: &str) -> Vec<String> {
+    stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("regions completed: "))
+        .expect("a visits line")
+        .split(" → ")
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "release only (about a minute of funnels)")]
+fn inspection_is_implementable_and_simulates_both_scripts() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mission = root.join("examples/inspection");
+    let out = std::env::temp_dir().join(format!("dynabs-inspection-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let (m, o) = (mission.to_str().unwrap(), out.to_str().unwrap());
+    let (code, _) = dynabs(&["run", m, "--out", o]);
+    assert_eq!(code, 0);
+    let r = report(&out);
+    assert_eq!(r["implementable"], true, "{r}");
+    assert!(r["realizability_calls"].as_u64().unwrap() >= 2);
+    assert!(!r["memory_propositions"].as_array().unwrap().is_empty());
+    for f in r["funnels"].as_array().unwrap() {
+        assert_eq!(
+            (f["verified"].clone(), f["mc_escapes"].clone()),
+            (true.into(), 0.into())
+        );
+    }
+    // The second run computes nothing.
+    let (code, _) = dynabs(&["run", m, "--out", o]);
+    assert_eq!(code, 0);
+    let again = report(&out);
+    assert_eq!(
+        again["time_s"]["funnels"].as_f64().unwrap() < 1.0,
+        true,
+        "{again}"
+    );
+    assert_eq!(again["funnels"], r["funnels"]);
+
+    let script = |name: &str| mission.join(name).to_str().unwrap().to_string();
+    let none = script("events-none.toml");
+    let (code, stdout) = dynabs(&[
+        "simulate",
+        m,
+        "--out",
+        o,
+        "--events",
+        &none,
+        "--seconds",
+        "600",
+    ]);
+    assert_eq!(code, 0, "{stdout}");
+    let seen = visits(&stdout);
+    for t in ["target1", "target2", "target3", "target4"] {
+        assert!(seen.iter().any(|v| v == t), "{t} never visited: {seen:?}");
+    }
+    let defect2 = script("events-defect2.toml");
+    let (code, stdout) = dynabs(&[
+        "simulate",
+        m,
+        "--out",
+        o,
+        "--events",
+        &defect2,
+        "--seconds",
+        "600",
+    ]);
+    assert_eq!(code, 0, "{stdout}");
+    let seen = visits(&stdout);
+    let first_t2 = seen
+        .iter()
+        .position(|v| v == "target2")
+        .expect("T2 visited");
+    let after = &seen[first_t2..];
+    assert!(
+        after.iter().filter(|v| *v == "target2").count() >= 3,
+        "{seen:?}"
+    );
+    assert!(
+        after
+            .iter()
+            .all(|v| ["r12", "target2", "r23"].contains(&v.as_str())),
+        "left T2's neighbourhood: {seen:?}"
+    );
+    std::fs::remove_dir_all(&out).ok();
+}
