@@ -61,11 +61,8 @@ fn inspection_is_implementable_and_simulates_both_scripts() {
     let (code, _) = dynabs(&["run", m, "--out", o]);
     assert_eq!(code, 0);
     let again = report(&out);
-    assert_eq!(
-        again["time_s"]["funnels"].as_f64().unwrap() < 1.0,
-        true,
-        "{again}"
-    );
+    let funnel_time = again["time_s"]["funnels"].as_f64().unwrap();
+    assert!(funnel_time < 1.0, "{again}");
     assert_eq!(again["funnels"], r["funnels"]);
 
     let script = |name: &str| mission.join(name).to_str().unwrap().to_string();
