@@ -12,7 +12,7 @@ use planner::funnel_impl::FunnelImplementer;
 use planner::walk::{RegionId, UsedTransition};
 use serde_json::json;
 use sim::funnel::FunnelController;
-use sim::run::{simulate, AtomicController, Environment, Layout, Setup};
+use sim::run::{simulate, AtomicController, Environment, Layout, Reaction, Setup};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -189,7 +189,14 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         seed: 1,
         mean_interval: 20.0,
     };
-    let run = simulate_outcome(&mission, &outcome, &robot, env, args.sim_time)?;
+    let run = simulate_outcome(
+        &mission,
+        &outcome,
+        &robot,
+        env,
+        Reaction::AtCompletion,
+        args.sim_time,
+    )?;
     write_pictures(&mission, &outcome, &out)?;
     if let Some(r) = &run {
         write_atomic(&out.join("run.svg"), run_svg(&mission, r).as_bytes())?;
@@ -246,6 +253,7 @@ pub fn simulate_outcome(
     outcome: &Outcome<Funnel>,
     robot: &funnels::Unicycle,
     env: Environment<'_>,
+    reaction: Reaction,
     seconds: f64,
 ) -> Result<Option<sim::run::Run>, CliError> {
     let (Verdict::Implementable, Some(strategy)) = (&outcome.verdict, &outcome.strategy) else {
@@ -289,6 +297,7 @@ pub fn simulate_outcome(
         layout,
         region_at: &region_at,
         controller: &controller,
+        reaction,
     };
     let dt = first.trajectory.dt;
     Ok(Some(simulate(&setup, x0, env, seconds, dt, 5)))

@@ -8,7 +8,7 @@ use crate::run_cmd::{plan, robot_of, run_svg, simulate_outcome};
 use abstraction::Mission;
 use clap::Args;
 use sim::events::Script;
-use sim::run::Environment;
+use sim::run::{Environment, Reaction};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -34,6 +34,21 @@ pub struct SimulateArgs {
     /// Output folder (default: MISSION_DIR/out).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// When sensor changes reach the controller: `at-completion` (when the active atomic
+    /// controller reaches its target: switches happen at outlets, where sequential composition
+    /// is verified) or `immediate` (mid-flight switches, which need reactive composition;
+    /// the monitor reports a switch outside the new funnel).
+    #[arg(long, value_enum, default_value_t = React::AtCompletion)]
+    pub react: React,
+}
+
+/// `--react`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum React {
+    /// When the active controller completes.
+    AtCompletion,
+    /// At every step.
+    Immediate,
 }
 
 /// Runs `dynabs simulate`.
@@ -75,7 +90,12 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode, CliError> {
             mean_interval: args.mean_interval,
         },
     };
-    let Some(run) = simulate_outcome(&mission, &outcome, &robot, env, args.seconds)? else {
+    let reaction = match args.react {
+        React::AtCompletion => Reaction::AtCompletion,
+        React::Immediate => Reaction::Immediate,
+    };
+    let Some(run) = simulate_outcome(&mission, &outcome, &robot, env, reaction, args.seconds)?
+    else {
         return Err(CliError::BadInput(format!(
             "{}: the mission is not implementable ({:?}); run `dynabs run` for the report",
             mission.dir.display(),

@@ -2,7 +2,7 @@
 //! ends implementable after adapting the abstraction, every funnel verified with zero Monte
 //! Carlo escapes; a second run takes everything from the cache; `dynabs simulate` with no
 //! defect patrols T1..T4, and with a defect at T2 goes there and stays in T2's neighbourhood,
-//! the monitor seeing no violation in either.
+//! and with random sensor changes (ten seeds × 600 s), the monitor seeing no violation.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -110,5 +110,25 @@ fn inspection_is_implementable_and_simulates_both_scripts() {
             .all(|v| ["r12", "target2", "r23"].contains(&v.as_str())),
         "left T2's neighbourhood: {seen:?}"
     );
+    // Random sensor changes that respect the assumptions, read when a controller completes:
+    // ten seeds × 600 s, no violation.
+    for seed in 1..=10 {
+        let seed = seed.to_string();
+        let (code, stdout) = dynabs(&[
+            "simulate",
+            m,
+            "--out",
+            o,
+            "--seed",
+            &seed,
+            "--seconds",
+            "600",
+        ]);
+        assert_eq!(code, 0, "seed {seed}: {stdout}");
+        assert!(
+            stdout.contains("simulated 600 s: 0 monitor violations"),
+            "seed {seed}: {stdout}"
+        );
+    }
     std::fs::remove_dir_all(&out).ok();
 }

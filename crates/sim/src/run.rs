@@ -73,6 +73,23 @@ pub struct Setup<'a> {
     pub region_at: &'a dyn Fn(&[f64]) -> Option<RegionId>,
     /// The controller library.
     pub controller: &'a dyn Fn(&UsedTransition) -> Option<&'a dyn AtomicController>,
+    /// When sensor changes reach the strategy.
+    pub reaction: Reaction,
+}
+
+/// When the executor reads the sensors.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Reaction {
+    /// When the active controller completes (the robot has reached its target): every switch
+    /// of controller then happens at an outlet, where sequential composition (Definition 4.1,
+    /// proved for every funnel) guarantees the next funnel's inlet. A change is delayed by at
+    /// most one transition.
+    #[default]
+    AtCompletion,
+    /// At every step: a change switches controllers mid-flight, which needs reactive
+    /// composition (Definition 4.2): the new funnel must contain the state. Not guaranteed by
+    /// construction; the monitor reports a switch outside the inlet.
+    Immediate,
 }
 
 /// One recorded instant.
@@ -205,6 +222,7 @@ pub fn simulate<'a>(
     let mut pred: Option<RegionId> = None;
     let mut active: Option<Active<'a>> = None;
     let mut t = 0.0;
+    let mut last_decision = 0.0;
     let mut step_no = 0usize;
     // Starts (or keeps) the controller of the current node.
     let activate = |node: usize,
@@ -267,52 +285,6 @@ pub fn simulate<'a>(
     while t < t_end {
         let a = active.as_ref().expect("a controller is active");
         let tau = t - a.started;
-        // Environment: scripted or random sensor changes.
-        let mut new_sensors = sensors.clone();
-        match env {
-            Environment::Script(script) => {
-                // A scripted value takes effect as soon as the assumptions allow it (a defect
-                // at T2 is seen when the robot is near T2): until then it is held back.
-                let mut wanted = sensors.clone();
-                for (k, (name, _)) in layout.sensors.iter().enumerate() {
-                    if let Some(v) = script.value_at(name, t) {
-                        wanted[k] = v;
-                    }
-                }
-                if wanted != sensors {
-                    let current = &strategy.nodes[node].state;
-                    let mut next_inputs = current[..ni].to_vec();
-                    for (k, &(_, idx)) in layout.sensors.iter().enumerate() {
-                        next_inputs[idx] = wanted[k];
-                    }
-                    if env_allows(setup.spec, strategy, current, &next_inputs) {
-                        new_sensors = wanted;
-                    }
-                }
-            }
-            Environment::Random { mean_interval, .. } => {
-                if !layout.sensors.is_empty() && rng.uniform() < dt / mean_interval.max(dt) {
-                    let current = &strategy.nodes[node].state;
-                    let options: Vec<Vec<bool>> = (0..1u64 << layout.sensors.len().min(16))
-                        .map(|bits| {
-                            (0..layout.sensors.len())
-                                .map(|k| bits >> k & 1 == 1)
-                                .collect::<Vec<bool>>()
-                        })
-                        .filter(|cand| {
-                            let mut next_inputs = current[..ni].to_vec();
-                            for (k, &(_, idx)) in layout.sensors.iter().enumerate() {
-                                next_inputs[idx] = cand[k];
-                            }
-                            env_allows(setup.spec, strategy, current, &next_inputs)
-                        })
-                        .collect();
-                    if !options.is_empty() {
-                        new_sensors = options[(rng.next() % options.len() as u64) as usize].clone();
-                    }
-                }
-            }
-        }
         // The controller's completion.
         let mut completed: Option<RegionId> = None;
         if tau >= a.controller.duration() {
@@ -327,17 +299,68 @@ pub fn simulate<'a>(
             }
             completed = Some(a.key.action);
         }
-        if new_sensors != sensors || completed.is_some() {
-            let current = strategy.nodes[node].state.clone();
-            let mut inputs = current[..ni].to_vec();
+        // Environment: scripted or random sensor changes, read at every step or only when a
+        // controller completes.
+        let decision = completed.is_some() || setup.reaction == Reaction::Immediate;
+        let current = &strategy.nodes[node].state;
+        // The next inputs for sensor values `cand` (with the completion, if any).
+        let next_inputs = |cand: &[bool]| {
+            let mut next = current[..ni].to_vec();
             for (k, &(_, idx)) in layout.sensors.iter().enumerate() {
-                inputs[idx] = new_sensors[k];
+                next[idx] = cand[k];
             }
             if let Some(c) = completed {
                 for (r, &idx) in layout.completion.iter().enumerate() {
-                    inputs[idx] = r == c;
+                    next[idx] = r == c;
                 }
             }
+            next
+        };
+        let mut new_sensors = sensors.clone();
+        match env {
+            Environment::Script(script) if decision => {
+                // A scripted value takes effect as soon as the assumptions allow it (a defect
+                // at T2 is seen when the robot is near T2): until then it is held back.
+                let mut wanted = sensors.clone();
+                for (k, (name, _)) in layout.sensors.iter().enumerate() {
+                    if let Some(v) = script.value_at(name, t) {
+                        wanted[k] = v;
+                    }
+                }
+                if wanted != sensors
+                    && env_allows(setup.spec, strategy, current, &next_inputs(&wanted))
+                {
+                    new_sensors = wanted;
+                }
+            }
+            Environment::Random { mean_interval, .. } if decision => {
+                // A change since the last decision point, at the given mean rate.
+                let waited = (t - last_decision).max(dt);
+                let p = 1.0 - (-waited / mean_interval.max(dt)).exp();
+                if !layout.sensors.is_empty() && rng.uniform() < p {
+                    let options: Vec<Vec<bool>> = (0..1u64 << layout.sensors.len().min(16))
+                        .map(|bits| {
+                            (0..layout.sensors.len())
+                                .map(|k| bits >> k & 1 == 1)
+                                .collect::<Vec<bool>>()
+                        })
+                        .filter(|cand| {
+                            env_allows(setup.spec, strategy, current, &next_inputs(cand))
+                        })
+                        .collect();
+                    if !options.is_empty() {
+                        new_sensors = options[(rng.next() % options.len() as u64) as usize].clone();
+                    }
+                }
+            }
+            _ => {}
+        }
+        if decision {
+            last_decision = t;
+        }
+        if new_sensors != sensors || completed.is_some() {
+            let inputs = next_inputs(&new_sensors);
+            let current = current.clone();
             let next = strategy.nodes[node]
                 .successors
                 .iter()

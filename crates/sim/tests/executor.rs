@@ -5,7 +5,7 @@ use abstraction::{ControlledAbstraction, MissionSpec};
 use gr1::symbolic::{Options, Solver};
 use planner::walk::{RegionId, UsedTransition};
 use sim::events::Script;
-use sim::run::{simulate, AtomicController, Environment, Layout, Setup, ViolationKind};
+use sim::run::{simulate, AtomicController, Environment, Layout, Reaction, Setup, ViolationKind};
 
 /// Moves along the segment between two region centres at 1 m/s (a loop: out and back).
 struct Line {
@@ -113,6 +113,7 @@ fn run_with(drift: f64, env: Environment<'_>) -> sim::run::Run {
         layout,
         region_at: &region_at,
         controller: &controller,
+        reaction: Reaction::Immediate,
     };
     simulate(&setup, vec![0.5, 0.5, 0.0], env, 30.0, 0.01, 10)
 }
