@@ -3,6 +3,7 @@
 
 mod compile_cmd;
 mod exit;
+mod explain;
 mod funnel_file;
 mod funnels_cmd;
 mod gr1_cmd;

@@ -2,6 +2,7 @@
 //! a simulated closed-loop run, the report and the pictures.
 
 use crate::exit::CliError;
+use crate::explain;
 use crate::funnel_file;
 use crate::output::write_atomic;
 use abstraction::{ControlledAbstraction, Mission};
@@ -185,6 +186,15 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
     } else {
         remove_stale(&out, &["strategy.json", "strategy.dot"]);
     }
+    let options = gr1::symbolic::Options {
+        semantics: mission.init,
+        ..Default::default()
+    };
+    let why = explain::explain(&outcome, abs, &options)?;
+    match why.as_ref().and_then(|w| w.counter.as_ref()) {
+        Some(c) => write_atomic(&out.join("counterstrategy.json"), c.to_json().as_bytes())?,
+        None => remove_stale(&out, &["counterstrategy.json"]),
+    }
     let env = Environment::Random {
         seed: 1,
         mean_interval: 20.0,
@@ -207,6 +217,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         &outcome,
         &implementer,
         run.as_ref(),
+        why.as_ref(),
         start.elapsed().as_secs_f64(),
     );
     write_atomic(
@@ -215,7 +226,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
             .expect("json")
             .as_bytes(),
     )?;
-    print_summary(&mission, &outcome, run.as_ref(), &out);
+    print_summary(&mission, &outcome, run.as_ref(), why.as_ref(), &out);
     Ok(ExitCode::from(match outcome.verdict {
         Verdict::Implementable => 0,
         Verdict::Unrealizable | Verdict::Stuck => 1,
@@ -395,6 +406,7 @@ fn report_json(
     outcome: &Outcome<Funnel>,
     implementer: &FunnelImplementer<'_>,
     run: Option<&sim::run::Run>,
+    why: Option<&explain::Unrealizability>,
     total: f64,
 ) -> serde_json::Value {
     let abs = &outcome.abstraction;
@@ -425,6 +437,12 @@ fn report_json(
         })).collect::<Vec<_>>(),
         "failures": implementer.failures.iter().map(|(t, why)| json!({ "transition": triple(t), "reason": why })).collect::<Vec<_>>(),
         "funnels_from_cache": implementer.cache_hits,
+        "unrealizable": why.map(|w| json!({
+            "after_iteration": w.after_iteration,
+            "adaptations": w.adaptations,
+            "counterstrategy_states": w.counter.as_ref().map(|c| c.nodes.len()),
+            "first_moves": w.first_moves,
+        })),
         "simulation": run.map(|r| json!({
             "seconds": r.samples.last().map_or(0.0, |s| s.t),
             "visits": r.visits.iter().map(|&v| name(v)).collect::<Vec<_>>(),
@@ -442,9 +460,30 @@ fn print_summary(
     mission: &Mission,
     outcome: &Outcome<Funnel>,
     run: Option<&sim::run::Run>,
+    why: Option<&explain::Unrealizability>,
     out: &Path,
 ) {
     println!("mission {}: {:?}", mission.name, outcome.verdict);
+    if let Some(w) = why {
+        match w.after_iteration {
+            Some(i) => println!(
+                "unrealizable after the adaptations of iteration {i}:\n  {}",
+                w.adaptations.join("\n  ")
+            ),
+            None => println!("the original specification is unrealizable"),
+        }
+        match &w.counter {
+            Some(c) if c.nodes.is_empty() => {
+                println!("the environment wins at once: no initial state of the robot is winning")
+            }
+            Some(c) => println!(
+                "the environment wins ({} counter-strategy states, checked), e.g.:\n  {}",
+                c.nodes.len(),
+                w.first_moves.join("\n  → ")
+            ),
+            None => println!("(the counter-strategy is too large to extract)"),
+        }
+    }
     println!("realizability calls: {}", outcome.realizability_calls);
     println!("\n  memory propositions | synthesis time (s)");
     for it in &outcome.iterations {
@@ -483,6 +522,9 @@ fn print_summary(
     ];
     if outcome.strategy.is_some() {
         files.extend(["strategy.json", "strategy.dot"]);
+    }
+    if why.is_some_and(|w| w.counter.is_some()) {
+        files.push("counterstrategy.json");
     }
     if run.is_some() {
         files.push("run.svg");

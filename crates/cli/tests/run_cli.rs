@@ -76,3 +76,51 @@ fn three_regions_is_adapted_until_implementable() {
     assert!(again["funnels_from_cache"].as_u64().unwrap() > 0, "{again}");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// A robot that cannot turn (ω_max = 0.05 rad/s: a 10 m radius on a 3 m map): every
+/// transition fails, the adaptations remove them, the adapted spec is unrealizable; the report
+/// names the adaptations that made it so and a checked counter-strategy is written.
+#[test]
+fn an_unrealizable_adaptation_is_explained() {
+    let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/three-regions");
+    let dir = std::env::temp_dir().join(format!("dynabs-unrealizable-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    for f in ["map.toml", "three-regions.spec"] {
+        std::fs::copy(src.join(f), dir.join(f)).unwrap();
+    }
+    let mission = std::fs::read_to_string(src.join("mission.toml")).unwrap();
+    let stiff: String = mission
+        .lines()
+        .map(|l| {
+            if l.starts_with("omega_max") {
+                "omega_max = 0.05".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(dir.join("mission.toml"), stiff).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_dynabs"))
+        .args(["run", dir.to_str().unwrap()])
+        .env("OPENBLAS_NUM_THREADS", "1")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    assert!(
+        stdout.contains("unrealizable after the adaptations of iteration 1"),
+        "{stdout}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out/report.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["realizable"], false);
+    let why = &report["unrealizable"];
+    assert_eq!(why["after_iteration"], 1, "{why}");
+    assert!(!why["adaptations"].as_array().unwrap().is_empty(), "{why}");
+    let counter = std::fs::read_to_string(dir.join("out/counterstrategy.json")).unwrap();
+    assert!(serde_json::from_str::<serde_json::Value>(&counter).is_ok());
+    let _ = std::fs::remove_dir_all(&dir);
+}
