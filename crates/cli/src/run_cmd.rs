@@ -15,6 +15,7 @@ use serde_json::json;
 use sim::funnel::FunnelController;
 use sim::run::{simulate, AtomicController, Environment, Layout, Reaction, Setup};
 use std::collections::BTreeMap;
+use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -93,6 +94,9 @@ pub fn plan<'m>(
     let mut implementer =
         FunnelImplementer::new(builder, &mission.map, mission.abstraction.regions())
             .map_err(CliError::BadInput)?;
+    if std::io::stderr().is_terminal() {
+        implementer.on_progress(progress_bar);
+    }
     let cache_path = out.join("funnels.json");
     if !no_cache {
         let memo = funnel_file::load_memo(
@@ -151,6 +155,18 @@ fn remove_stale(out: &Path, files: &[&str]) {
     for f in files {
         let _ = std::fs::remove_file(out.join(f));
     }
+}
+
+/// A progress bar on stderr (a terminal): funnels settled out of the batch.
+fn progress_bar(done: usize, total: usize) {
+    let width = 30;
+    let filled = (done * width).checked_div(total).unwrap_or(width);
+    let end = if done >= total { "\n" } else { "" };
+    eprint!(
+        "\rfunnels [{}{}] {done}/{total}{end}",
+        "#".repeat(filled),
+        ".".repeat(width - filled)
+    );
 }
 
 /// The robot model of a mission.

@@ -63,7 +63,7 @@ impl Default for Settings {
     fn default() -> Self {
         Settings {
             dt: 0.01,
-            knot_dt: 0.25,
+            knot_dt: 0.5,
             q: [1.0, 1.0, 1.0],
             r: 2.0,
             qf: [1.0, 1.0, 1.0],

@@ -84,7 +84,12 @@ pub struct FunnelImplementer<'a> {
     memo: Memo,
     /// How many results came from the preloaded memo.
     pub cache_hits: usize,
+    /// Called with (settled, total) as the funnels of a batch are settled.
+    progress: Option<Progress<'a>>,
 }
+
+/// A progress callback: (funnels settled, funnels in the batch).
+pub type Progress<'a> = Box<dyn Fn(usize, usize) + Send + Sync + 'a>;
 
 /// Approximate equality of contracts (a JSON round trip may move the last bit).
 fn same_contract(a: Option<&Ellipsoid>, b: Option<&Ellipsoid>) -> bool {
@@ -126,7 +131,14 @@ impl<'a> FunnelImplementer<'a> {
             preloaded: Memo::default(),
             memo: Memo::default(),
             cache_hits: 0,
+            progress: None,
         })
+    }
+
+    /// Reports (settled, total) while the funnels of a batch are computed (from worker
+    /// threads, as each one finishes).
+    pub fn on_progress(&mut self, f: impl Fn(usize, usize) + Send + Sync + 'a) {
+        self.progress = Some(Box::new(f));
     }
 
     /// Results of an earlier run with the same map, robot and settings (same
@@ -267,6 +279,14 @@ impl Implementer for FunnelImplementer<'_> {
     ) -> Vec<Result<Funnel, String>> {
         let mut results: Vec<Option<Result<Funnel, String>>> = vec![None; jobs.len()];
         let mut pending: Vec<usize> = (0..jobs.len()).collect();
+        let settled = std::sync::atomic::AtomicUsize::new(0);
+        let progress = self.progress.take();
+        let tick = |n: usize| {
+            let done = settled.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
+            if let Some(p) = &progress {
+                p(done, jobs.len());
+            }
+        };
         while !pending.is_empty() {
             // This wave: in walk order, every job whose contracts no earlier pending job
             // fixes. Jobs remembered from an earlier run are settled in order on the way.
@@ -285,6 +305,7 @@ impl Implementer for FunnelImplementer<'_> {
                 if let Some(r) = self.recall(t, allowed, &start, &goal) {
                     self.cache_hits += 1;
                     results[j] = Some(self.settle(t, allowed, start, goal, r));
+                    tick(1);
                     continue;
                 }
                 claimed.extend(fixes);
@@ -294,14 +315,17 @@ impl Implementer for FunnelImplementer<'_> {
                 .par_iter()
                 .map(|(j, start, goal)| {
                     let (t, allowed) = &jobs[*j];
-                    self.builder
+                    let r = self
+                        .builder
                         .build_to(
                             &self.start(start, t),
                             goal.as_ref(),
                             self.to_map[t.action],
                             &self.to_map_set(allowed),
                         )
-                        .map_err(|e| e.to_string())
+                        .map_err(|e| e.to_string());
+                    tick(1);
+                    r
                 })
                 .collect();
             for ((j, start, goal), r) in wave.into_iter().zip(built) {
@@ -310,6 +334,7 @@ impl Implementer for FunnelImplementer<'_> {
             }
             pending = deferred;
         }
+        self.progress = progress;
         results
             .into_iter()
             .map(|r| r.expect("every job settled"))
