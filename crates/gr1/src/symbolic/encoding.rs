@@ -57,6 +57,8 @@ pub struct Encoding {
     pub(crate) partition: Option<Partition>,
     /// Automatic sifting.
     pub(crate) auto: AutoReorder,
+    /// Entries of the apply cache (every collection clears them all).
+    cache_entries: usize,
 }
 
 /// Settings of the encoding (a subset of [`super::Options`]).
@@ -69,14 +71,20 @@ pub(crate) struct EncodingOptions {
     pub partition: bool,
 }
 
-/// State of automatic reordering (CUDD's "autodyn"): sift when the node count passes the
+/// State of automatic reordering (CUDD's "autodyn"): sift when the live nodes pass the
 /// threshold, then set the threshold to twice the size after sifting.
 pub(crate) struct AutoReorder {
     enabled: bool,
+    /// Sift once this many nodes are alive.
     next: Cell<usize>,
+    /// Collect garbage once the manager holds this many nodes (live or dead).
     gc_next: Cell<usize>,
-    /// Measured sifting cost (seconds per node and block).
-    cost: Cell<f64>,
+    /// While the spec's BDDs are built, the sifting threshold is checked whenever the
+    /// manager reaches it (a collection is cheap then); in the fixpoint only at collections.
+    building: Cell<bool>,
+    /// While building: the manager size (live and dead nodes) at which to check `next`
+    /// (a collection costs a sweep of the apply cache, so checks are spaced out).
+    sift_check: Cell<usize>,
     start: Instant,
     capacity: usize,
     deadline: Option<Instant>,
@@ -97,10 +105,18 @@ const GC_FACTOR: usize = 3;
 /// the cache's hits across fixpoint iterations pay more than a compact node table).
 const GC_MIN: usize = 1 << 20;
 
-/// Sifting may cost this many seconds beyond the time already spent on real work.
+/// While building, the sifting threshold is checked at most once per this fraction of the
+/// apply cache's entries allocated.
+const SIFT_CHECK_GAP: usize = 32;
+
+/// Sifting passes repeat while one shrinks the diagram below this fraction of its size.
+const SIFT_CONVERGE: f64 = 0.95;
+
+/// A sifting run (all its passes) may last this many seconds plus `REORDER_RATIO` times
+/// the time spent on real work so far.
 const REORDER_ALLOW: f64 = 0.25;
 
-/// Sifting may cost this fraction of the time already spent on real work.
+/// See `REORDER_ALLOW`.
 const REORDER_RATIO: f64 = 1.0;
 
 impl Encoding {
@@ -113,7 +129,7 @@ impl Encoding {
                 reorder: true,
                 static_order: StaticOrder::default(),
                 deadline: None,
-                partition: true,
+                partition: false,
             },
         )
     }
@@ -179,11 +195,13 @@ impl Encoding {
             env_live: Vec::new(),
             sys_live: Vec::new(),
             partition: None,
+            cache_entries: cache,
             auto: AutoReorder {
                 enabled: opts.reorder,
                 next: Cell::new(FIRST_REORDER),
                 gc_next: Cell::new(0),
-                cost: Cell::new(1e-6),
+                building: Cell::new(true),
+                sift_check: Cell::new(FIRST_REORDER),
                 start: Instant::now(),
                 capacity: capacity as usize,
                 deadline: opts.deadline,
@@ -231,6 +249,7 @@ impl Encoding {
         enc.env_live = live(&spec.env_liveness);
         enc.sys_live = live(&spec.sys_liveness);
         drop(bdds);
+        enc.auto.building.set(false);
         Ok(enc)
     }
 
@@ -300,36 +319,36 @@ impl Encoding {
             .collect())
     }
 
-    /// Sifts when the node count has passed the automatic threshold (and reordering is on).
+    /// Collects garbage when enough of it has accumulated, and sifts when the live nodes have
+    /// passed the automatic threshold (and reordering is on).
     pub(crate) fn maybe_reorder(&self) -> Result<(), SynthError> {
         let a = &self.auto;
         let nodes = self
             .manager
             .with_manager_shared(|m| m.approx_num_inner_nodes());
-        if nodes < a.gc_next.get() {
+        let check_sift = a.enabled && a.building.get() && nodes >= a.sift_check.get();
+        if nodes < a.gc_next.get() && !check_sift {
             return Ok(());
         }
         // Garbage collection clears the whole apply cache: only once garbage dominates.
         self.gc();
         let live = self.live_nodes();
-        a.gc_next
-            .set(live + GC_MIN.min(a.capacity / 4).max(GC_FACTOR * live));
-        if !a.enabled || live < a.next.get() {
-            return Ok(());
+        a.gc_next.set(live + self.gc_slack(live));
+        a.sift_check
+            .set(a.next.get().max(live + self.cache_entries / SIFT_CHECK_GAP));
+        if a.enabled && live >= a.next.get() {
+            self.reorder_now();
         }
-        // Sifting costs about `cost` seconds per node and block; run it only while that stays
-        // within a budget (a fixed allowance plus the work done so far).
-        let work = a.start.elapsed().saturating_sub(a.time.get()).as_secs_f64();
-        let predicted = a.cost.get() * live as f64 * self.vars.len() as f64;
-        if predicted > REORDER_ALLOW + REORDER_RATIO * work {
-            a.next.set(2 * live);
-            return Ok(());
-        }
-        self.reorder_now();
         Ok(())
     }
 
-    /// Sifts now (when reordering is on and there is room in the manager).
+    /// Garbage allowed on top of `live` nodes before the next collection.
+    fn gc_slack(&self, live: usize) -> usize {
+        GC_MIN.min(self.auto.capacity / 4).max(GC_FACTOR * live)
+    }
+
+    /// Sifts now (when reordering is on and there is room in the manager), for at most a
+    /// time budget: a fixed allowance plus the time already spent on real work.
     pub(crate) fn reorder_now(&self) {
         let a = &self.auto;
         if !a.enabled {
@@ -342,19 +361,28 @@ impl Encoding {
             a.next.set(usize::MAX);
             return;
         }
+        let work = a.start.elapsed().saturating_sub(a.time.get()).as_secs_f64();
+        let budget = Duration::from_secs_f64(REORDER_ALLOW + REORDER_RATIO * work);
+        let stop = t0 + budget;
         let limits = SiftLimits {
             max_growth: 1.2,
             hard_cap: a.capacity / 2,
-            deadline: a.deadline,
+            deadline: Some(a.deadline.map_or(stop, |d| d.min(stop))),
         };
-        let (_, after) = self
-            .manager
-            .with_manager_exclusive(|m| reorder::sift(m, 2, limits));
+        let mut after;
+        loop {
+            let (before, now) = self
+                .manager
+                .with_manager_exclusive(|m| reorder::sift(m, 2, limits));
+            after = now;
+            // Sift again while a pass still gains (CUDD's "converging" sifting).
+            if now as f64 > SIFT_CONVERGE * before as f64 || Instant::now() >= stop {
+                break;
+            }
+        }
         a.next.set((2 * after).max(FIRST_REORDER));
-        a.gc_next
-            .set(after + GC_MIN.min(a.capacity / 4).max(GC_FACTOR * after));
-        a.cost
-            .set(t0.elapsed().as_secs_f64() / (live.max(1) as f64 * self.vars.len().max(1) as f64));
+        a.sift_check.set(a.next.get());
+        a.gc_next.set(after + self.gc_slack(after));
         a.count.set(a.count.get() + 1);
         a.time.set(a.time.get() + t0.elapsed());
     }

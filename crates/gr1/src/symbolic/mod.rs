@@ -65,7 +65,9 @@ pub struct Options {
     pub reorder: bool,
     /// The initial variable order.
     pub static_order: StaticOrder,
-    /// Use a conjunctively partitioned ρs with early quantification in cpre.
+    /// Use a conjunctively partitioned ρs with early quantification in cpre (off by
+    /// default: with the FORCE order and sifting the monolithic ρs is small, and the
+    /// relational product with it was faster on AMBA and GenBuf).
     pub partition: bool,
 }
 
@@ -79,7 +81,7 @@ impl Default for Options {
             exact_winning_region: false,
             reorder: true,
             static_order: StaticOrder::default(),
-            partition: true,
+            partition: false,
         }
     }
 }

@@ -61,6 +61,9 @@ where
             for phase in 0..2 {
                 let down = (phase == 0) == down_first;
                 loop {
+                    if limits.deadline.is_some_and(|d| Instant::now() >= d) {
+                        break;
+                    }
                     let next = if down {
                         if pos + 1 >= blocks {
                             break;
