@@ -50,6 +50,53 @@ pub struct Gr1Args {
     /// Print timing and BDD statistics to stderr.
     #[arg(long)]
     pub stats: bool,
+    /// When unrealizable, explain why on stderr: the losing initial states and a winning play
+    /// of the environment (from the counter-strategy).
+    #[arg(long)]
+    pub why: bool,
+}
+
+/// The explanation of an unrealizable spec from its counter-strategy: the losing initial
+/// states (up to 5) and a play of the environment's strategy (up to 8 steps, first successors,
+/// until a state repeats), each state as the variables that are true.
+fn why(counter: &gr1::strategy::CounterStrategy) -> String {
+    let show = |n: usize| {
+        let on: Vec<&str> = counter
+            .variables
+            .iter()
+            .zip(&counter.nodes[n].state)
+            .filter(|(_, &b)| b)
+            .map(|(v, _)| v.as_str())
+            .collect();
+        format!("{{{}}}", on.join(", "))
+    };
+    let mut out = String::new();
+    if counter.initial.is_empty() {
+        out.push_str("why: no initial state of the system is winning (no choice satisfies SYS_INIT and can be kept up)\n");
+        return out;
+    }
+    out.push_str(&format!(
+        "why: the environment wins from {} initial state(s), e.g.:\n",
+        counter.initial.len()
+    ));
+    for &n in counter.initial.iter().take(5) {
+        out.push_str(&format!("  {}\n", show(n)));
+    }
+    out.push_str("a winning play of the environment (true variables per step):\n");
+    let mut seen = Vec::new();
+    let mut node = counter.initial.first().copied();
+    while let Some(n) = node {
+        if seen.len() >= 8 || seen.contains(&n) {
+            if seen.contains(&n) {
+                out.push_str("  … and round again\n");
+            }
+            break;
+        }
+        seen.push(n);
+        out.push_str(&format!("  {}\n", show(n)));
+        node = counter.nodes[n].successors.first().copied();
+    }
+    out
 }
 
 /// Runs `dynabs gr1`.
@@ -118,8 +165,16 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
             );
         }
     }
-    if !realizable && (args.counterstrategy.is_some() || args.check) {
+    if !realizable && !args.why && args.counterstrategy.is_none() {
+        eprintln!(
+            "note: --why explains: the losing initial states and a winning play of the environment"
+        );
+    }
+    if !realizable && (args.counterstrategy.is_some() || args.check || args.why) {
         let counter = solver.counter_strategy(&spec)?.expect("unrealizable");
+        if args.why {
+            eprint!("{}", why(&counter));
+        }
         if args.check {
             let report =
                 gr1::check::check_counterstrategy(&spec, &counter, semantics).map_err(|e| {

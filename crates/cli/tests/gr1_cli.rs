@@ -62,6 +62,18 @@ fn unrealizable_spec_exits_20_and_writes_a_checked_counterstrategy() {
 }
 
 #[test]
+fn why_names_the_losing_initial_states_and_a_play() {
+    let spec = temp_file("unreal_why.slugsin", UNREAL);
+    let out = dynabs(&["gr1", spec.to_str().unwrap(), "--why"]);
+    assert_eq!(out.status.code(), Some(20));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("why: the environment wins from"), "{err}");
+    assert!(err.contains("a winning play of the environment"), "{err}");
+    let plain = dynabs(&["gr1", spec.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&plain.stderr).contains("--why explains"));
+}
+
+#[test]
 fn strategy_is_written_in_slugs_json_layout_and_checks() {
     let spec = temp_file("arbiter2.slugsin", ARBITER);
     let strat = spec.with_extension("json");
