@@ -1,6 +1,7 @@
 //! `dynabs`: mission in, verified controller out. A thin binary: argument parsing, exit codes
 //! and files; every algorithm lives in a library crate.
 
+mod bench_cmd;
 mod compile_cmd;
 mod exit;
 mod explain;
@@ -45,6 +46,10 @@ enum Command {
     /// The high-level synthesis alone on the topology graph: REALIZABLE or UNREALIZABLE (exit
     /// code 10 or 20; 2 for bad input), strategy JSON + DOT with region names, checked.
     Synth(synth_cmd::SynthArgs),
+    /// The GR(1) engine on the AMBA, GenBuf and cinderella families of the slugs corpus:
+    /// verdicts checked against expected.tsv, median times, peak BDD nodes, slugs' times;
+    /// writes bench.csv and bench.svg (exit code 4 on a verdict mismatch).
+    Bench(bench_cmd::BenchArgs),
 }
 
 fn main() -> ExitCode {
@@ -56,6 +61,7 @@ fn main() -> ExitCode {
         Command::Simulate(args) => simulate_cmd::run(&args),
         Command::Compile(args) => compile_cmd::run(&args),
         Command::Synth(args) => synth_cmd::run(&args),
+        Command::Bench(args) => bench_cmd::run(&args),
     };
     match result {
         Ok(code) => code,

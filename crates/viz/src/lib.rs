@@ -2,4 +2,5 @@
 //! funnels and closed-loop runs.
 
 pub mod dot;
+pub mod plot;
 pub mod svg;
