@@ -376,7 +376,15 @@ pub fn draw_funnel(canvas: &mut Canvas, f: &Funnel, colour: &str) {
             canvas.ellipse(e.center(), e.matrix(), &Style::filled(colour, 0.12));
         }
     }
-    let path: Vec<[f64; 2]> = f.trajectory.states.iter().map(|s| [s[0], s[1]]).collect();
+    // About 200 points per path (the grid has one every 10 ms), and always the end.
+    let states = &f.trajectory.states;
+    let every = (states.len() / 200).max(1);
+    let path: Vec<[f64; 2]> = states
+        .iter()
+        .step_by(every)
+        .chain(states.last())
+        .map(|s| [s[0], s[1]])
+        .collect();
     canvas.polyline(&path, &Style::stroke(colour, 1.2));
 }
 
