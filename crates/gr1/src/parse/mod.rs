@@ -4,6 +4,8 @@
 //! `[ENV_TRANS]`, `[SYS_TRANS]`, `[ENV_LIVENESS]`, `[SYS_LIVENESS]`, each may repeat) and `#`
 //! comment lines; [`SectionReader`] walks that layout, and each format parses the lines.
 
+#[cfg(test)]
+mod fuzz_regressions;
 pub mod slugsin;
 pub mod structured;
 

@@ -266,6 +266,18 @@ fn is_ident_char(c: char) -> bool {
     c.is_alphanumeric() || c == '_' || c == '@' || c == '.'
 }
 
+/// Whether a `.structuredslugs` file can declare and mention a variable named `name` (a
+/// letter or `_`, then letters, digits, `_`, `@` or `.`; not `TRUE`/`FALSE`).
+/// [`crate::write::structured`] needs every variable name to pass; `.slugsin` allows more
+/// (any token that is not an operator or a number), so not every `.slugsin` spec has a
+/// structured form.
+pub fn is_valid_name(name: &str) -> bool {
+    let mut chars = name.chars();
+    chars.next().is_some_and(is_ident_start)
+        && chars.all(is_ident_char)
+        && !matches!(name, "TRUE" | "FALSE")
+}
+
 /// Number of bits needed to write `max` in binary (0 for 0).
 fn bits_for(max: u128) -> usize {
     (128 - max.leading_zeros()) as usize
@@ -284,11 +296,7 @@ impl Parser<'_> {
     }
 
     fn check_name(&self, name: &str, loc: SourceLoc) -> Result<(), ParseError> {
-        let mut chars = name.chars();
-        let ok = chars.next().is_some_and(is_ident_start)
-            && chars.all(is_ident_char)
-            && !matches!(name, "TRUE" | "FALSE");
-        if !ok {
+        if !is_valid_name(name) {
             return Err(self.err(
                 loc,
                 format!(
