@@ -262,12 +262,14 @@ impl Solver {
 
     fn solve_with(&mut self, exact: bool, stats: &mut Stats) -> Result<(), SynthError> {
         let mut z = self.enc.tru();
+        // The X fixpoints of the previous outer iteration, per goal (see `Recycle`).
+        let mut memo: Vec<Recycle> = vec![Recycle::default(); self.enc.sys_live.len()];
         loop {
             self.check_time()?;
             stats.outer_iterations += 1;
             let mut next = z.clone();
-            for j in 0..self.enc.sys_live.len() {
-                let y = self.goal_attractor(stats, &next, j, None)?;
+            for (j, recycle) in memo.iter_mut().enumerate() {
+                let y = self.goal_attractor_with(stats, &next, j, None, Some(recycle))?;
                 next = oom(next.and(&y))?;
                 if is_false(&next) {
                     break;
@@ -302,18 +304,36 @@ impl Solver {
         stats: &mut Stats,
         z: &Bdd,
         j: usize,
-        mut record: Option<&mut Vec<Bdd>>,
+        record: Option<&mut Vec<Bdd>>,
     ) -> Result<Bdd, SynthError> {
+        self.goal_attractor_with(stats, z, j, record, None)
+    }
+
+    /// [`Solver::goal_attractor`], starting each ν X from the recycled fixpoint of the
+    /// previous outer iteration when `recycle` holds one, and storing the new ones there.
+    fn goal_attractor_with(
+        &self,
+        stats: &mut Stats,
+        z: &Bdd,
+        j: usize,
+        mut record: Option<&mut Vec<Bdd>>,
+        mut recycle: Option<&mut Recycle>,
+    ) -> Result<Bdd, SynthError> {
+        let mut fresh: Vec<Vec<Bdd>> = Vec::new();
         let z_next = self.enc.prime(z)?;
         let live = oom(self.enc.sys_live[j].and(&z_next))?;
         let mut y = self.enc.fals();
-        loop {
+        for k in 0.. {
             let y_next = self.enc.prime(&y)?;
             let live_y = oom(live.or(&y_next))?;
             let mut good = y.clone();
+            let mut xs = Vec::with_capacity(self.enc.env_live.len());
             for i in 0..self.enc.env_live.len() {
                 let not_ji = oom(self.enc.env_live[i].not())?;
-                let mut x = self.enc.tru();
+                let mut x = match recycle.as_deref() {
+                    Some(r) => r.start(k, i).unwrap_or_else(|| self.enc.tru()),
+                    None => self.enc.tru(),
+                };
                 let mut paths;
                 loop {
                     self.check_time()?;
@@ -334,12 +354,42 @@ impl Solver {
                     rec.push(oom(paths.and(&self.enc.sys_trans))?);
                 }
                 good = oom(good.or(&x))?;
+                xs.push(x);
+            }
+            if recycle.is_some() {
+                fresh.push(xs);
             }
             if good == y {
+                if let Some(r) = recycle.as_deref_mut() {
+                    r.steps = fresh;
+                }
                 return Ok(y);
             }
             y = good;
         }
+        unreachable!("the Y fixpoint ends")
+    }
+}
+
+/// Fixpoint recycling across outer iterations. Z only shrinks from one outer iteration to the
+/// next (also goal by goal: goal j's Z in iteration t+1 is inside its Z in iteration t), so by
+/// induction the k-th Y iterate and each ν X inside it shrink too, and so does the operator
+/// of each ν X. The old X of the same (Y step k, assumption i) is a fixpoint of the old
+/// operator, hence F(X_old) ⊆ X_old for the new one F, and iterating F from X_old decreases
+/// to the new greatest fixpoint, in fewer steps than from TRUE. Past the old Y sequence's end
+/// its last X serves (that Y was already the old fixpoint, above every new Y iterate).
+/// Measured (cpre calls, median time of 3): AMBA-5 540 → 382 calls (time unchanged),
+/// GenBuf-32 1596 → 1336 calls, 7.9 s → 6.2 s.
+#[derive(Clone, Default)]
+struct Recycle {
+    /// `steps[k][i]`: ν X of Y step k and environment assumption i.
+    steps: Vec<Vec<Bdd>>,
+}
+
+impl Recycle {
+    fn start(&self, k: usize, i: usize) -> Option<Bdd> {
+        let step = self.steps.get(k).or(self.steps.last())?;
+        step.get(i).cloned()
     }
 }
 
