@@ -223,7 +223,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         Reaction::AtCompletion,
         args.sim_time,
     )?;
-    write_pictures(&mission, &outcome, &out)?;
+    write_pictures(&mission, &outcome, &implementer, &out)?;
     if let Some(r) = &run {
         write_atomic(&out.join("run.svg"), run_svg(&mission, r).as_bytes())?;
     } else {
@@ -333,6 +333,7 @@ pub fn simulate_outcome(
 fn write_pictures(
     mission: &Mission,
     outcome: &Outcome<Funnel>,
+    implementer: &FunnelImplementer<'_>,
     out: &Path,
 ) -> Result<(), CliError> {
     let map = &mission.map;
@@ -357,10 +358,26 @@ fn write_pictures(
         let colour = if adapted { "#d62728" } else { "#2171b5" };
         draw_funnel(&mut canvas, f, colour);
     }
+    // Where the failed transitions had to start (their start contracts), in red.
+    for t in implementer.failures.keys() {
+        if let Some(e) = implementer
+            .start_contract(t)
+            .and_then(|c| c.xy_projection())
+        {
+            canvas.ellipse(e.center(), e.matrix(), &Style::filled("#d62728", 0.8));
+            let c = e.center();
+            canvas.text(
+                [c[0] + 0.1, c[1] + 0.1],
+                &format!("✗ {}", abs.name(t.action)),
+                9.0,
+                "#d62728",
+            );
+        }
+    }
     canvas.caption(
         0,
         &format!(
-            "{} funnels; adapted invariants shaded",
+            "{} funnels (red: adapted invariant); adapted invariants shaded; ✗: start of a failed transition, by its target",
             outcome.controllers.len()
         ),
     );

@@ -171,7 +171,8 @@ impl<'a> FunnelImplementer<'a> {
         }
     }
 
-    fn start_contract(&self, t: &UsedTransition) -> Option<Ellipsoid> {
+    /// The contract the funnels of `t` start from, once fixed (None: anywhere in its region).
+    pub fn start_contract(&self, t: &UsedTransition) -> Option<Ellipsoid> {
         self.contracts.get(&Self::start_key(t)).cloned()
     }
 
