@@ -55,8 +55,14 @@ struct Instance {
 
 /// What the runs of one instance gave.
 struct Outcome {
+    /// The verdict of the runs that gave one (`INCONSISTENT` if they differ), else why the
+    /// runs gave none (`TIMEOUT`, `NODE_LIMIT`, `ERROR`).
     verdict: String,
+    /// Wall time of every run; infinite for a run without a verdict (so the median of
+    /// [30 s, 33 s, timeout] is 33 s).
     times: Vec<f64>,
+    /// Runs that gave no verdict.
+    unfinished: usize,
     peak_nodes: Option<u64>,
 }
 
@@ -127,9 +133,25 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, CliError> {
             );
             mismatches.push(format!("{} ({semantics})", inst.file));
         }
-        if outcome.verdict == "ERROR" {
-            eprintln!("!!! {} ({semantics}): dynabs gr1 failed", inst.file);
-            mismatches.push(format!("{} ({semantics}): error", inst.file));
+        if outcome.verdict == "ERROR" || outcome.verdict == "INCONSISTENT" {
+            eprintln!(
+                "!!! {} ({semantics}): dynabs gr1 {}",
+                inst.file,
+                if outcome.verdict == "ERROR" {
+                    "failed"
+                } else {
+                    "gave different verdicts in different runs"
+                }
+            );
+            mismatches.push(format!("{} ({semantics}): {}", inst.file, outcome.verdict));
+        }
+        if outcome.unfinished > 0 && outcome.unfinished < outcome.times.len() {
+            eprintln!(
+                "note: {} ({semantics}): {} of {} runs gave no verdict within the limits",
+                inst.file,
+                outcome.unfinished,
+                outcome.times.len()
+            );
         }
         rows.push(Row {
             inst,
@@ -141,15 +163,16 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, CliError> {
     std::fs::create_dir_all(&args.out)
         .map_err(|e| CliError::BadInput(format!("{}: cannot create: {e}", args.out.display())))?;
     let mut csv = String::from(
-        "family,file,semantics,n,expected,verdict,runs,median_s,min_s,max_s,peak_nodes,slugs_s,ratio\n",
+        "family,file,semantics,n,expected,verdict,runs,unfinished,median_s,min_s,max_s,peak_nodes,slugs_s,ratio\n",
     );
     for row in &rows {
         let (inst, o, median, ratio) = (row.inst, &row.outcome, &row.median, &row.ratio);
-        let min = o.times.iter().copied().reduce(f64::min);
-        let max = o.times.iter().copied().reduce(f64::max);
+        let finite = || o.times.iter().copied().filter(|t| t.is_finite());
+        let min = finite().reduce(f64::min);
+        let max = finite().reduce(f64::max);
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             inst.family,
             inst.file,
             if inst.robotics { "robotics" } else { "default" },
@@ -157,6 +180,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, CliError> {
             inst.expected,
             o.verdict,
             o.times.len(),
+            o.unfinished,
             csv_num(*median),
             csv_num(min),
             csv_num(max),
@@ -238,7 +262,7 @@ fn size_parameter(file: &str) -> Option<u32> {
     digits.parse().ok()
 }
 
-/// `runs` runs of one instance (fewer when one does not give a verdict).
+/// `runs` runs of one instance (only one when the first gives no verdict).
 fn run_instance(
     exe: &Path,
     corpus: &Path,
@@ -249,8 +273,9 @@ fn run_instance(
     let spec = corpus.join(&inst.file);
     let mut times = Vec::new();
     let mut peak_nodes = None;
-    let mut verdict = String::new();
-    for _ in 0..runs {
+    let mut decided: Vec<String> = Vec::new();
+    let mut last = String::new();
+    for run in 0..runs {
         let mut cmd = Command::new(exe);
         cmd.arg("gr1")
             .arg(&spec)
@@ -294,7 +319,7 @@ fn run_instance(
             peak_nodes = Some(peak_nodes.map_or(p, |q: u64| q.max(p)));
         }
         let code = status.and_then(|s| s.code());
-        verdict = match code {
+        let verdict = match code {
             Some(c) if c == i32::from(REALIZABLE) => "REALIZABLE".to_string(),
             Some(c) if c == i32::from(UNREALIZABLE) => "UNREALIZABLE".to_string(),
             Some(3) if err.contains("node limit") => "NODE_LIMIT".to_string(),
@@ -304,14 +329,28 @@ fn run_instance(
                 "ERROR".to_string()
             }
         };
-        if verdict != "REALIZABLE" && verdict != "UNREALIZABLE" {
-            break;
+        if verdict == "REALIZABLE" || verdict == "UNREALIZABLE" {
+            times.push(elapsed);
+            decided.push(verdict);
+        } else {
+            times.push(f64::INFINITY);
+            last = verdict;
+            if run == 0 {
+                break;
+            }
         }
-        times.push(elapsed);
     }
+    let unfinished = times.len() - decided.len();
+    decided.dedup();
+    let verdict = match decided.len() {
+        0 => last,
+        1 => decided.remove(0),
+        _ => "INCONSISTENT".to_string(),
+    };
     Ok(Outcome {
         verdict,
         times,
+        unfinished,
         peak_nodes,
     })
 }
@@ -325,6 +364,7 @@ fn peak_from_stats(stderr: &str) -> Option<u64> {
         .ok()
 }
 
+/// The median, `None` when it is not finite (most runs gave no verdict) or there are none.
 fn median(times: &[f64]) -> Option<f64> {
     if times.is_empty() {
         return None;
@@ -332,11 +372,12 @@ fn median(times: &[f64]) -> Option<f64> {
     let mut t = times.to_vec();
     t.sort_by(f64::total_cmp);
     let k = t.len() / 2;
-    Some(if t.len() % 2 == 1 {
+    let m = if t.len() % 2 == 1 {
         t[k]
     } else {
         (t[k - 1] + t[k]) / 2.0
-    })
+    };
+    m.is_finite().then_some(m)
 }
 
 fn opt(v: Option<f64>, digits: usize) -> String {
@@ -413,5 +454,7 @@ mod tests {
         );
         assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
         assert_eq!(median(&[4.0, 1.0]), Some(2.5));
+        assert_eq!(median(&[30.0, f64::INFINITY, 33.0]), Some(33.0));
+        assert_eq!(median(&[30.0, f64::INFINITY, f64::INFINITY]), None);
     }
 }

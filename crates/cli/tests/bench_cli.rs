@@ -63,10 +63,12 @@ fn bench_writes_csv_and_svg_with_checked_verdicts() {
     let lines: Vec<&str> = csv.lines().collect();
     // Header + the two genbuf rows; the amba row is another family.
     assert_eq!(lines.len(), 3, "{csv}");
-    assert!(lines[0].starts_with("family,file,semantics,n,expected,verdict,runs,median_s"));
+    assert!(
+        lines[0].starts_with("family,file,semantics,n,expected,verdict,runs,unfinished,median_s")
+    );
     let fields: Vec<&str> = lines[1].split(',').collect();
     assert_eq!(
-        &fields[..7],
+        &fields[..8],
         [
             "genbuf",
             "genbuf/genbuf_1.slugsin",
@@ -74,23 +76,24 @@ fn bench_writes_csv_and_svg_with_checked_verdicts() {
             "1",
             "REALIZABLE",
             "REALIZABLE",
-            "1"
+            "1",
+            "0"
         ]
     );
-    let median: f64 = fields[7].parse().unwrap();
-    let ratio: f64 = fields[12].parse().unwrap();
+    let median: f64 = fields[8].parse().unwrap();
+    let ratio: f64 = fields[13].parse().unwrap();
     assert!(
         median > 0.0 && (ratio - median / 0.5).abs() < 1e-3,
         "{}",
         lines[1]
     );
     assert!(
-        fields[10].parse::<u64>().unwrap() > 0,
+        fields[11].parse::<u64>().unwrap() > 0,
         "peak nodes: {}",
         lines[1]
     );
     assert!(
-        lines[2].contains(",UNREALIZABLE,UNREALIZABLE,1,"),
+        lines[2].contains(",UNREALIZABLE,UNREALIZABLE,1,0,"),
         "{}",
         lines[2]
     );
