@@ -466,7 +466,10 @@ impl MissionSpec {
                         .or(st.positions.last())
                         .copied()
                         .unwrap_or(st.loc);
-                    let message = e.message.replace("unknown variable", "unknown name");
+                    let message = e
+                        .message
+                        .replace("unknown variable", "unknown name")
+                        .replace("`X(…)` inside `X(…)`", "`next(…)` inside `next(…)`");
                     MissionError::new(&self.file, at.line, at.col, message)
                 })?;
             let section = st.form.section(st.side);

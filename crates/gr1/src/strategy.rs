@@ -158,7 +158,14 @@ impl Strategy {
                 }
             }
         };
-        let num_inputs = v["num_inputs"].as_u64().map(|n| n as usize).unwrap_or(0);
+        let num_inputs = match v.get("num_inputs") {
+            None => 0,
+            Some(n) => n
+                .as_u64()
+                .and_then(|n| usize::try_from(n).ok())
+                .filter(|&n| n <= variables.len())
+                .ok_or_else(|| bad("`num_inputs` must be a number of at most the variables"))?,
+        };
         Ok(Strategy {
             variables,
             num_inputs,
@@ -284,4 +291,30 @@ fn nodes_text<'a>(
         let _ = writeln!(out, "\tWith successors : {}\n", succ.join(", "));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn json_round_trip_and_bad_num_inputs() {
+        let text = r#"{"variables":["x","y"],"num_inputs":1,"initial":[0],
+            "nodes":{"0":{"rank":0,"state":[0,1],"trans":[1]},"1":{"rank":1,"state":[1,0],"trans":[0,1]}}}"#;
+        let s = Strategy::from_json(text).unwrap();
+        assert_eq!((s.num_inputs, s.nodes.len()), (1, 2));
+        assert_eq!(Strategy::from_json(&s.to_json()).unwrap(), s);
+        // more inputs than variables: an error, not a strategy whose users would index past
+        // its states
+        let e =
+            Strategy::from_json(&text.replace("\"num_inputs\":1", "\"num_inputs\":3")).unwrap_err();
+        assert!(e.to_string().contains("num_inputs"), "{e}");
+        let e = Strategy::from_json(&text.replace("\"num_inputs\":1", "\"num_inputs\":-1"))
+            .unwrap_err();
+        assert!(e.to_string().contains("num_inputs"), "{e}");
+        // slugs' own layout has no `num_inputs` and no `initial`
+        let slugs = text.replace("\"num_inputs\":1,\"initial\":[0],", "");
+        let s = Strategy::from_json(&slugs).unwrap();
+        assert_eq!((s.num_inputs, s.initial.clone()), (0, vec![0]));
+    }
 }

@@ -606,6 +606,12 @@ impl Parser<'_> {
                     }
                     Tok::LParen | Tok::NextOpen => {
                         let next = tok == Tok::NextOpen;
+                        if next && next_depth > 0 {
+                            return Err(self.err(
+                                tloc,
+                                "`X(…)` inside `X(…)`: a variable cannot be primed twice",
+                            ));
+                        }
                         next_depth += next as usize;
                         ops.push(Op::Open { next, loc: tloc });
                         continue;

@@ -1,0 +1,2 @@
+guarantees:
+  always next(a and next(b)) -> b
