@@ -93,7 +93,8 @@ pub struct Stats {
     pub outer_iterations: usize,
     /// Applications of the controllable predecessor.
     pub cpre_calls: usize,
-    /// Largest number of live BDD nodes seen.
+    /// Largest number of nodes seen in the BDD manager: live ones plus garbage not yet
+    /// collected (collections are rare, see `encoding.rs`), i.e. what the node table held.
     pub peak_nodes: usize,
     /// Time spent building the BDDs of the spec.
     pub encode_time: Duration,
