@@ -1,12 +1,13 @@
 //! `dynabs gr1 SPEC`: the slugs-compatible synthesis front end.
 
-use crate::exit::{CliError, REALIZABLE, UNREALIZABLE};
+use crate::exit::{CliError, LIMIT, REALIZABLE, UNREALIZABLE};
 use crate::output::write_atomic;
 use clap::{Args, ValueEnum};
 use gr1::symbolic::{Options, Solver};
 use gr1::InitSemantics;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// Layouts of `--strategy`.
@@ -99,6 +100,31 @@ fn why(counter: &gr1::strategy::CounterStrategy) -> String {
     out
 }
 
+/// How long after `--timeout` the watchdog ends the process when the engine has not stopped by
+/// itself (it checks its deadline between BDD operations; one operation cannot be cancelled).
+const WATCHDOG_GRACE: Duration = Duration::from_secs(2);
+
+/// Ends the process with the limit exit code at `at`, unless output has begun: a single long
+/// BDD operation must not outlive `--timeout`.
+fn watchdog(at: Instant, seconds: f64) {
+    std::thread::spawn(move || {
+        std::thread::sleep(at.saturating_duration_since(Instant::now()));
+        if !WRITING.load(Ordering::SeqCst) {
+            eprintln!("error: the time limit of {seconds} s was reached (inside a BDD operation)");
+            std::process::exit(LIMIT.into());
+        }
+    });
+}
+
+/// Set before the first output file is written: from then on the watchdog lets the process
+/// finish (no half-written output).
+static WRITING: AtomicBool = AtomicBool::new(false);
+
+fn write_output(path: &std::path::Path, text: &[u8]) -> Result<(), CliError> {
+    WRITING.store(true, Ordering::SeqCst);
+    write_atomic(path, text)
+}
+
 /// Runs `dynabs gr1`.
 pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
     let start = Instant::now();
@@ -117,6 +143,9 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
         }
         None => None,
     };
+    if let (Some(deadline), Some(t)) = (deadline, args.timeout) {
+        watchdog(deadline + WATCHDOG_GRACE, t);
+    }
     let options = Options {
         semantics,
         max_nodes: args.max_nodes,
@@ -157,7 +186,7 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
                 StrategyFormat::Text => strategy.to_text(),
                 StrategyFormat::Dot => viz::dot::strategy_dot(&strategy, &|_, _| None),
             };
-            write_atomic(path, text.as_bytes())?;
+            write_output(path, text.as_bytes())?;
             eprintln!(
                 "strategy: {} states written to {}",
                 strategy.nodes.len(),
@@ -188,7 +217,7 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
             );
         }
         if let Some(path) = &args.counterstrategy {
-            write_atomic(path, counter.to_json().as_bytes())?;
+            write_output(path, counter.to_json().as_bytes())?;
             eprintln!(
                 "counter-strategy: {} states written to {}",
                 counter.nodes.len(),

@@ -123,3 +123,29 @@ fn bad_input_names_file_and_line_and_exits_2() {
     let usage = dynabs(&["gr1"]);
     assert_eq!(usage.status.code(), Some(2));
 }
+
+/// `--timeout` holds even inside one long BDD operation (AMBA-8 spends minutes in a single
+/// relational product): the watchdog ends the run with exit code 3 shortly after the limit.
+#[test]
+fn timeout_ends_a_long_bdd_operation() {
+    let corpus = std::env::var("DYNABS_CORPUS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|_| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/corpus/slugs")
+        });
+    let spec = corpus.join("amba/amba_8.slugsin");
+    if !spec.exists() {
+        eprintln!("corpus not found next to the repository; set DYNABS_CORPUS to run this test");
+        return;
+    }
+    let t0 = std::time::Instant::now();
+    let out = dynabs(&["gr1", spec.to_str().unwrap(), "--timeout", "1"]);
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("time limit"));
+    assert!(t0.elapsed().as_secs_f64() < 20.0, "{:?}", t0.elapsed());
+}
