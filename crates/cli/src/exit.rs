@@ -1,4 +1,6 @@
-//! The exit codes of every subcommand and the error type that maps onto them.
+//! The exit codes of every subcommand and the error type that maps onto them. An interrupted
+//! run (SIGINT, SIGTERM) exits with 130 once its first output file has been written, leaving
+//! every output complete (see `output.rs`).
 
 use std::fmt;
 use std::process::ExitCode;
