@@ -440,7 +440,16 @@ impl ControlledAbstraction {
         if let Some(m) = self.memory(i, j) {
             return (Some(m.name.clone()), false);
         }
-        let name = format!("m_{}_{}", self.regions[i], self.regions[j]);
+        // m_<pred>_<region>, made unique: with underscores in region names two pairs can
+        // spell the same name (m_a_b_c is (a, b_c) and (a_b, c)).
+        let base = format!("m_{}_{}", self.regions[i], self.regions[j]);
+        let taken = |n: &str| {
+            self.memories.iter().any(|m| m.name == n) || self.regions.iter().any(|r| r == n)
+        };
+        let name = std::iter::once(base.clone())
+            .chain((2..).map(|k| format!("{base}_{k}")))
+            .find(|n| !taken(n))
+            .expect("an unused name exists");
         self.memories.push(Memory {
             pred: i,
             region: j,

@@ -383,3 +383,15 @@ fn adaptation_errors() {
     assert!(ControlledAbstraction::new(["a", "a"]).is_err());
     assert!(ControlledAbstraction::new(["next"]).is_err());
 }
+
+/// Region names with underscores can spell the same memory name for two pairs: m_a_b_c is
+/// (a, b_c) and (a_b, c). The second one gets a suffix, so the two memories stay distinct.
+#[test]
+fn memory_names_stay_distinct() {
+    let mut abs =
+        ControlledAbstraction::topology(["a", "b_c", "a_b", "c"], &[(0, 1), (2, 3)]).unwrap();
+    abs.relax_invariant(Some("a"), "b_c", "b_c", ["a"]).unwrap();
+    abs.relax_invariant(Some("a_b"), "c", "c", ["a_b"]).unwrap();
+    let names: Vec<&str> = abs.memories().iter().map(|m| m.name.as_str()).collect();
+    assert_eq!(names, ["m_a_b_c", "m_a_b_c_2"]);
+}
