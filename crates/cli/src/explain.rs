@@ -67,16 +67,9 @@ pub fn explain<C>(
 /// Up to `steps` states of the counter-strategy from its first initial state, following the
 /// first successor, stopping when a state repeats.
 fn play(c: &CounterStrategy, abs: &ControlledAbstraction, steps: usize) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut seen = Vec::new();
-    let mut node = c.initial.first().copied();
-    while let Some(n) = node {
-        if out.len() >= steps || seen.contains(&n) {
-            break;
-        }
-        seen.push(n);
-        out.push(abs.state_label(&c.variables, &c.nodes[n].state));
-        node = c.nodes[n].successors.first().copied();
-    }
-    out
+    c.play(steps)
+        .0
+        .into_iter()
+        .map(|n| abs.state_label(&c.variables, &c.nodes[n].state))
+        .collect()
 }

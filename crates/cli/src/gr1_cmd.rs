@@ -84,18 +84,12 @@ fn why(counter: &gr1::strategy::CounterStrategy) -> String {
         out.push_str(&format!("  {}\n", show(n)));
     }
     out.push_str("a winning play of the environment (true variables per step):\n");
-    let mut seen = Vec::new();
-    let mut node = counter.initial.first().copied();
-    while let Some(n) = node {
-        if seen.len() >= 8 || seen.contains(&n) {
-            if seen.contains(&n) {
-                out.push_str("  … and round again\n");
-            }
-            break;
-        }
-        seen.push(n);
+    let (play, loops) = counter.play(8);
+    for n in play {
         out.push_str(&format!("  {}\n", show(n)));
-        node = counter.nodes[n].successors.first().copied();
+    }
+    if loops {
+        out.push_str("  … and round again\n");
     }
     out
 }

@@ -212,6 +212,23 @@ pub struct CounterStrategy {
 }
 
 impl CounterStrategy {
+    /// A play of the environment's strategy: from the first initial node, following first
+    /// successors, at most `max_steps` nodes and none twice. The flag says whether the play
+    /// stopped because its next node was already visited (it goes round again).
+    pub fn play(&self, max_steps: usize) -> (Vec<usize>, bool) {
+        let mut seen: Vec<usize> = Vec::new();
+        let mut node = self.initial.first().copied();
+        while let Some(n) = node {
+            if seen.len() >= max_steps || seen.contains(&n) {
+                break;
+            }
+            seen.push(n);
+            node = self.nodes[n].successors.first().copied();
+        }
+        let loops = node.is_some_and(|n| seen.contains(&n));
+        (seen, loops)
+    }
+
     /// The same JSON layout as [`Strategy::to_json`], with `"rank"` = the blocked guarantee
     /// and `"assumption"` = the environment's pending liveness assumption.
     pub fn to_json(&self) -> String {
