@@ -5,9 +5,9 @@
 //! library is stored once.
 
 use abstraction::ControlledAbstraction;
-use funnels::{Ellipsoid, Funnel};
-use planner::funnel_impl::{Attempt, Memo, MinimalAttempt};
-use planner::walk::{RegionId, UsedTransition};
+use funnels::{Ellipsoid, Funnel, Tube};
+use planner::funnel_impl::{Attempt, BridgeAttempt, Memo, MinimalAttempt, TubeAttempt};
+use planner::walk::{RegionId, Switch, UsedTransition};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -55,6 +55,36 @@ struct StoredMinimal {
     touched: Vec<String>,
 }
 
+/// One remembered inner tube of the funnel of a transition (by its contracts).
+#[derive(Serialize, Deserialize)]
+struct StoredTube {
+    #[serde(flatten)]
+    transition: Names,
+    start: Option<Ellipsoid>,
+    goal: Option<Ellipsoid>,
+    #[serde(default)]
+    tube: Option<Tube>,
+    #[serde(default)]
+    failure: Option<String>,
+}
+
+/// One remembered bridge: the switch (the active transition and the new action), the grid
+/// index it leaves from, its contracts and invariant, the funnel or why none was found.
+#[derive(Serialize, Deserialize)]
+struct StoredBridge {
+    #[serde(flatten)]
+    transition: Names,
+    to: String,
+    index: usize,
+    start: Ellipsoid,
+    goal: Option<Ellipsoid>,
+    allowed: Vec<String>,
+    #[serde(default)]
+    funnel: Option<Funnel>,
+    #[serde(default)]
+    failure: Option<String>,
+}
+
 #[derive(Serialize, Deserialize)]
 struct FunnelFile {
     fingerprint: String,
@@ -63,6 +93,10 @@ struct FunnelFile {
     attempts: Vec<StoredAttempt>,
     #[serde(default)]
     minimal: Vec<StoredMinimal>,
+    #[serde(default)]
+    tubes: Vec<StoredTube>,
+    #[serde(default)]
+    bridges: Vec<StoredBridge>,
 }
 
 struct Naming<'a>(&'a ControlledAbstraction);
@@ -152,11 +186,38 @@ pub fn to_json(
                 .unwrap_or_default(),
         })
         .collect();
+    let tubes = memo
+        .tubes
+        .iter()
+        .map(|a| StoredTube {
+            transition: naming.transition(&a.transition),
+            start: a.start.clone(),
+            goal: a.goal.clone(),
+            tube: a.result.as_ref().ok().cloned(),
+            failure: a.result.as_ref().err().cloned(),
+        })
+        .collect();
+    let bridges = memo
+        .bridges
+        .iter()
+        .map(|b| StoredBridge {
+            transition: naming.transition(&b.switch.from),
+            to: abs.name(b.switch.to).to_string(),
+            index: b.index,
+            start: b.start.clone(),
+            goal: b.goal.clone(),
+            allowed: naming.regions(&b.allowed),
+            funnel: b.result.as_ref().ok().cloned(),
+            failure: b.result.as_ref().err().cloned(),
+        })
+        .collect();
     serde_json::to_string(&FunnelFile {
         fingerprint: fingerprint.to_string(),
         funnels,
         attempts,
         minimal,
+        tubes,
+        bridges,
     })
     .expect("funnels serialize")
 }
@@ -224,6 +285,44 @@ pub fn load_memo(path: &Path, fingerprint: &str, abs: &ControlledAbstraction) ->
             transition: t,
             start: m.start.clone(),
             goal: m.goal.clone(),
+            result,
+        });
+    }
+    for a in &file.tubes {
+        let Some(t) = naming.used(&a.transition) else {
+            continue;
+        };
+        let result = match (&a.tube, &a.failure) {
+            (Some(tube), None) => Ok(tube.clone()),
+            (None, Some(e)) => Err(e.clone()),
+            _ => continue,
+        };
+        memo.tubes.push(TubeAttempt {
+            transition: t,
+            start: a.start.clone(),
+            goal: a.goal.clone(),
+            result,
+        });
+    }
+    for b in &file.bridges {
+        let (Some(from), Some(to), Some(allowed)) = (
+            naming.used(&b.transition),
+            abs.region_id(&b.to),
+            naming.ids(&b.allowed),
+        ) else {
+            continue;
+        };
+        let result = match (&b.funnel, &b.failure) {
+            (Some(f), None) => Ok(f.clone()),
+            (None, Some(e)) => Err(e.clone()),
+            _ => continue,
+        };
+        memo.bridges.push(BridgeAttempt {
+            switch: Switch { from, to },
+            index: b.index,
+            start: b.start.clone(),
+            goal: b.goal.clone(),
+            allowed,
             result,
         });
     }

@@ -10,7 +10,7 @@ use clap::Args;
 use funnels::{Funnel, FunnelBuilder, Settings as FunnelSettings};
 use planner::algorithm::{run as algorithm1, Outcome, Propositions, Settings, Verdict};
 use planner::funnel_impl::FunnelImplementer;
-use planner::walk::{RegionId, UsedTransition};
+use planner::walk::{RegionId, Switch, UsedTransition};
 use serde_json::json;
 use sim::funnel::FunnelController;
 use sim::run::{simulate, AtomicController, Environment, Layout, Reaction, Setup};
@@ -138,6 +138,25 @@ pub fn plan<'m>(
         }
     })
     .map_err(|e| CliError::Limit(e.to_string()))?;
+    if !outcome.bridges.is_empty() {
+        let built: usize = outcome.bridges.values().map(|b| b.bridges.len()).sum();
+        let without = outcome
+            .bridges
+            .values()
+            .filter(|b| b.bridges.is_empty())
+            .count();
+        let sdps: usize = outcome
+            .bridges
+            .values()
+            .flat_map(|b| &b.bridges)
+            .map(|(_, f)| f.sdp_count)
+            .sum();
+        eprintln!(
+            "reactive composition: {} mid-flight switches, {built} bridges ({sdps} SDPs), {without} switches without any bridge, {:.1} s",
+            outcome.bridges.len(),
+            outcome.bridge_time.as_secs_f64()
+        );
+    }
     // The controller library, and the memo that is the cache of the next run.
     let text = funnel_file::to_json(
         &implementer.fingerprint(),
@@ -313,6 +332,40 @@ pub fn simulate_outcome(
             })
             .map(|c| c as &dyn AtomicController)
     };
+    // The bridges, as controllers with the invariant of the transition that takes over.
+    let bridges: BTreeMap<Switch, Vec<(f64, FunnelController<'_>)>> = outcome
+        .bridges
+        .iter()
+        .map(|(s, b)| {
+            let target = s.target();
+            let allowed = abs
+                .effective_invariant(target.pred, target.region, target.action)
+                .map(|set| set.iter().copied().collect())
+                .unwrap_or_else(|| vec![target.region, target.action]);
+            let list = b
+                .bridges
+                .iter()
+                .map(|(t, f)| {
+                    (
+                        *t,
+                        FunnelController {
+                            funnel: f,
+                            robot: *robot,
+                            allowed: allowed.clone(),
+                        },
+                    )
+                })
+                .collect();
+            (*s, list)
+        })
+        .collect();
+    let bridge = |s: &Switch, tau: f64| -> Option<(f64, &dyn AtomicController)> {
+        bridges
+            .get(s)?
+            .iter()
+            .find(|(t, _)| *t >= tau)
+            .map(|(t, c)| (*t, c as &dyn AtomicController))
+    };
     // Start in the inlet of an initial transition's funnel.
     let Some((_, first)) = outcome.controllers.iter().find(|(t, _)| t.pred.is_none()) else {
         return Ok(None);
@@ -324,6 +377,7 @@ pub fn simulate_outcome(
         layout,
         region_at: &region_at,
         controller: &controller,
+        bridge: &bridge,
         reaction,
     };
     let dt = first.trajectory.dt;
@@ -478,6 +532,16 @@ fn report_json(
         })).collect::<Vec<_>>(),
         "failures": implementer.failures.iter().map(|(t, why)| json!({ "transition": triple(t), "reason": why })).collect::<Vec<_>>(),
         "funnels_from_cache": implementer.cache_hits,
+        "reactive_composition": outcome.bridges.iter().map(|(s, b)| json!({
+            "active": triple(&s.from),
+            "switch_to": name(s.to),
+            "bridges_at_s": b.bridges.iter().map(|(t, _)| *t).collect::<Vec<_>>(),
+            "bridge_sdp_count": b.bridges.iter().map(|(_, f)| f.sdp_count).sum::<usize>(),
+            "bridge_mc_samples": b.bridges.iter().map(|(_, f)| f.mc.samples).sum::<usize>(),
+            "bridge_mc_escapes": b.bridges.iter().map(|(_, f)| f.mc.escapes).sum::<usize>(),
+            "missing": b.missing.iter().map(|(t, why)| json!({ "at_s": t, "reason": why })).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
+        "bridge_time_s": outcome.bridge_time.as_secs_f64(),
         "unrealizable": why.map(|w| json!({
             "after_iteration": w.after_iteration,
             "adaptations": w.adaptations,
@@ -488,6 +552,8 @@ fn report_json(
             "seconds": r.samples.last().map_or(0.0, |s| s.t),
             "visits": r.visits.iter().map(|&v| name(v)).collect::<Vec<_>>(),
             "violations": r.violations.iter().map(|v| format!("{:.2} s {:?}: {}", v.t, v.kind, v.message)).collect::<Vec<_>>(),
+            "mid_flight_switches": r.switches,
+            "deferred_switches": r.deferred,
         })),
         "time_s": {
             "total": total,

@@ -36,8 +36,9 @@ pub struct SimulateArgs {
     pub out: Option<PathBuf>,
     /// When sensor changes reach the controller: `at-completion` (when the active atomic
     /// controller reaches its target: switches happen at outlets, where sequential composition
-    /// is verified) or `immediate` (mid-flight switches, which need reactive composition;
-    /// the monitor reports a switch outside the new funnel).
+    /// is verified) or `immediate` (mid-flight switches through verified bridges, reactive
+    /// composition: at the next bridge time, at most 2 s later; where no bridge exists the
+    /// switch waits for the completion).
     #[arg(long, value_enum, default_value_t = React::AtCompletion)]
     pub react: React,
 }
@@ -131,6 +132,12 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode, CliError> {
         run.samples.last().map_or(0.0, |s| s.t),
         run.violations.len()
     );
+    if reaction == Reaction::Immediate {
+        println!(
+            "mid-flight switches: {} through bridges (longest wait for a bridge {:.2} s), {} deferred to the active controller's completion (no bridge ahead)",
+            run.switches, run.max_switch_latency, run.deferred
+        );
+    }
     println!("regions completed: {}", visits.join(" → "));
     for v in run.violations.iter().take(20) {
         println!("  {:.2} s {:?}: {}", v.t, v.kind, v.message);

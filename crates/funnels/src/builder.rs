@@ -238,6 +238,25 @@ impl Funnel {
             .or_else(|| self.lowest_level(0..=self.trajectory.len(), x))
     }
 
+    /// A grid index at which this funnel can take over a robot known to lie in `e` (reactive
+    /// composition, Definition 4.2): `e` ⊆ the slice there, by the exact containment test
+    /// ([`Ellipsoid::contains_ellipsoid`]). Since every slice is forward invariant under the
+    /// funnel's control law from its own time on, a robot in `e` that starts this funnel's clock
+    /// there stays in the funnel to its outlet. The slices tried are the `tries` whose level at
+    /// `e`'s center is lowest.
+    pub fn takeover_of(&self, e: &Ellipsoid, tries: usize) -> Option<usize> {
+        let mut order: Vec<(usize, f64)> = (0..=self.trajectory.len())
+            .map(|i| (i, self.slice_at(i).level(&e.center)))
+            .filter(|&(_, l)| l < 1.0)
+            .collect();
+        order.sort_by(|a, b| a.1.total_cmp(&b.1));
+        order
+            .into_iter()
+            .take(tries)
+            .map(|(i, _)| i)
+            .find(|&i| self.slice_at(i).contains_ellipsoid(e))
+    }
+
     fn lowest_level(&self, range: std::ops::RangeInclusive<usize>, x: &[f64]) -> Option<usize> {
         range
             .map(|i| (i, self.slice_at(i).level(x)))
@@ -472,7 +491,13 @@ impl<'a> FunnelBuilder<'a> {
         }
     }
 
-    fn weights(&self) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+    /// The robot model.
+    pub fn robot(&self) -> &Unicycle {
+        &self.robot
+    }
+
+    /// (Q, R, Q_f) of the TVLQR.
+    pub(crate) fn weights(&self) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
         let s = &self.settings;
         (
             DMatrix::from_diagonal(&DVector::from_column_slice(&s.q)),

@@ -28,9 +28,11 @@ pub mod plan;
 pub mod poly;
 pub mod sos;
 pub mod trajectory;
+pub mod tube;
 
 pub use builder::{
     Funnel, FunnelBuilder, FunnelFailure, MinimalFunnel, RegionIdx, Settings, Start,
 };
 pub use dynamics::{wrap_angle, Dynamics, LinearSystem, Unicycle};
 pub use funnel::{Ellipsoid, McReport, Slice};
+pub use tube::Tube;

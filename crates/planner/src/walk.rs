@@ -55,6 +55,28 @@ pub struct WalkError {
     pub what: &'static str,
 }
 
+/// A mid-flight switch the strategy can make (reactive composition, Definition 4.2): while the
+/// controller of `from` is active (no completion yet), a change of the sensors makes the
+/// strategy activate `to` ≠ `from.action` instead, from the same region and predecessor: the
+/// transition (π_i, π_j, `to`) then takes over from wherever the robot is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Switch {
+    /// The transition whose controller is active when the sensors change.
+    pub from: UsedTransition,
+    /// The action the strategy activates instead (`from.region`: stay).
+    pub to: RegionId,
+}
+
+impl Switch {
+    /// The transition that takes over: (π_i, π_j, `to`).
+    pub fn target(&self) -> UsedTransition {
+        UsedTransition {
+            action: self.to,
+            ..self.from
+        }
+    }
+}
+
 /// Every (π_i, π_j, π_ak) of the reachable part of `strategy`, in breadth-first order from the
 /// initial nodes (so controllers are built from the start of the mission outward).
 pub fn used_transitions(
@@ -62,6 +84,78 @@ pub fn used_transitions(
     region_of: &dyn Fn(&[bool]) -> Option<RegionId>,
     action_of: &dyn Fn(&[bool]) -> Option<RegionId>,
 ) -> Result<Vec<UsedTransition>, WalkError> {
+    Ok(walk(strategy, region_of, action_of)?.0)
+}
+
+/// Every mid-flight switch of the reachable part of `strategy`: for each edge u → v between
+/// nodes of the same region π_j (no completion: a sensor change) whose actions differ, and each
+/// predecessor π_i the walk gives u, the switch ((π_i, π_j, action(u)), action(v)). Sorted.
+///
+/// ```
+/// use gr1::strategy::{Strategy, StrategyNode};
+/// use planner::walk::{used_switches, Switch, UsedTransition};
+/// // Three regions; bits [in0, in1, in2, go0, go1, go2]. In r0 the strategy heads for r1, and
+/// // switches to r2 (same region: no completion) when a sensor changes.
+/// let node = |s: [bool; 6], succ: Vec<usize>| StrategyNode { rank: 0, state: s.to_vec(), successors: succ };
+/// let strategy = Strategy {
+///     variables: (0..6).map(|i| format!("v{i}")).collect(),
+///     num_inputs: 3,
+///     nodes: vec![
+///         node([true, false, false, false, true, false], vec![1, 2]),
+///         node([true, false, false, false, false, true], vec![1]),
+///         node([false, true, false, false, true, false], vec![2]),
+///     ],
+///     initial: vec![0],
+/// };
+/// let region = |s: &[bool]| s[..3].iter().position(|&b| b);
+/// let action = |s: &[bool]| s[3..].iter().position(|&b| b);
+/// let switches = used_switches(&strategy, &region, &action).unwrap();
+/// let from = UsedTransition { pred: None, region: 0, action: 1 };
+/// assert_eq!(switches, vec![Switch { from, to: 2 }]);
+/// ```
+pub fn used_switches(
+    strategy: &Strategy,
+    region_of: &dyn Fn(&[bool]) -> Option<RegionId>,
+    action_of: &dyn Fn(&[bool]) -> Option<RegionId>,
+) -> Result<Vec<Switch>, WalkError> {
+    let (_, preds, region, action) = walk(strategy, region_of, action_of)?;
+    let mut out = BTreeSet::new();
+    for (u, node) in strategy.nodes.iter().enumerate() {
+        for &v in &node.successors {
+            if region[v] != region[u] || action[v] == action[u] {
+                continue;
+            }
+            for &pred in &preds[u] {
+                out.insert(Switch {
+                    from: UsedTransition {
+                        pred,
+                        region: region[u],
+                        action: action[u],
+                    },
+                    to: action[v],
+                });
+            }
+        }
+    }
+    Ok(out.into_iter().collect())
+}
+
+/// What the walk finds: used transitions in order, the predecessors of every node (empty:
+/// unreachable), and every node's region and action.
+type Walked = (
+    Vec<UsedTransition>,
+    Vec<BTreeSet<Option<RegionId>>>,
+    Vec<RegionId>,
+    Vec<RegionId>,
+);
+
+/// The breadth-first walk: used transitions in order, the predecessors of every node (empty:
+/// unreachable), and every node's region and action.
+fn walk(
+    strategy: &Strategy,
+    region_of: &dyn Fn(&[bool]) -> Option<RegionId>,
+    action_of: &dyn Fn(&[bool]) -> Option<RegionId>,
+) -> Result<Walked, WalkError> {
     let n = strategy.nodes.len();
     let mut region = Vec::with_capacity(n);
     let mut action = Vec::with_capacity(n);
@@ -111,5 +205,5 @@ pub fn used_transitions(
             }
         }
     }
-    Ok(order)
+    Ok((order, preds, region, action))
 }

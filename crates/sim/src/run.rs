@@ -15,7 +15,7 @@
 use crate::events::Script;
 use gr1::spec::{eval, Spec};
 use gr1::strategy::Strategy;
-use planner::walk::{RegionId, UsedTransition};
+use planner::walk::{RegionId, Switch, UsedTransition};
 
 /// What the simulator needs of an atomic controller (a verified funnel).
 pub trait AtomicController {
@@ -73,8 +73,20 @@ pub struct Setup<'a> {
     pub region_at: &'a dyn Fn(&[f64]) -> Option<RegionId>,
     /// The controller library.
     pub controller: &'a dyn Fn(&UsedTransition) -> Option<&'a dyn AtomicController>,
+    /// The bridges (reactive composition, Definition 4.2): for a switch and a controller time
+    /// τ of the active controller, the first bridge at a time ≥ τ and the bridge itself.
+    pub bridge: &'a BridgeLookup<'a>,
     /// When sensor changes reach the strategy.
     pub reaction: Reaction,
+}
+
+/// Finds, for a switch and a controller time τ of the active controller, the first bridge at a
+/// time ≥ τ: (its time, the bridge).
+pub type BridgeLookup<'a> = dyn Fn(&Switch, f64) -> Option<(f64, &'a dyn AtomicController)> + 'a;
+
+/// No bridges: every mid-flight switch waits for the active controller's completion.
+pub fn no_bridges<'a>(_: &Switch, _: f64) -> Option<(f64, &'a dyn AtomicController)> {
+    None
 }
 
 /// When the executor reads the sensors.
@@ -86,9 +98,14 @@ pub enum Reaction {
     /// most one transition.
     #[default]
     AtCompletion,
-    /// At every step: a change switches controllers mid-flight, which needs reactive
-    /// composition (Definition 4.2): the new funnel must contain the state. Not guaranteed by
-    /// construction; the monitor reports a switch outside the inlet.
+    /// At every step, with reactive composition (Definition 4.2) through bridges: a change
+    /// that keeps the active controller's action is taken at once; one that changes it while
+    /// the active controller runs (a mid-flight switch) keeps following the active funnel up
+    /// to the next bridge time of that switch ([`Setup::bridge`]) and takes the bridge there —
+    /// the latency is at most the bridge spacing (2 s in `dynabs`). Where no later bridge
+    /// exists, and during a bridge (bridges have no bridges of their own), the change is
+    /// read when the active controller completes, as with `AtCompletion`. Every switch thus
+    /// happens inside a verified inlet.
     Immediate,
 }
 
@@ -146,6 +163,12 @@ pub struct Run {
     pub violations: Vec<Violation>,
     /// Regions completed, in order.
     pub visits: Vec<RegionId>,
+    /// Mid-flight switches taken through a bridge.
+    pub switches: usize,
+    /// Mid-flight switches deferred to the active controller's completion (no bridge ahead).
+    pub deferred: usize,
+    /// The longest wait between a sensor change and the bridge that implemented it (s).
+    pub max_switch_latency: f64,
 }
 
 /// A small deterministic generator (xorshift64*), so runs are reproducible from a seed.
@@ -167,6 +190,8 @@ struct Active<'a> {
     key: UsedTransition,
     controller: &'a dyn AtomicController,
     started: f64,
+    /// A bridge (no bridges of its own).
+    bridge: bool,
 }
 
 /// Simulates from the continuous state `x0` for `t_end` seconds with step `dt`, recording a
@@ -224,6 +249,10 @@ pub fn simulate<'a>(
     let mut t = 0.0;
     let mut last_decision = 0.0;
     let mut step_no = 0usize;
+    // A sensor change the strategy has not read (random environments), and since when a
+    // mid-flight switch has been waiting.
+    let mut held: Option<Vec<bool>> = None;
+    let mut waiting_since: Option<f64> = None;
     // Starts (or keeps) the controller of the current node.
     let activate = |node: usize,
                     pred: Option<RegionId>,
@@ -265,6 +294,7 @@ pub fn simulate<'a>(
                     key,
                     controller: c,
                     started: t - entry.unwrap_or(0.0),
+                    bridge: false,
                 });
                 true
             }
@@ -334,6 +364,13 @@ pub fn simulate<'a>(
                 }
             }
             Environment::Random { mean_interval, .. } if decision => {
+                // A change not read yet (a deferred switch) stands while the assumptions allow
+                // it.
+                if let Some(h) = held.take() {
+                    if env_allows(setup.spec, strategy, current, &next_inputs(&h)) {
+                        new_sensors = h;
+                    }
+                }
                 // A change since the last decision point, at the given mean rate.
                 let waited = (t - last_decision).max(dt);
                 let p = 1.0 - (-waited / mean_interval.max(dt)).exp();
@@ -358,6 +395,8 @@ pub fn simulate<'a>(
         if decision {
             last_decision = t;
         }
+        // Where the integration must stop for a bridge a deferred switch waits for.
+        let mut stop_at: Option<f64> = None;
         if new_sensors != sensors || completed.is_some() {
             let inputs = next_inputs(&new_sensors);
             let current = current.clone();
@@ -366,41 +405,99 @@ pub fn simulate<'a>(
                 .iter()
                 .copied()
                 .find(|&m| strategy.nodes[m].state[..ni] == inputs[..]);
-            match next {
-                None => {
+            let Some(m) = next else {
+                violation(
+                    &mut run,
+                    t,
+                    ViolationKind::NoStrategyMove,
+                    format!("strategy node {node} has no successor for the sensed inputs"),
+                );
+                return run;
+            };
+            // A mid-flight switch (the action changes, no completion): only through a bridge,
+            // at its time; until then (or, with no bridge ahead, until the completion) the
+            // strategy does not read the change.
+            let mut bridge_now: Option<&'a dyn AtomicController> = None;
+            let mut hold = false;
+            let a = active.as_ref().expect("a controller is active");
+            let to = action_of_state(&strategy.nodes[m].state);
+            if let (None, Some(to)) = (completed, to.filter(|&to| to != a.key.action)) {
+                let tau = t - a.started;
+                let next_bridge = if a.bridge {
+                    None
+                } else {
+                    (setup.bridge)(&Switch { from: a.key, to }, tau - 1e-9)
+                };
+                match next_bridge {
+                    Some((tb, c)) if tb <= tau + 1e-9 => bridge_now = Some(c),
+                    Some((tb, _)) => {
+                        hold = true;
+                        stop_at = Some(a.started + tb);
+                    }
+                    None => hold = true,
+                }
+            }
+            if hold {
+                waiting_since.get_or_insert(t);
+                if matches!(env, Environment::Random { .. }) {
+                    held = Some(new_sensors);
+                }
+            } else {
+                if !sys_allows(setup.spec, strategy, &current, &strategy.nodes[m].state) {
                     violation(
                         &mut run,
                         t,
-                        ViolationKind::NoStrategyMove,
-                        format!("strategy node {node} has no successor for the sensed inputs"),
+                        ViolationKind::SafetyViolated,
+                        format!("step {node} → {m} violates ρs"),
                     );
-                    return run;
                 }
-                Some(m) => {
-                    if !sys_allows(setup.spec, strategy, &current, &strategy.nodes[m].state) {
+                let old_region = region_of_state(&current);
+                let new_region = region_of_state(&strategy.nodes[m].state);
+                if new_region != old_region {
+                    pred = old_region;
+                    if let Some(r) = new_region {
+                        run.visits.push(r);
+                    }
+                }
+                node = m;
+                sensors = new_sensors;
+                held = None;
+                if completed.is_some() {
+                    active = None;
+                    if waiting_since.take().is_some() {
+                        run.deferred += 1;
+                    }
+                }
+                if completed.is_none() && bridge_now.is_none() {
+                    // The change no longer needs a switch.
+                    waiting_since = None;
+                }
+                if let (Some(c), Some(region), Some(action)) = (bridge_now, new_region, to) {
+                    let key = UsedTransition {
+                        pred,
+                        region,
+                        action,
+                    };
+                    let entry = c.entry(&x);
+                    if entry.is_none() {
                         violation(
                             &mut run,
                             t,
-                            ViolationKind::SafetyViolated,
-                            format!("step {node} → {m} violates ρs"),
+                            ViolationKind::NotInInlet,
+                            format!("bridge to {key:?} taken outside its inlet"),
                         );
                     }
-                    let old_region = region_of_state(&current);
-                    let new_region = region_of_state(&strategy.nodes[m].state);
-                    if new_region != old_region {
-                        pred = old_region;
-                        if let Some(r) = new_region {
-                            run.visits.push(r);
-                        }
-                    }
-                    node = m;
-                    sensors = new_sensors;
-                    if completed.is_some() {
-                        active = None;
-                    }
-                    if !activate(node, pred, t, &x, &mut active, &mut run) {
-                        return run;
-                    }
+                    active = Some(Active {
+                        key,
+                        controller: c,
+                        started: t - entry.unwrap_or(0.0),
+                        bridge: true,
+                    });
+                    run.switches += 1;
+                    let waited = t - waiting_since.take().unwrap_or(t);
+                    run.max_switch_latency = run.max_switch_latency.max(waited);
+                } else if !activate(node, pred, t, &x, &mut active, &mut run) {
+                    return run;
                 }
             }
         }
@@ -432,7 +529,10 @@ pub fn simulate<'a>(
                 format!("in region {other:?} during {:?}", a.key),
             ),
         }
-        let h = dt.min((a.controller.duration() - tau).max(1e-9));
+        let mut h = dt.min((a.controller.duration() - tau).max(1e-9));
+        if let Some(stop) = stop_at.filter(|&s| s > t + 1e-12) {
+            h = h.min(stop - t);
+        }
         x = a.controller.step(tau, &x, h);
         t += h;
         step_no += 1;

@@ -113,6 +113,7 @@ fn run_with(drift: f64, env: Environment<'_>) -> sim::run::Run {
         layout,
         region_at: &region_at,
         controller: &controller,
+        bridge: &sim::run::no_bridges,
         reaction: Reaction::Immediate,
     };
     simulate(&setup, vec![0.5, 0.5, 0.0], env, 30.0, 0.01, 10)
