@@ -126,6 +126,9 @@ pub struct FunnelImplementer<'a> {
     pub bridge_spacing: f64,
     /// At most this many bridges per switch (the first ones along the funnel).
     pub max_bridges: usize,
+    /// Let the new transition's own funnel take over where one of its slices contains the
+    /// tube slice (no bridge to build).
+    pub takeovers: bool,
 }
 
 /// A progress callback: (funnels settled, funnels in the batch).
@@ -174,6 +177,7 @@ impl<'a> FunnelImplementer<'a> {
             progress: None,
             bridge_spacing: 2.0,
             max_bridges: 6,
+            takeovers: true,
         })
     }
 
@@ -562,7 +566,9 @@ impl FunnelImplementer<'_> {
             if !e.as_ref().is_some_and(|e| here.contains_ellipse(e)) {
                 // Definition 4.2 asks for switches while the robot is in r_j only; past r_j
                 // the switch waits for the completion.
-            } else if let Some(g) = sibling.filter(|g| g.takeover_of(&slice, 8).is_some()) {
+            } else if let Some(g) =
+                sibling.filter(|g| self.takeovers && g.takeover_of(&slice, 8).is_some())
+            {
                 // The new transition's own funnel contains the slice: it takes over directly.
                 takeovers.push((i as f64 * dt, g.clone()));
             } else if e.as_ref().is_some_and(|e| set.contains_ellipse(e)) {
