@@ -4,8 +4,8 @@
 use crate::dynamics::{Dynamics, Unicycle};
 use crate::entry::EntryWindow;
 use crate::funnel::{
-    certify_backward, certify_forward, Certifier, ClosedLoop, Ellipsoid, McReport, Rng, SdpStats,
-    Slice,
+    certify_backward, certify_forward, Certifier, Ellipsoid, McReport, Rng, SdpStats, Slice,
+    UnicycleLoop,
 };
 use crate::plan::{self, Candidate, PlanOptions};
 use crate::trajectory::{Trajectory, Tvlqr};
@@ -294,12 +294,13 @@ fn monte_carlo(
     scale: f64,
 ) -> McReport {
     let traj = &f.trajectory;
-    let rho = |i: usize| scale * rho_interp(&f.knots, i);
-    let level = |i: usize, x: &DVector<f64>| {
-        let e = robot.state_error(x, &traj.state(i));
-        (e.transpose() * &f.s[i] * &e)[(0, 0)] / rho(i)
-    };
-    let closed_loop = ClosedLoop::new(robot, traj, &f.gains);
+    let rhos: Vec<f64> = (0..=traj.len())
+        .map(|i| scale * rho_interp(&f.knots, i))
+        .collect();
+    let rho = |i: usize| rhos[i];
+    let closed_loop = UnicycleLoop::new(robot, traj, &f.gains, &f.s);
+    let level = |i: usize, x: &[f64; 3]| closed_loop.value(i, x) / rho(i);
+    let arr = |x: DVector<f64>| [x[0], x[1], x[2]];
     // One generator per sample (seeded from `seed` and the index): parallel and reproducible.
     let one = |k: usize| {
         let mut rng = Rng::new(seed ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
@@ -312,7 +313,7 @@ fn monte_carlo(
             Some(c) if k.is_multiple_of(2) => {
                 let mut c = c.clone();
                 c.rho *= scale;
-                let x = robot.normalize(&DVector::from_vec(c.from_unit(&z)));
+                let x = arr(robot.normalize(&DVector::from_vec(c.from_unit(&z))));
                 let i0 = (0..=f.entry_steps)
                     .min_by(|&a, &b| level(a, &x).total_cmp(&level(b, &x)))
                     .unwrap_or(0);
@@ -323,11 +324,14 @@ fn monte_carlo(
                 let i0 = i0.min(f.entry_steps);
                 let mut slice = f.slice_at(i0);
                 slice.rho = rho(i0);
-                (robot.normalize(&DVector::from_vec(slice.from_unit(&z))), i0)
+                (
+                    arr(robot.normalize(&DVector::from_vec(slice.from_unit(&z)))),
+                    i0,
+                )
             }
         };
         let (mut esc, mut left) = (false, false);
-        let (xf, sat) = closed_loop.simulate(i0, &x, |i, x| {
+        let (xf, sat) = closed_loop.simulate(i0, x, |i, x| {
             let lvl = level(i, x);
             rep.max_level = rep.max_level.max(lvl);
             if lvl > 1.0 + 1e-6 {

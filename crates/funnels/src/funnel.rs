@@ -656,9 +656,185 @@ impl<'a, D: Dynamics + ?Sized> ClosedLoop<'a, D> {
     }
 }
 
+/// [`ClosedLoop`] for the unicycle in fixed-size arithmetic: the same RK4 stages, gains,
+/// nominal states and saturation, without a heap allocation per step (what the Monte Carlo
+/// checks run: a thousand closed loops per funnel).
+pub struct UnicycleLoop {
+    v: f64,
+    lo: f64,
+    hi: f64,
+    dt: f64,
+    /// Per cell: u₀.
+    u0: Vec<f64>,
+    /// Per cell: nominal state at τ = 0, dt/2, dt.
+    x0: Vec<[[f64; 3]; 3]>,
+    /// Per cell: gain row at τ = 0, dt/2, dt.
+    k: Vec<[[f64; 3]; 3]>,
+    /// Per grid point: nominal state and S.
+    nominal: Vec<[f64; 3]>,
+    s: Vec<[[f64; 3]; 3]>,
+}
+
+impl UnicycleLoop {
+    /// The closed loop of `traj` with TVLQR `gains` and cost-to-go `s` (one per grid point).
+    pub fn new(
+        robot: &crate::dynamics::Unicycle,
+        traj: &Trajectory,
+        gains: &[DMatrix<f64>],
+        s: &[DMatrix<f64>],
+    ) -> Self {
+        let dt = traj.dt;
+        let arr = |x: &DVector<f64>| [x[0], x[1], x[2]];
+        let row = |k: &DMatrix<f64>| [k[(0, 0)], k[(0, 1)], k[(0, 2)]];
+        let mut x0 = Vec::with_capacity(traj.len());
+        let mut k = Vec::with_capacity(traj.len());
+        let mut u0 = Vec::with_capacity(traj.len());
+        for i in 0..traj.len() {
+            let (xa, u) = (traj.state(i), traj.input(i));
+            let mid = robot.step(&xa, &u, dt / 2.0);
+            x0.push([arr(&xa), arr(&mid), arr(&traj.state(i + 1))]);
+            let half = (&gains[i] + &gains[i + 1]) * 0.5;
+            k.push([row(&gains[i]), row(&half), row(&gains[i + 1])]);
+            u0.push(u[0]);
+        }
+        let m3 = |m: &DMatrix<f64>| {
+            [
+                [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
+                [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
+                [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
+            ]
+        };
+        UnicycleLoop {
+            v: robot.v,
+            lo: -robot.omega_max,
+            hi: robot.omega_max,
+            dt,
+            u0,
+            x0,
+            k,
+            nominal: traj.states.iter().map(|x| [x[0], x[1], x[2]]).collect(),
+            s: s.iter().map(m3).collect(),
+        }
+    }
+
+    /// x ⊖ x₀ (the angle wrapped).
+    fn error(x: &[f64; 3], x0: &[f64; 3]) -> [f64; 3] {
+        [
+            x[0] - x0[0],
+            x[1] - x0[1],
+            crate::dynamics::wrap_angle(x[2] - x0[2]),
+        ]
+    }
+
+    /// V(t_i, x) = (x ⊖ x₀(t_i))ᵀ S(t_i) (x ⊖ x₀(t_i)).
+    pub fn value(&self, i: usize, x: &[f64; 3]) -> f64 {
+        let e = Self::error(x, &self.nominal[i]);
+        let s = &self.s[i];
+        (0..3)
+            .map(|a| (0..3).map(|b| e[a] * s[a][b] * e[b]).sum::<f64>())
+            .sum()
+    }
+
+    /// As [`ClosedLoop::simulate`]: RK4 from `x_init` at grid index `start`, `visit(i, x)` at
+    /// every grid time (stop early when it returns false); the final state and the number of
+    /// saturated steps.
+    pub fn simulate(
+        &self,
+        start: usize,
+        x_init: [f64; 3],
+        mut visit: impl FnMut(usize, &[f64; 3]) -> bool,
+    ) -> ([f64; 3], usize) {
+        let dt = self.dt;
+        let n = self.u0.len();
+        let mut x = x_init;
+        let mut sat = 0;
+        for i in start..n {
+            if !visit(i, &x) {
+                return (x, sat);
+            }
+            let mut saturated = false;
+            let mut f = |stage: usize, x: &[f64; 3]| {
+                let e = Self::error(x, &self.x0[i][stage]);
+                let k = &self.k[i][stage];
+                let mut u = self.u0[i] - (k[0] * e[0] + k[1] * e[1] + k[2] * e[2]);
+                if u > self.hi || u < self.lo {
+                    saturated = true;
+                    u = u.clamp(self.lo, self.hi);
+                }
+                let (s, c) = x[2].sin_cos();
+                [self.v * c, self.v * s, u]
+            };
+            let add = |a: &[f64; 3], b: &[f64; 3], h: f64| {
+                [a[0] + b[0] * h, a[1] + b[1] * h, a[2] + b[2] * h]
+            };
+            let k1 = f(0, &x);
+            let xa = add(&x, &k1, dt / 2.0);
+            let k2 = f(1, &xa);
+            let xb = add(&x, &k2, dt / 2.0);
+            let k3 = f(1, &xb);
+            let xc = add(&x, &k3, dt);
+            let k4 = f(2, &xc);
+            for j in 0..3 {
+                x[j] += (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]) * (dt / 6.0);
+            }
+            x[2] = crate::dynamics::wrap_angle(x[2]);
+            sat += saturated as usize;
+        }
+        visit(n, &x);
+        (x, sat)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The fixed-size loop follows the generic one (same stages, gains, saturation).
+    #[test]
+    fn unicycle_loop_matches_closed_loop() {
+        use crate::dynamics::Unicycle;
+        let robot = Unicycle::new(0.5, 1.0);
+        let traj = Trajectory::from_segments(
+            &robot,
+            &[0.0, 0.0, 0.3],
+            &[(2.0, vec![0.0]), (3.0, vec![0.6]), (2.0, vec![-0.8])],
+            0.01,
+        );
+        let q = DMatrix::identity(3, 3);
+        let r = DMatrix::from_element(1, 1, 0.05);
+        let lqr = Tvlqr::solve(&robot, &traj, &q, &r, &q);
+        let generic = ClosedLoop::new(&robot, &traj, &lqr.k);
+        let fast = UnicycleLoop::new(&robot, &traj, &lqr.k, &lqr.s);
+        // A large initial error, so that the input saturates for a while.
+        let x_init = [0.3, -0.4, 1.2];
+        let mut a = Vec::new();
+        let (_, sat_a) = generic.simulate(5, &DVector::from_column_slice(&x_init), |i, x| {
+            a.push((i, [x[0], x[1], x[2]]));
+            true
+        });
+        let mut b = Vec::new();
+        let (_, sat_b) = fast.simulate(5, x_init, |i, x| {
+            b.push((i, *x));
+            true
+        });
+        assert!(sat_a > 0, "the test should saturate");
+        assert_eq!(sat_a, sat_b);
+        assert_eq!(a.len(), b.len());
+        for ((i, x), (j, y)) in a.iter().zip(&b) {
+            assert_eq!(i, j);
+            for k in 0..3 {
+                assert!((x[k] - y[k]).abs() < 1e-12, "step {i}: {x:?} vs {y:?}");
+            }
+        }
+        let e = DVector::from_vec(vec![0.1, -0.2, 0.3]);
+        let x = [
+            traj.states[7][0] + 0.1,
+            traj.states[7][1] - 0.2,
+            traj.states[7][2] + 0.3,
+        ];
+        let v = (e.transpose() * &lqr.s[7] * &e)[(0, 0)];
+        assert!((fast.value(7, &x) - v).abs() < 1e-12);
+    }
 
     #[test]
     fn ball_volume() {

@@ -19,7 +19,7 @@
 use crate::builder::{Funnel, FunnelBuilder};
 use crate::dynamics::Dynamics;
 use crate::entry::EntryWindow;
-use crate::funnel::{certify_forward, Certifier, ClosedLoop, Ellipsoid, McReport, Rng, SdpStats};
+use crate::funnel::{certify_forward, Certifier, Ellipsoid, McReport, Rng, SdpStats, UnicycleLoop};
 use crate::trajectory::Tvlqr;
 use nalgebra::DVector;
 use rayon::prelude::*;
@@ -194,11 +194,8 @@ fn tube_monte_carlo(
 ) -> McReport {
     let robot = b.robot();
     let traj = &f.trajectory;
-    let closed_loop = ClosedLoop::new(robot, traj, &f.gains);
-    let level = |i: usize, x: &DVector<f64>, rho: f64| {
-        let e = robot.state_error(x, &traj.state(i));
-        (e.transpose() * &f.s[i] * &e)[(0, 0)] / rho
-    };
+    let closed_loop = UnicycleLoop::new(robot, traj, &f.gains, &f.s);
+    let levels: Vec<Option<f64>> = (0..=traj.len()).map(|i| tube.level(f, i)).collect();
     let one = |k: usize| {
         let mut rng = Rng::new(seed ^ (k as u64).wrapping_mul(0xD1B5_4A32_D192_ED03));
         let x = robot.normalize(&DVector::from_vec(contract.from_unit(&rng.in_ball(3))));
@@ -212,9 +209,9 @@ fn tube_monte_carlo(
             return rep;
         };
         let mut esc = false;
-        let (_, sat) = closed_loop.simulate(i0, &x, |i, x| match tube.level(f, i) {
+        let (_, sat) = closed_loop.simulate(i0, [x[0], x[1], x[2]], |i, x| match levels[i] {
             Some(rho) => {
-                let l = level(i, x, rho);
+                let l = closed_loop.value(i, x) / rho;
                 rep.max_level = rep.max_level.max(l);
                 esc |= l > 1.0 + 1e-6;
                 true
