@@ -139,20 +139,27 @@ pub fn plan<'m>(
     })
     .map_err(|e| CliError::Limit(e.to_string()))?;
     if !outcome.bridges.is_empty() {
-        let built: usize = outcome.bridges.values().map(|b| b.bridges.len()).sum();
+        // A takeover is the new transition's own funnel (no bridge was built).
+        let (mut built, mut takeovers, mut sdps, mut missing) = (0, 0, 0, 0);
+        for (s, b) in &outcome.bridges {
+            let own = outcome.controllers.get(&s.target());
+            for (_, f) in &b.bridges {
+                if Some(f) == own {
+                    takeovers += 1;
+                } else {
+                    built += 1;
+                    sdps += f.sdp_count;
+                }
+            }
+            missing += b.missing.len();
+        }
         let without = outcome
             .bridges
             .values()
             .filter(|b| b.bridges.is_empty())
             .count();
-        let sdps: usize = outcome
-            .bridges
-            .values()
-            .flat_map(|b| &b.bridges)
-            .map(|(_, f)| f.sdp_count)
-            .sum();
         eprintln!(
-            "reactive composition: {} mid-flight switches, {built} bridges ({sdps} SDPs), {without} switches without any bridge, {:.1} s",
+            "reactive composition: {} mid-flight switches; {built} bridges built ({sdps} SDPs), {takeovers} takeovers by the new transition's funnel, {missing} bridge times without either; {without} switches without any bridge; {:.1} s",
             outcome.bridges.len(),
             outcome.bridge_time.as_secs_f64()
         );
@@ -536,7 +543,8 @@ fn report_json(
             "active": triple(&s.from),
             "switch_to": name(s.to),
             "bridges_at_s": b.bridges.iter().map(|(t, _)| *t).collect::<Vec<_>>(),
-            "bridge_sdp_count": b.bridges.iter().map(|(_, f)| f.sdp_count).sum::<usize>(),
+            "takeovers_at_s": b.bridges.iter().filter(|(_, f)| outcome.controllers.get(&s.target()) == Some(f)).map(|(t, _)| *t).collect::<Vec<_>>(),
+            "bridge_sdp_count": b.bridges.iter().filter(|(_, f)| outcome.controllers.get(&s.target()) != Some(f)).map(|(_, f)| f.sdp_count).sum::<usize>(),
             "bridge_mc_samples": b.bridges.iter().map(|(_, f)| f.mc.samples).sum::<usize>(),
             "bridge_mc_escapes": b.bridges.iter().map(|(_, f)| f.mc.escapes).sum::<usize>(),
             "missing": b.missing.iter().map(|(t, why)| json!({ "at_s": t, "reason": why })).collect::<Vec<_>>(),

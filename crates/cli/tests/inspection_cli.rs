@@ -2,7 +2,9 @@
 //! ends implementable after adapting the abstraction, every funnel verified with zero Monte
 //! Carlo escapes; a second run takes everything from the cache; `dynabs simulate` with no
 //! defect patrols T1..T4, and with a defect at T2 goes there and stays in T2's neighbourhood,
-//! and with random sensor changes (ten seeds × 600 s), the monitor seeing no violation.
+//! and with random sensor changes (ten seeds × 600 s), the monitor seeing no violation — both
+//! when changes are read at completions and when they switch controllers mid-flight through
+//! the bridges of reactive composition (`--react immediate`), some switches taking place.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -130,5 +132,43 @@ fn inspection_is_implementable_and_simulates_both_scripts() {
             "seed {seed}: {stdout}"
         );
     }
+    // Reactive composition: every bridge verified like every funnel; mid-flight switches
+    // through them, ten seeds × 600 s, no violation, and some switches do happen.
+    let mut bridges = 0;
+    for s in r["reactive_composition"].as_array().unwrap() {
+        let n = s["bridges_at_s"].as_array().unwrap().len() as u64;
+        bridges += n;
+        assert!(s["bridge_mc_samples"].as_u64().unwrap() >= 1000 * n, "{s}");
+        assert_eq!(s["bridge_mc_escapes"], 0, "{s}");
+    }
+    assert!(bridges > 0, "no bridge: {}", r["reactive_composition"]);
+    let mut switches = 0;
+    for seed in 1..=10 {
+        let seed = seed.to_string();
+        let (code, stdout) = dynabs(&[
+            "simulate",
+            m,
+            "--out",
+            o,
+            "--react",
+            "immediate",
+            "--seed",
+            &seed,
+            "--seconds",
+            "600",
+        ]);
+        assert_eq!(code, 0, "seed {seed}: {stdout}");
+        assert!(
+            stdout.contains("simulated 600 s: 0 monitor violations"),
+            "seed {seed}: {stdout}"
+        );
+        switches += stdout
+            .lines()
+            .find_map(|l| l.strip_prefix("mid-flight switches: "))
+            .and_then(|l| l.split(' ').next())
+            .and_then(|n| n.parse::<usize>().ok())
+            .unwrap_or_else(|| panic!("seed {seed}: no switch count: {stdout}"));
+    }
+    assert!(switches > 0, "no mid-flight switch in ten runs");
     std::fs::remove_dir_all(&out).ok();
 }

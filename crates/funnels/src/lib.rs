@@ -2,8 +2,10 @@
 //! IV-B.2): for a transition r_i → r_j a nominal trajectory, TVLQR along it, and a funnel
 //! V(t, x̃) = x̃ᵀS(t)x̃ ≤ ρ(t) certified by SOS programs (clarabel) at time knots, every slice
 //! inside the allowed regions, the outlet inside the target; a Monte Carlo cross-check of every
-//! funnel; sequential composition (exact ellipsoid containment, Definition 4); the minimal
-//! funnel of problem (5) and the invariant Π̂_inv of eq. (6); a persistent cache.
+//! funnel; sequential composition (entry windows and exact ellipsoid containment,
+//! Definition 4.1); what reactive composition (Definition 4.2) is built from — inner tubes,
+//! bridges and takeovers ([`tube`]); the minimal funnel of problem (5) and the invariant Π̂_inv
+//! of eq. (6); a persistent cache.
 //!
 //! Entry point: [`FunnelBuilder`]. The crate knows nothing about GR(1).
 //!

@@ -4,7 +4,9 @@
 //! input π_k becomes true when the active controller κ_jk has run to its end (its outlet lies
 //! in r_k); a self-loop controller restarts when it ends. The strategy takes a step at every
 //! completion and at every change of the sensors; when its step changes the activation, the
-//! controller of the new transition takes over from the robot's current state.
+//! controller of the new transition takes over from the robot's current state — at a
+//! completion, or mid-flight through a bridge (reactive composition, Definition 4.2, see
+//! [`Reaction::Immediate`]).
 //!
 //! The monitor reports: a robot state outside the active funnel, a switch to a controller
 //! whose inlet does not contain the robot (reactive / sequential composition), a region not in
