@@ -48,6 +48,10 @@ pub struct Gr1Args {
     /// Upper bound on live BDD nodes (exit code 3 when reached).
     #[arg(long, value_name = "N", default_value_t = 1 << 26)]
     pub max_nodes: usize,
+    /// Upper bound on the states of the explicit strategy or counter-strategy (exit code 3
+    /// when exceeded: the verdict is printed, no strategy file is written).
+    #[arg(long, value_name = "N")]
+    pub max_strategy_states: Option<usize>,
     /// Print timing and BDD statistics to stderr.
     #[arg(long)]
     pub stats: bool,
@@ -143,6 +147,7 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
     let options = Options {
         semantics,
         max_nodes: args.max_nodes,
+        max_strategy_states: args.max_strategy_states.unwrap_or(usize::MAX),
         deadline,
         exact_winning_region: false,
         ..Options::default()

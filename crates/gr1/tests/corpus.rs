@@ -64,6 +64,7 @@ fn run(select: impl Fn(&Row) -> bool) {
     let mut too_large: Vec<String> = Vec::new();
     for row in rows(&dir).iter().filter(|r| select(r)) {
         count += 1;
+        let started = std::time::Instant::now();
         let path = dir.join(&row.file);
         let spec = gr1::parse::parse_file(&path).unwrap_or_else(|e| panic!("{e}"));
         let options = Options {
@@ -107,6 +108,12 @@ fn run(select: impl Fn(&Row) -> bool) {
             Err(SynthError::StrategyTooLarge(_)) => too_large.push(row.file.clone()),
             Err(e) => panic!("{}: {e}", row.file),
         }
+        eprintln!(
+            "{} ({:?}): {:.2} s",
+            row.file,
+            row.semantics,
+            started.elapsed().as_secs_f64()
+        );
     }
     assert!(count > 0, "no corpus row selected");
     assert!(

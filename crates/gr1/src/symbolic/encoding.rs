@@ -13,7 +13,9 @@ use super::reorder::{self, SiftLimits};
 use super::SynthError;
 use crate::spec::{Node, NodeId, Spec, VarKind};
 use oxidd::bcdd::{BCDDFunction, BCDDManagerRef};
-use oxidd::{BooleanFunction, BooleanFunctionQuant, FunctionSubst, Manager, ManagerRef, Subst};
+use oxidd::{
+    BooleanFunction, BooleanFunctionQuant, Function, FunctionSubst, Manager, ManagerRef, Subst,
+};
 use std::cell::Cell;
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
@@ -75,6 +77,8 @@ pub(crate) struct EncodingOptions {
 /// threshold, then set the threshold to twice the size after sifting.
 pub(crate) struct AutoReorder {
     enabled: bool,
+    /// Sifting held off for a while (see [`Encoding::without_sifting`]).
+    paused: Cell<bool>,
     /// Sift once this many nodes are alive.
     next: Cell<usize>,
     /// Collect garbage once the manager holds this many nodes (live or dead).
@@ -198,6 +202,7 @@ impl Encoding {
             cache_entries: cache,
             auto: AutoReorder {
                 enabled: opts.reorder,
+                paused: Cell::new(false),
                 next: Cell::new(FIRST_REORDER),
                 gc_next: Cell::new(0),
                 building: Cell::new(true),
@@ -326,7 +331,8 @@ impl Encoding {
         let nodes = self
             .manager
             .with_manager_shared(|m| m.approx_num_inner_nodes());
-        let check_sift = a.enabled && a.building.get() && nodes >= a.sift_check.get();
+        let sifting = a.enabled && !a.paused.get();
+        let check_sift = sifting && a.building.get() && nodes >= a.sift_check.get();
         if nodes < a.gc_next.get() && !check_sift {
             return Ok(());
         }
@@ -336,10 +342,21 @@ impl Encoding {
         a.gc_next.set(live + self.gc_slack(live));
         a.sift_check
             .set(a.next.get().max(live + self.cache_entries / SIFT_CHECK_GAP));
-        if a.enabled && live >= a.next.get() {
+        if sifting && live >= a.next.get() {
             self.reorder_now();
         }
         Ok(())
+    }
+
+    /// Runs `f` with automatic sifting held off (garbage is still collected). Strategy
+    /// extraction runs so: it repeats fixpoints whose order was already sifted, and the
+    /// sifting budget (a share of the time spent so far) would grow with a long extraction
+    /// while buying little (measured on GenBuf-48: 58 % of an extraction's time was sifting).
+    pub(crate) fn without_sifting<T>(&self, f: impl FnOnce() -> T) -> T {
+        let before = self.auto.paused.replace(true);
+        let out = f();
+        self.auto.paused.set(before);
+        out
     }
 
     /// Garbage allowed on top of `live` nodes before the next collection.
@@ -448,25 +465,44 @@ impl Encoding {
     pub fn num_vars(&self) -> usize {
         self.vars.len()
     }
-
     /// The cube (conjunction of literals) of a full or partial assignment: `values[k]` is the
-    /// value of spec variable `vars[k]`, primed or not.
+    /// value of spec variable `vars[k]`, primed or not. Built from the deepest level up, so
+    /// each literal adds one node above the cube so far: linear in the number of literals.
     pub fn minterm(
         &self,
         vars: &[usize],
         values: &[bool],
         primed: bool,
     ) -> Result<Bdd, SynthError> {
+        let levels = self.levels_of(vars, primed);
+        let mut literals: Vec<(u32, &Bdd, bool)> = vars
+            .iter()
+            .zip(values)
+            .zip(levels)
+            .map(|((&v, &b), level)| {
+                let x = if primed {
+                    &self.vars[v].1
+                } else {
+                    &self.vars[v].0
+                };
+                (level, x, b)
+            })
+            .collect();
+        literals.sort_unstable_by_key(|l| std::cmp::Reverse(l.0));
         let mut c = self.tru();
-        for (&v, &b) in vars.iter().zip(values) {
-            let x = if primed {
-                &self.vars[v].1
-            } else {
-                &self.vars[v].0
-            };
-            c = if b { oom(c.and(x))? } else { and_not(&c, x)? };
+        for (_, x, b) in literals {
+            c = if b { oom(x.and(&c))? } else { and_not(&c, x)? };
         }
         Ok(c)
+    }
+
+    /// The current levels of the unprimed or primed copies of `vars`.
+    fn levels_of(&self, vars: &[usize], primed: bool) -> Vec<u32> {
+        self.manager.with_manager_shared(|m| {
+            vars.iter()
+                .map(|&v| m.var_to_level((2 * v + primed as usize) as oxidd::VarNo))
+                .collect()
+        })
     }
 
     /// One satisfying assignment of `f` on the given spec variables (unprimed or primed);
@@ -484,21 +520,67 @@ impl Encoding {
     }
 
     /// Every assignment of `vars` (primed or not) that extends to a satisfying assignment of
-    /// `f` (the projection of `f` onto `vars`), each once.
+    /// `f` (the projection of `f` onto `vars`), each once, in lexicographic order of the
+    /// variables' levels (false first). More than `limit` of them end the walk with
+    /// [`SynthError::StrategyTooLarge`]: explicit strategies are built from these lists, and
+    /// a state can have exponentially many successors.
+    ///
+    /// A depth-first walk of the diagram: a node of one of `vars` branches, a node of any
+    /// other variable is projected away (the disjunction of its cofactors), a variable the
+    /// diagram skips takes both values. The cost is the size of the walked diagram plus the
+    /// output, not a full apply per assignment.
     pub fn enumerate(
         &self,
         f: &Bdd,
         vars: &[usize],
         primed: bool,
+        limit: usize,
     ) -> Result<Vec<Vec<bool>>, SynthError> {
+        // (level, position in `vars`), top level first.
+        let mut by_level: Vec<(u32, usize)> =
+            self.levels_of(vars, primed).into_iter().zip(0..).collect();
+        by_level.sort_unstable();
         let mut out = Vec::new();
-        let mut rest = f.clone();
-        while let Some(a) = self.pick(&rest, vars, primed) {
-            let m = self.minterm(vars, &a, primed)?;
-            rest = and_not(&rest, &m)?;
-            out.push(a);
-        }
+        let mut values = vec![false; vars.len()];
+        self.enumerate_from(f, &by_level, &mut values, &mut out, limit)?;
         Ok(out)
+    }
+
+    fn enumerate_from(
+        &self,
+        f: &Bdd,
+        by_level: &[(u32, usize)],
+        values: &mut Vec<bool>,
+        out: &mut Vec<Vec<bool>>,
+        limit: usize,
+    ) -> Result<(), SynthError> {
+        if is_false(f) {
+            return Ok(());
+        }
+        let Some(&(level, position)) = by_level.first() else {
+            if out.len() == limit {
+                return Err(SynthError::StrategyTooLarge(limit));
+            }
+            out.push(values.clone());
+            return Ok(());
+        };
+        let top = f.with_manager_shared(|m, e| m.get_node(e).level());
+        if top < level {
+            // A variable outside `vars`: project it away.
+            let (hi, lo) = f.cofactors().expect("an inner node");
+            return self.enumerate_from(&oom(lo.or(&hi))?, by_level, values, out, limit);
+        }
+        let (hi, lo) = if top == level {
+            f.cofactors().expect("an inner node")
+        } else {
+            (f.clone(), f.clone())
+        };
+        for (b, g) in [(false, lo), (true, hi)] {
+            values[position] = b;
+            self.enumerate_from(&g, &by_level[1..], values, out, limit)?;
+        }
+        values[position] = false;
+        Ok(())
     }
 
     /// ∃ over the given cube.
@@ -525,4 +607,77 @@ pub fn is_true(f: &Bdd) -> bool {
 /// Whether `f` is the constant false.
 pub fn is_false(f: &Bdd) -> bool {
     !f.satisfiable()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn encoding(text: &str) -> (Spec, Encoding) {
+        let spec = crate::parse::slugsin::parse_str("t", text).unwrap();
+        let enc = Encoding::new(&spec, 1 << 16).unwrap();
+        (spec, enc)
+    }
+
+    /// `enumerate` is the projection onto the asked variables, each assignment once, whatever
+    /// the level order: compared with brute force over all assignments of a, b, c.
+    #[test]
+    fn enumerate_is_the_projection() {
+        let (spec, enc) = encoding("[INPUT]\na\nb\nc\n[OUTPUT]\ny\n");
+        let [a, b, c, y] = [0, 1, 2, 3].map(|v| enc.vars[v].0.clone());
+        // f = (a ∨ y) ∧ (b ⊕ c): depends on y (projected away) and skips nothing in {a, c}.
+        let f = a.or(&y).unwrap().and(&b.xor(&c).unwrap()).unwrap();
+        let inputs = spec.inputs();
+        for vars in [
+            vec![inputs[0], inputs[2]],
+            vec![inputs[2], inputs[0]],
+            inputs.clone(),
+        ] {
+            let mut got = enc.enumerate(&f, &vars, false, usize::MAX).unwrap();
+            let mut want = Vec::new();
+            for bits in 0u32..(1 << vars.len()) {
+                let values: Vec<bool> = (0..vars.len()).map(|k| bits >> k & 1 == 1).collect();
+                let cube = enc.minterm(&vars, &values, false).unwrap();
+                if !is_false(&f.and(&cube).unwrap()) {
+                    want.push(values);
+                }
+            }
+            got.sort();
+            want.sort();
+            assert_eq!(got, want, "vars {vars:?}");
+        }
+        // A variable the function does not mention takes both values.
+        assert_eq!(
+            enc.enumerate(&a, &inputs[..2], false, usize::MAX)
+                .unwrap()
+                .len(),
+            2
+        );
+        assert_eq!(
+            enc.enumerate(&enc.fals(), &inputs, false, 9).unwrap().len(),
+            0
+        );
+        // More assignments than the limit: an error, not a partial list.
+        assert_eq!(
+            enc.enumerate(&enc.tru(), &inputs, false, 7),
+            Err(SynthError::StrategyTooLarge(7))
+        );
+        assert_eq!(
+            enc.enumerate(&enc.tru(), &inputs, false, 8).unwrap().len(),
+            8
+        );
+    }
+
+    /// A minterm holds exactly at its assignment.
+    #[test]
+    fn minterm_holds_at_one_assignment() {
+        let (spec, enc) = encoding("[INPUT]\na\nb\n[OUTPUT]\ny\n");
+        let order = spec.state_order();
+        let m = enc.minterm(&order, &[true, false, true], true).unwrap();
+        assert_eq!(
+            enc.enumerate(&m, &order, true, 2).unwrap(),
+            vec![vec![true, false, true]]
+        );
+        assert_eq!(enc.enumerate(&m, &order, false, 8).unwrap().len(), 8);
+    }
 }

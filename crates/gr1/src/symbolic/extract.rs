@@ -64,6 +64,7 @@ fn eval_transition(enc: &Encoding, f: &Bdd, l: &Layout, pre: &[bool], post: &[bo
 
 pub(crate) fn strategy(solver: &Solver, spec: &Spec) -> Result<Strategy, SynthError> {
     let enc = &solver.enc;
+    let limit = solver.max_strategy_states;
     let w = solver.winning_region();
     let mut stats = Stats::default();
     let mut positional = Vec::with_capacity(enc.sys_live.len());
@@ -101,7 +102,7 @@ pub(crate) fn strategy(solver: &Solver, spec: &Spec) -> Result<Strategy, SynthEr
     match solver.semantics {
         InitSemantics::Default => {
             let good = oom(enc.sys_init.and(w))?;
-            for x in enc.enumerate(&enc.env_init, &l.inputs, false)? {
+            for x in enc.enumerate(&enc.env_init, &l.inputs, false, limit)? {
                 let cx = enc.minterm(&l.inputs, &x, false)?;
                 let choices = oom(good.and(&cx))?;
                 let y = enc
@@ -112,7 +113,7 @@ pub(crate) fn strategy(solver: &Solver, spec: &Spec) -> Result<Strategy, SynthEr
         }
         InitSemantics::Robotics => {
             let init = oom(enc.env_init.and(&enc.sys_init))?;
-            for s in enc.enumerate(&init, &l.order, false)? {
+            for s in enc.enumerate(&init, &l.order, false, limit)? {
                 initial.push(intern(s, 0, &mut nodes, &mut queue));
             }
         }
@@ -120,8 +121,8 @@ pub(crate) fn strategy(solver: &Solver, spec: &Spec) -> Result<Strategy, SynthEr
     let goals = enc.sys_live.len();
     while let Some(id) = queue.pop_front() {
         solver.check_time()?;
-        if nodes.len() > solver.max_strategy_states {
-            return Err(SynthError::StrategyTooLarge(solver.max_strategy_states));
+        if nodes.len() > limit {
+            return Err(SynthError::StrategyTooLarge(limit));
         }
         let (state, rank) = (nodes[id].state.clone(), nodes[id].rank);
         let cube = enc.minterm(&l.order, &state, false)?;
@@ -129,7 +130,7 @@ pub(crate) fn strategy(solver: &Solver, spec: &Spec) -> Result<Strategy, SynthEr
         let strat_here = oom(positional[rank].restrict(&cube))?;
         let goal_here = oom(enc.sys_live[rank].restrict(&cube))?;
         let mut succ = Vec::new();
-        for x in enc.enumerate(&env_moves, &l.inputs, true)? {
+        for x in enc.enumerate(&env_moves, &l.inputs, true, limit)? {
             let cx = enc.minterm(&l.inputs, &x, true)?;
             let moves = oom(strat_here.restrict(&cx))?;
             assert!(
@@ -228,6 +229,7 @@ pub(crate) fn counter_strategy(
     spec: &Spec,
 ) -> Result<CounterStrategy, SynthError> {
     let enc = &solver.enc;
+    let limit = solver.max_strategy_states;
     let rings = env_rings(solver)?;
     let lost = rings
         .last()
@@ -278,7 +280,7 @@ pub(crate) fn counter_strategy(
             if let Some(x) = enc.pick(&bad_x, &l.inputs, false) {
                 let cx = enc.minterm(&l.inputs, &x, false)?;
                 let ys = oom(enc.sys_init.and(&cx))?;
-                for y in enc.enumerate(&ys, &l.outputs, false)? {
+                for y in enc.enumerate(&ys, &l.outputs, false, limit)? {
                     initial.push(start(l.join(&x, &y), &mut nodes, &mut queue));
                 }
             }
@@ -292,10 +294,11 @@ pub(crate) fn counter_strategy(
         }
     }
     let assumptions = enc.env_live.len();
+    let mut forcing: HashMap<(usize, usize, usize, usize), Bdd> = HashMap::new();
     while let Some(id) = queue.pop_front() {
         solver.check_time()?;
-        if nodes.len() > solver.max_strategy_states {
-            return Err(SynthError::StrategyTooLarge(solver.max_strategy_states));
+        if nodes.len() > limit {
+            return Err(SynthError::StrategyTooLarge(limit));
         }
         let (state, goal, assumption) = (
             nodes[id].state.clone(),
@@ -307,29 +310,37 @@ pub(crate) fn counter_strategy(
         let (ybar, per_i) = &ring.goals[goal];
         let xr = &per_i[assumption];
         let r = xr.iter().position(|x| holds(x, &state)).expect("Ȳ ⊆ X̄ᵢ");
-        // Target: (¬Jˢⱼ ∨ Z̄_{k-1}') ∧ Ȳ' ∧ (Jᵉᵢ ∨ X̄_{r-1}')
-        let escape = oom(enc.sys_live[goal].imp(&enc.prime(&ring.below)?))?;
-        let inner = if r == 0 {
-            enc.fals()
-        } else {
-            enc.prime(&xr[r - 1])?
+        // The states from which the environment forces (ring k, goal, assumption, step r)
+        // closer, as a function of (state, x'): the same for every node there, so built once.
+        let forced = match forcing.entry((k, goal, assumption, r)) {
+            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::hash_map::Entry::Vacant(e) => {
+                // Target: (¬Jˢⱼ ∨ Z̄_{k-1}') ∧ Ȳ' ∧ (Jᵉᵢ ∨ X̄_{r-1}')
+                let escape = oom(enc.sys_live[goal].imp(&enc.prime(&ring.below)?))?;
+                let inner = if r == 0 {
+                    enc.fals()
+                } else {
+                    enc.prime(&xr[r - 1])?
+                };
+                let progress = oom(enc.env_live[assumption].or(&inner))?;
+                let target = oom(oom(escape.and(&enc.prime(ybar)?))?.and(&progress))?;
+                let forced = oom(enc.sys_trans.apply_forall(
+                    oxidd::BooleanOperator::Imp,
+                    &target,
+                    &enc.post_outputs,
+                ))?;
+                e.insert(oom(enc.env_trans.and(&forced))?)
+            }
         };
-        let progress = oom(enc.env_live[assumption].or(&inner))?;
-        let target = oom(oom(escape.and(&enc.prime(ybar)?))?.and(&progress))?;
-        let forced = oom(enc.sys_trans.apply_forall(
-            oxidd::BooleanOperator::Imp,
-            &target,
-            &enc.post_outputs,
-        ))?;
         let cube = enc.minterm(&l.order, &state, false)?;
-        let choice = oom(oom(enc.env_trans.and(&forced))?.restrict(&cube))?;
+        let choice = oom(forced.restrict(&cube))?;
         let x = enc
             .pick(&choice, &l.inputs, true)
             .expect("the environment has a forcing input");
         let cx = enc.minterm(&l.inputs, &x, true)?;
         let responses = oom(oom(enc.sys_trans.restrict(&cube))?.restrict(&cx))?;
         let mut succ = Vec::new();
-        for y in enc.enumerate(&responses, &l.outputs, true)? {
+        for y in enc.enumerate(&responses, &l.outputs, true, limit)? {
             let next = l.join(&x, &y);
             let hit = eval_transition(enc, &enc.env_live[assumption], &l, &state, &next);
             let next_assumption = if hit {

@@ -43,7 +43,7 @@ pub enum SynthError {
     #[error("the time limit was reached")]
     Timeout,
     /// An explicit strategy would have more states than [`Options::max_strategy_states`].
-    #[error("the explicit strategy has more than {0} states (raise the limit)")]
+    #[error("the explicit strategy has more than {0} states (raise --max-strategy-states)")]
     StrategyTooLarge(usize),
 }
 
@@ -212,7 +212,9 @@ impl Solver {
         if !self.realizable {
             return Ok(None);
         }
-        extract::strategy(self, spec).map(Some)
+        self.enc
+            .without_sifting(|| extract::strategy(self, spec))
+            .map(Some)
     }
 
     /// An explicit winning strategy of the environment. `None` when realizable.
@@ -220,7 +222,9 @@ impl Solver {
         if self.realizable {
             return Ok(None);
         }
-        extract::counter_strategy(self, spec).map(Some)
+        self.enc
+            .without_sifting(|| extract::counter_strategy(self, spec))
+            .map(Some)
     }
 
     pub(crate) fn check_time(&self) -> Result<(), SynthError> {
