@@ -1,8 +1,10 @@
 //! `funnels.json`: the controller library of a run (one verified funnel per transition the
 //! final strategy uses) and the memo of every attempt — funnels, failures and problems (5),
-//! each with the contracts it was computed for — that a later run with the same map, robot and
-//! settings reuses. Regions are stored by name; a funnel of the memo that is also in the
-//! library is stored once.
+//! the inner tubes and bridges of reactive composition (Definition 4.2), each with the
+//! contracts it was computed for — that a later run with the same map, robot and settings
+//! reuses. Regions are stored by name; a funnel of the memo that is also in the library is
+//! stored once (bridges are stored whole: a takeover by the new transition's own funnel is not
+//! stored at all, it is recomputed).
 
 use abstraction::ControlledAbstraction;
 use funnels::{Ellipsoid, Funnel, Tube};
