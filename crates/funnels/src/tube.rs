@@ -164,14 +164,7 @@ impl FunnelBuilder<'_> {
         if tube.valid_until <= last {
             return Err("inner tube: ρ_in saturates the input inside the entry window".into());
         }
-        tube.mc = tube_monte_carlo(
-            self,
-            funnel,
-            &tube,
-            contract,
-            self.settings().mc_samples,
-            self.settings().seed,
-        );
+        tube.mc = self.tube_monte_carlo(funnel, &tube, self.settings().mc_samples, 0);
         if tube.mc.escapes > 0 {
             return Err(format!(
                 "inner tube: Monte Carlo check failed (a bug): {:?}",
@@ -182,8 +175,20 @@ impl FunnelBuilder<'_> {
     }
 }
 
-/// Samples of the start contract, entered by the executor's rule ([`Funnel::entry_index`]),
-/// simulated in closed loop; an escape is a grid time before `valid_until` with V > min(ρ, ρ_in).
+impl FunnelBuilder<'_> {
+    /// The Monte Carlo check of `tube` (part of [`FunnelBuilder::inner_tube`]): `samples`
+    /// points of the funnel's start contract (seeded from the builder's seed plus `salt`),
+    /// entered by the executor's rule ([`Funnel::entry_index`]), simulated in closed loop; an
+    /// escape is a grid time before [`Tube::valid_until`] with V > min(ρ, ρ_in).
+    pub fn tube_monte_carlo(&self, f: &Funnel, tube: &Tube, samples: usize, salt: u64) -> McReport {
+        match &f.inlet_contract {
+            Some(c) => tube_monte_carlo(self, f, tube, c, samples, self.settings().seed ^ salt),
+            None => McReport::default(),
+        }
+    }
+}
+
+/// See [`FunnelBuilder::tube_monte_carlo`].
 fn tube_monte_carlo(
     b: &FunnelBuilder<'_>,
     f: &Funnel,

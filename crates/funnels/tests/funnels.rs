@@ -360,3 +360,76 @@ fn corridor_funnel_monte_carlo_and_cache() {
     assert!(c3.is_empty());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The inner tube of a funnel (reactive composition, Definition 4.2): certified forward from
+/// the entry window, inside the funnel and much smaller in the middle, its Monte Carlo check
+/// passes — and fails once the tube is shrunk below what the robot reaches. A bridge from a
+/// tube slice is a verified funnel whose entry window covers that slice; a funnel that
+/// contains the slice exactly can take over instead.
+#[test]
+fn inner_tube_and_bridge() {
+    let map = inspection();
+    let robot = Unicycle::new(0.5, 1.0);
+    let b = FunnelBuilder::new(&map, &robot, fast_settings());
+    let (r1, t1) = (
+        map.region_index("r1").unwrap(),
+        map.region_index("target1").unwrap(),
+    );
+    let f = b
+        .build(&Start::Region(r1), t1, &RegionSet::from_indices([r1, t1]))
+        .unwrap();
+    let tube = b.inner_tube(&f).unwrap();
+    assert!(
+        tube.mc.samples >= 1000 && tube.mc.escapes == 0,
+        "{:?}",
+        tube.mc
+    );
+    let n = f.trajectory.len();
+    let mid = n / 2;
+    for i in 0..tube.valid_until.min(n + 1) {
+        assert!(tube.level(&f, i).unwrap() <= f.rho_at(i) * (1.0 + 1e-12));
+    }
+    assert!(
+        tube.valid_until > mid,
+        "tube valid only to {}",
+        tube.valid_until
+    );
+    assert!(
+        tube.level(&f, mid).unwrap() < 0.5 * f.rho_at(mid),
+        "tube {} vs funnel {}",
+        tube.level(&f, mid).unwrap(),
+        f.rho_at(mid)
+    );
+    // Too small a tube is caught.
+    let mut small = tube.clone();
+    for r in &mut small.rho {
+        *r *= 0.05;
+    }
+    let mc = b.tube_monte_carlo(&f, &small, 1000, 1);
+    assert!(mc.escapes > 0, "{mc:?}");
+    // A bridge from the tube slice 2 s in, back into r1.
+    let i = (2.0 / f.trajectory.dt).round() as usize;
+    let slice = tube.slice(&f, i).unwrap();
+    let bridge = b
+        .build(
+            &Start::Outlet(slice.clone()),
+            r1,
+            &RegionSet::from_indices([r1, t1]),
+        )
+        .unwrap();
+    assert!(
+        bridge.mc.samples >= 1000 && bridge.mc.passed(),
+        "{:?}",
+        bridge.mc
+    );
+    assert_eq!(bridge.inlet_contract.as_ref(), Some(&slice));
+    // The funnel itself takes over its own tube slice (at that very index or close to it);
+    // an ellipsoid 1 m away is taken over nowhere.
+    let k = f
+        .takeover_of(&slice, 8)
+        .expect("the funnel contains its tube");
+    assert!(f.slice_at(k).contains_ellipsoid(&slice));
+    let mut away = slice.clone();
+    away.center[0] += 1.0;
+    assert!(f.takeover_of(&away, 8).is_none());
+}
