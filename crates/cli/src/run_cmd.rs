@@ -163,6 +163,20 @@ pub fn plan<'m>(
             outcome.bridges.len(),
             outcome.bridge_time.as_secs_f64()
         );
+        let abs = &outcome.abstraction;
+        for (s, b) in outcome.bridges.iter().filter(|(_, b)| b.bridges.is_empty()) {
+            let f = &s.from;
+            eprintln!(
+                "  not reactively composable (waits for the completion): ({}, {}, a_{}) → a_{}: {}",
+                f.pred.map_or("-", |p| abs.name(p)),
+                abs.name(f.region),
+                abs.name(f.action),
+                abs.name(s.to),
+                b.missing
+                    .first()
+                    .map_or("no bridge time while the robot is in the region", |m| &m.1)
+            );
+        }
     }
     // The controller library, and the memo that is the cache of the next run.
     let text = funnel_file::to_json(
