@@ -3,12 +3,14 @@
 //! the inner tubes and bridges of reactive composition (Definition 4.2), each with the
 //! contracts it was computed for — that a later run with the same map, robot and settings
 //! reuses. Regions are stored by name; a funnel of the memo that is also in the library is
-//! stored once (bridges are stored whole: a takeover by the new transition's own funnel is not
-//! stored at all, it is recomputed).
+//! stored once (bridges are stored whole; a takeover by the new transition's own funnel is
+//! stored as its Monte Carlo report only).
 
 use abstraction::ControlledAbstraction;
-use funnels::{Ellipsoid, Funnel, Tube};
-use planner::funnel_impl::{Attempt, BridgeAttempt, Memo, MinimalAttempt, TubeAttempt};
+use funnels::{Ellipsoid, Funnel, McReport, Tube};
+use planner::funnel_impl::{
+    Attempt, BridgeAttempt, Memo, MinimalAttempt, TakeoverAttempt, TubeAttempt,
+};
 use planner::walk::{RegionId, Switch, UsedTransition};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -87,6 +89,18 @@ struct StoredBridge {
     failure: Option<String>,
 }
 
+/// One remembered takeover check (the Monte Carlo report from the tube slice).
+#[derive(Serialize, Deserialize)]
+struct StoredTakeover {
+    #[serde(flatten)]
+    transition: Names,
+    to: String,
+    index: usize,
+    start: Ellipsoid,
+    goal: Option<Ellipsoid>,
+    mc: McReport,
+}
+
 #[derive(Serialize, Deserialize)]
 struct FunnelFile {
     fingerprint: String,
@@ -99,6 +113,8 @@ struct FunnelFile {
     tubes: Vec<StoredTube>,
     #[serde(default)]
     bridges: Vec<StoredBridge>,
+    #[serde(default)]
+    takeovers: Vec<StoredTakeover>,
 }
 
 struct Naming<'a>(&'a ControlledAbstraction);
@@ -213,6 +229,18 @@ pub fn to_json(
             failure: b.result.as_ref().err().cloned(),
         })
         .collect();
+    let takeovers = memo
+        .takeovers
+        .iter()
+        .map(|a| StoredTakeover {
+            transition: naming.transition(&a.switch.from),
+            to: abs.name(a.switch.to).to_string(),
+            index: a.index,
+            start: a.start.clone(),
+            goal: a.goal.clone(),
+            mc: a.mc.clone(),
+        })
+        .collect();
     serde_json::to_string(&FunnelFile {
         fingerprint: fingerprint.to_string(),
         funnels,
@@ -220,6 +248,7 @@ pub fn to_json(
         minimal,
         tubes,
         bridges,
+        takeovers,
     })
     .expect("funnels serialize")
 }
@@ -326,6 +355,18 @@ pub fn load_memo(path: &Path, fingerprint: &str, abs: &ControlledAbstraction) ->
             goal: b.goal.clone(),
             allowed,
             result,
+        });
+    }
+    for a in &file.takeovers {
+        let (Some(from), Some(to)) = (naming.used(&a.transition), abs.region_id(&a.to)) else {
+            continue;
+        };
+        memo.takeovers.push(TakeoverAttempt {
+            switch: Switch { from, to },
+            index: a.index,
+            start: a.start.clone(),
+            goal: a.goal.clone(),
+            mc: a.mc.clone(),
         });
     }
     memo

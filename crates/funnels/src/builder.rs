@@ -222,6 +222,63 @@ impl Funnel {
         monte_carlo(robot, self, &set, &tset, samples, seed, scale)
     }
 
+    /// The Monte Carlo check of a takeover ([`Funnel::takeover_of`]): `samples` points of
+    /// `from` entered by the executor's rule ([`Funnel::takeover_index`]), simulated in closed
+    /// loop; each must stay in the funnel and the allowed set at every grid time and end in the
+    /// target (as for [`Funnel::monte_carlo`]).
+    pub fn monte_carlo_from(
+        &self,
+        map: &Map,
+        robot: &Unicycle,
+        from: &Ellipsoid,
+        samples: usize,
+        seed: u64,
+    ) -> McReport {
+        let set = map.allowed(&RegionSet::from_indices(self.allowed.iter().copied()));
+        let tset = map.allowed(&RegionSet::from_indices([self.target]));
+        let closed_loop = UnicycleLoop::new(robot, &self.trajectory, &self.gains, &self.s);
+        let rhos: Vec<f64> = (0..=self.trajectory.len())
+            .map(|i| self.rho_at(i))
+            .collect();
+        let one = |k: usize| {
+            let mut rng = Rng::new(seed ^ (k as u64).wrapping_mul(0xA24B_AED4_963E_E407));
+            let x = robot.normalize(&DVector::from_vec(from.from_unit(&rng.in_ball(3))));
+            let mut rep = McReport {
+                samples: 1,
+                ..Default::default()
+            };
+            let xs: Vec<f64> = x.iter().copied().collect();
+            let Some(i0) = self.takeover_index(&xs) else {
+                rep.escapes = 1;
+                return rep;
+            };
+            let (mut esc, mut left) = (false, false);
+            let (xf, sat) = closed_loop.simulate(i0, [x[0], x[1], x[2]], |i, x| {
+                let l = closed_loop.value(i, x) / rhos[i];
+                rep.max_level = rep.max_level.max(l);
+                esc |= l > 1.0 + 1e-6;
+                left |= !set.contains_point([x[0], x[1]]);
+                true
+            });
+            rep.saturated_steps = sat;
+            rep.escapes = esc as usize;
+            rep.left_allowed = left as usize;
+            rep.missed_target = (!tset.contains_point([xf[0], xf[1]])) as usize;
+            rep
+        };
+        (0..samples)
+            .into_par_iter()
+            .map(one)
+            .reduce(McReport::default, |a, b| McReport {
+                samples: a.samples + b.samples,
+                escapes: a.escapes + b.escapes,
+                left_allowed: a.left_allowed + b.left_allowed,
+                missed_target: a.missed_target + b.missed_target,
+                saturated_steps: a.saturated_steps + b.saturated_steps,
+                max_level: a.max_level.max(b.max_level),
+            })
+    }
+
     /// Where the executor starts this funnel's clock for a robot at `x`: the grid index of the
     /// entry window whose slice has the lowest level V/ρ, if x is in that slice (None: x is
     /// outside the inlet). Along-track freedom of a constant-speed robot, see

@@ -365,7 +365,7 @@ fn corridor_funnel_monte_carlo_and_cache() {
 /// the entry window, inside the funnel and much smaller in the middle, its Monte Carlo check
 /// passes — and fails once the tube is shrunk below what the robot reaches. A bridge from a
 /// tube slice is a verified funnel whose entry window covers that slice; a funnel that
-/// contains the slice exactly can take over instead.
+/// contains the slice exactly can take over instead (checked by Monte Carlo from the slice).
 #[test]
 fn inner_tube_and_bridge() {
     let map = inspection();
@@ -429,7 +429,10 @@ fn inner_tube_and_bridge() {
         .takeover_of(&slice, 8)
         .expect("the funnel contains its tube");
     assert!(f.slice_at(k).contains_ellipsoid(&slice));
+    let mc = f.monte_carlo_from(&map, &robot, &slice, 1000, 3);
+    assert!(mc.samples == 1000 && mc.passed(), "{mc:?}");
     let mut away = slice.clone();
     away.center[0] += 1.0;
     assert!(f.takeover_of(&away, 8).is_none());
+    assert!(f.monte_carlo_from(&map, &robot, &away, 200, 3).escapes > 0);
 }

@@ -19,7 +19,7 @@
 
 use crate::algorithm::{Bridges, Implementer};
 use crate::walk::{RegionId, Switch, UsedTransition};
-use funnels::{Ellipsoid, Funnel, FunnelBuilder, Start, Tube};
+use funnels::{Ellipsoid, Funnel, FunnelBuilder, McReport, Start, Tube};
 use rayon::prelude::*;
 use std::collections::{BTreeMap, BTreeSet};
 use workspace::RegionSet;
@@ -89,6 +89,23 @@ pub struct BridgeAttempt {
     pub result: Result<Funnel, String>,
 }
 
+/// One remembered takeover check: the new transition's own funnel (built from the contracts
+/// in force, `goal` among them) contains the tube slice `start` at grid index `index` of the
+/// active funnel, and the Monte Carlo check from that slice.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TakeoverAttempt {
+    /// The switch.
+    pub switch: Switch,
+    /// Grid index of the active funnel.
+    pub index: usize,
+    /// The tube slice there.
+    pub start: Ellipsoid,
+    /// The goal contract of the transition that takes over.
+    pub goal: Option<Ellipsoid>,
+    /// Its Monte Carlo check from the slice.
+    pub mc: McReport,
+}
+
 /// Remembered results: what [`FunnelImplementer::preload`] takes and
 /// [`FunnelImplementer::memo`] gives.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -101,6 +118,8 @@ pub struct Memo {
     pub tubes: Vec<TubeAttempt>,
     /// Bridges (reactive composition).
     pub bridges: Vec<BridgeAttempt>,
+    /// Takeovers by the new transition's own funnel.
+    pub takeovers: Vec<TakeoverAttempt>,
 }
 
 /// Builds funnels for the transitions of a strategy, remembering every verified one.
@@ -194,6 +213,7 @@ impl<'a> FunnelImplementer<'a> {
         self.preloaded.minimal.extend(memo.minimal);
         self.preloaded.tubes.extend(memo.tubes);
         self.preloaded.bridges.extend(memo.bridges);
+        self.preloaded.takeovers.extend(memo.takeovers);
     }
 
     /// Every attempt and problem (5) of this run, with its contracts: the cache of a later run.
@@ -432,8 +452,9 @@ impl Implementer for FunnelImplementer<'_> {
                 Err(e) => entry.missing.push((0.0, e.clone())),
                 Ok(tube) => {
                     let sibling = controllers.get(&s.target());
-                    let (j, direct, missing) =
+                    let (j, direct, checked, missing) =
                         self.bridge_jobs(s, sources[k].1, tube, allowed, sibling);
+                    self.memo.takeovers.extend(checked);
                     entry.missing.extend(missing);
                     entry.bridges.extend(direct);
                     jobs.extend(j);
@@ -487,6 +508,15 @@ impl Implementer for FunnelImplementer<'_> {
 /// invariant (abstraction ids).
 type BridgeJob = (Switch, usize, Ellipsoid, Option<Ellipsoid>, Vec<RegionId>);
 
+/// What one switch needs: bridge jobs, takeovers (time, funnel), the takeover checks made,
+/// the times left out with the reason.
+type JobsOf = (
+    Vec<BridgeJob>,
+    Vec<(f64, Funnel)>,
+    Vec<TakeoverAttempt>,
+    Vec<(f64, String)>,
+);
+
 impl FunnelImplementer<'_> {
     /// The inner tubes of the funnels of `sources` (recalled, or certified in parallel).
     fn tubes(&mut self, sources: &[(UsedTransition, &Funnel)]) -> Vec<Result<Tube, String>> {
@@ -531,7 +561,6 @@ impl FunnelImplementer<'_> {
     /// [`FunnelImplementer::bridge_spacing`] seconds of `f` while the tube slice lies inside
     /// r_j (Definition 4.2 asks for nothing more) and inside the invariant of the transition
     /// that takes over; the times left out, with the reason.
-    #[allow(clippy::type_complexity)]
     fn bridge_jobs(
         &self,
         s: &Switch,
@@ -539,10 +568,11 @@ impl FunnelImplementer<'_> {
         tube: &Tube,
         allowed: &[RegionId],
         sibling: Option<&Funnel>,
-    ) -> (Vec<BridgeJob>, Vec<(f64, Funnel)>, Vec<(f64, String)>) {
+    ) -> JobsOf {
         let target = s.target();
         let Some(goal) = self.goal_contract(&target) else {
             return (
+                Vec::new(),
                 Vec::new(),
                 Vec::new(),
                 vec![(
@@ -559,6 +589,7 @@ impl FunnelImplementer<'_> {
         let mut jobs = Vec::new();
         let mut takeovers = Vec::new();
         let mut missing = Vec::new();
+        let mut checked = Vec::new();
         let mut i = step;
         while i < end && jobs.len() + takeovers.len() < self.max_bridges {
             let slice = tube.slice(f, i).expect("index below valid_until");
@@ -566,9 +597,42 @@ impl FunnelImplementer<'_> {
             if !e.as_ref().is_some_and(|e| here.contains_ellipse(e)) {
                 // Definition 4.2 asks for switches while the robot is in r_j only; past r_j
                 // the switch waits for the completion.
-            } else if let Some(g) =
-                sibling.filter(|g| self.takeovers && g.takeover_of(&slice, 8).is_some())
-            {
+            } else if let Some(g) = sibling.filter(|g| {
+                // Checked by Monte Carlo like every funnel: samples of the slice entered
+                // where the executor would enter them (remembered with the contracts).
+                if !(self.takeovers && g.takeover_of(&slice, 8).is_some()) {
+                    return false;
+                }
+                let mc = self
+                    .preloaded
+                    .takeovers
+                    .iter()
+                    .find(|a| {
+                        a.switch == *s
+                            && a.index == i
+                            && same_contract(Some(&a.start), Some(&slice))
+                            && same_contract(a.goal.as_ref(), Some(&goal))
+                    })
+                    .map(|a| a.mc.clone())
+                    .unwrap_or_else(|| {
+                        g.monte_carlo_from(
+                            self.map,
+                            self.builder.robot(),
+                            &slice,
+                            self.builder.settings().mc_samples,
+                            self.builder.settings().seed ^ i as u64,
+                        )
+                    });
+                let passed = mc.passed();
+                checked.push(TakeoverAttempt {
+                    switch: *s,
+                    index: i,
+                    start: slice.clone(),
+                    goal: Some(goal.clone()),
+                    mc,
+                });
+                passed
+            }) {
                 // The new transition's own funnel contains the slice: it takes over directly.
                 takeovers.push((i as f64 * dt, g.clone()));
             } else if e.as_ref().is_some_and(|e| set.contains_ellipse(e)) {
@@ -587,7 +651,7 @@ impl FunnelImplementer<'_> {
                 "from here on the inner tube is not certified (input saturation)".into(),
             ));
         }
-        (jobs, takeovers, missing)
+        (jobs, takeovers, checked, missing)
     }
 
     /// Builds the bridges of `jobs` (recalled when remembered with the same contracts), in
