@@ -52,6 +52,9 @@ pub struct Gr1Args {
     /// when exceeded: the verdict is printed, no strategy file is written).
     #[arg(long, value_name = "N")]
     pub max_strategy_states: Option<usize>,
+    /// Keep the static variable order: no dynamic reordering (sifting) during synthesis.
+    #[arg(long)]
+    pub no_reorder: bool,
     /// Print timing and BDD statistics to stderr.
     #[arg(long)]
     pub stats: bool,
@@ -148,6 +151,7 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
         semantics,
         max_nodes: args.max_nodes,
         max_strategy_states: args.max_strategy_states.unwrap_or(usize::MAX),
+        reorder: !args.no_reorder,
         deadline,
         exact_winning_region: false,
         ..Options::default()

@@ -43,6 +43,9 @@ pub struct CheckReport {
     /// Strongly connected components with at least one internal edge that the liveness
     /// analysis examined (summed over all the restricted graphs).
     pub cyclic_components: usize,
+    /// Whether the liveness (cycle) conditions were checked: only on a complete machine, not
+    /// on a prefix ([`check_strategy_prefix`]).
+    pub liveness_checked: bool,
 }
 
 /// Why a (counter-)strategy does not win. The messages name nodes by id, states as
@@ -110,6 +113,21 @@ pub fn check_strategy(
     strategy: &Strategy,
     semantics: InitSemantics,
 ) -> Result<CheckReport, CheckFailure> {
+    check_strategy_prefix(spec, strategy, semantics, strategy.nodes.len())
+}
+
+/// [`check_strategy`] on a strategy explored only partly (e.g. one too large to build in
+/// full, see `Solver::strategy_prefix`): nodes with an id `≥ expanded` are the frontier, their
+/// successors are not known. Checked: the shape, the initial nodes, and the moves of every
+/// reachable node before the frontier (each successor allowed by ρe and ρs, every move of
+/// the environment answered). Not checked unless `expanded` covers every node: liveness,
+/// which needs every cycle ([`CheckReport::liveness_checked`] says which).
+pub fn check_strategy_prefix(
+    spec: &Spec,
+    strategy: &Strategy,
+    semantics: InitSemantics,
+    expanded: usize,
+) -> Result<CheckReport, CheckFailure> {
     let game = Game::new(spec)?;
     let nodes: Vec<(&[bool], &[usize])> = strategy
         .nodes
@@ -121,6 +139,7 @@ pub fn check_strategy(
         num_inputs: strategy.num_inputs,
         nodes,
         initial: &strategy.initial,
+        expanded,
     };
     check_machine(&game, &machine, Side::System, semantics)
 }
@@ -142,6 +161,18 @@ pub fn check_counterstrategy(
     counter: &CounterStrategy,
     semantics: InitSemantics,
 ) -> Result<CheckReport, CheckFailure> {
+    check_counterstrategy_prefix(spec, counter, semantics, counter.nodes.len())
+}
+
+/// [`check_counterstrategy`] on a counter-strategy explored only partly: as
+/// [`check_strategy_prefix`], the moves of nodes before the frontier `expanded` are checked,
+/// liveness only when `expanded` covers every node.
+pub fn check_counterstrategy_prefix(
+    spec: &Spec,
+    counter: &CounterStrategy,
+    semantics: InitSemantics,
+    expanded: usize,
+) -> Result<CheckReport, CheckFailure> {
     let game = Game::new(spec)?;
     let nodes: Vec<(&[bool], &[usize])> = counter
         .nodes
@@ -153,6 +184,7 @@ pub fn check_counterstrategy(
         num_inputs: counter.num_inputs,
         nodes,
         initial: &counter.initial,
+        expanded,
     };
     check_machine(&game, &machine, Side::Environment, semantics)
 }
@@ -170,6 +202,8 @@ struct Machine<'a> {
     num_inputs: usize,
     nodes: Vec<(&'a [bool], &'a [usize])>,
     initial: &'a [usize],
+    /// Nodes with an id below this have their successors; the others are a frontier.
+    expanded: usize,
 }
 
 /// The checks common to both players, with the side-specific ones for initial states, moves
@@ -194,15 +228,19 @@ fn check_machine(
         }
     }
     let graph = game.explore(nodes, m.initial);
+    let expanded = |u: &usize| *u < m.expanded;
     match side {
-        Side::System => game.check_strategy_moves(nodes, &graph, &mut report)?,
-        Side::Environment => game.check_counter_moves(nodes, &graph, &mut report)?,
+        Side::System => game.check_strategy_moves(nodes, &graph, &expanded, &mut report)?,
+        Side::Environment => game.check_counter_moves(nodes, &graph, &expanded, &mut report)?,
     }
     report.reachable_nodes = graph.order.len();
     report.edges = graph.edges.len();
-    match side {
-        Side::System => game.check_strategy_liveness(nodes, &graph, &mut report)?,
-        Side::Environment => game.check_counter_liveness(nodes, &graph, &mut report)?,
+    if m.expanded >= nodes.len() {
+        match side {
+            Side::System => game.check_strategy_liveness(nodes, &graph, &mut report)?,
+            Side::Environment => game.check_counter_liveness(nodes, &graph, &mut report)?,
+        }
+        report.liveness_checked = true;
     }
     Ok(report)
 }
@@ -807,12 +845,13 @@ impl<'a> Game<'a> {
         &self,
         nodes: &[(&[bool], &[usize])],
         graph: &Graph,
+        expanded: &dyn Fn(&usize) -> bool,
         report: &mut CheckReport,
     ) -> Result<(), CheckFailure> {
         let (n, ni) = (self.n, self.ni);
         let mut buf = Vec::new();
         let next_inputs = Self::slots(n..n + ni);
-        for &u in &graph.order {
+        for &u in graph.order.iter().filter(|u| expanded(u)) {
             let (state, succ) = nodes[u];
             let mut asg = self.assignment(Some(state));
             let fail = |message: String| Err(CheckFailure::Transition { node: u, message });
@@ -1013,12 +1052,13 @@ impl<'a> Game<'a> {
         &self,
         nodes: &[(&[bool], &[usize])],
         graph: &Graph,
+        expanded: &dyn Fn(&usize) -> bool,
         report: &mut CheckReport,
     ) -> Result<(), CheckFailure> {
         let (n, ni) = (self.n, self.ni);
         let mut buf = Vec::new();
         let next_outputs = Self::slots(n + ni..2 * n);
-        for &u in &graph.order {
+        for &u in graph.order.iter().filter(|u| expanded(u)) {
             let (state, succ) = nodes[u];
             let mut asg = self.assignment(Some(state));
             let fail = |message: String| Err(CheckFailure::Transition { node: u, message });
@@ -1407,6 +1447,27 @@ mod tests {
         // The self-loop at node 1 misses the guarantee but also the assumption: allowed.
         assert_eq!(report.cyclic_components, 1);
         assert!(crate::explicit::solve(&s, InitSemantics::Default).unwrap());
+    }
+
+    /// A prefix is checked on its expanded nodes only, and never for liveness.
+    #[test]
+    fn prefixes_check_moves_before_the_frontier() {
+        let s = spec(FOLLOW);
+        // Node 1 is the frontier: no successors yet. Its missing moves are not an error.
+        let mut st = follow();
+        st.nodes[1].successors.clear();
+        let report = check_strategy_prefix(&s, &st, InitSemantics::Default, 1).unwrap();
+        assert!(!report.liveness_checked);
+        assert_eq!(report.reachable_nodes, 2);
+        // The same machine, claimed complete, is rejected.
+        assert!(check_strategy(&s, &st, InitSemantics::Default).is_err());
+        // A wrong move before the frontier is still caught.
+        st.nodes[0].successors = vec![0];
+        let e = check_strategy_prefix(&s, &st, InitSemantics::Default, 1).unwrap_err();
+        assert!(matches!(e, CheckFailure::Transition { node: 0, .. }), "{e}");
+        // Complete machines are checked for liveness.
+        let full = check_strategy_prefix(&s, &follow(), InitSemantics::Default, 2).unwrap();
+        assert!(full.liveness_checked);
     }
 
     #[test]

@@ -6,7 +6,7 @@
 //! `corpus_slow` (ignored by default; run with `--release -- --ignored`) covers the rest that
 //! have a reference verdict.
 
-use gr1::symbolic::{Options, Solver, SynthError};
+use gr1::symbolic::{Options, Solver};
 use gr1::InitSemantics;
 use std::path::PathBuf;
 
@@ -50,8 +50,31 @@ fn rows(dir: &std::path::Path) -> Vec<Row> {
         .collect()
 }
 
-/// Strategies larger than this are not extracted (nor checked) in the test suite.
+/// Strategies are explored up to this many states: smaller ones are checked in full, larger
+/// ones on this prefix (initial nodes and every move; liveness needs the whole graph).
 const CHECK_LIMIT: usize = 20_000;
+
+#[derive(Default)]
+struct Tallies {
+    complete: usize,
+    prefixes: Vec<String>,
+}
+
+/// Counts a checked machine as complete or as a prefix; passes the check's verdict on.
+fn tally(
+    tallies: &mut Tallies,
+    file: &str,
+    complete: bool,
+    verdict: Result<(), gr1::check::CheckFailure>,
+) -> Result<(), gr1::check::CheckFailure> {
+    verdict?;
+    if complete {
+        tallies.complete += 1;
+    } else {
+        tallies.prefixes.push(file.to_string());
+    }
+    Ok(())
+}
 
 fn run(select: impl Fn(&Row) -> bool) {
     let Some(dir) = corpus_dir() else {
@@ -60,8 +83,7 @@ fn run(select: impl Fn(&Row) -> bool) {
     };
     let mut failures = Vec::new();
     let mut count = 0;
-    let mut checked = 0;
-    let mut too_large: Vec<String> = Vec::new();
+    let mut tallies = Tallies::default();
     for row in rows(&dir).iter().filter(|r| select(r)) {
         count += 1;
         let started = std::time::Instant::now();
@@ -69,7 +91,6 @@ fn run(select: impl Fn(&Row) -> bool) {
         let spec = gr1::parse::parse_file(&path).unwrap_or_else(|e| panic!("{e}"));
         let options = Options {
             semantics: row.semantics,
-            max_strategy_states: CHECK_LIMIT,
             ..Options::default()
         };
         let solver = Solver::new(&spec, &options).expect("no limit set");
@@ -80,32 +101,40 @@ fn run(select: impl Fn(&Row) -> bool) {
             ));
             continue;
         }
-        match solver.strategy(&spec) {
+        match solver.strategy_prefix(&spec, CHECK_LIMIT) {
             Ok(Some(s)) => {
-                checked += 1;
-                if let Err(e) = gr1::check::check_strategy(&spec, &s, row.semantics) {
-                    failures.push(format!(
-                        "{} ({:?}): strategy rejected: {e}",
-                        row.file, row.semantics
-                    ));
-                }
+                let report =
+                    gr1::check::check_strategy_prefix(&spec, &s.machine, row.semantics, s.expanded);
+                tally(&mut tallies, &row.file, s.complete, report.map(|_| ())).unwrap_or_else(
+                    |e| {
+                        failures.push(format!(
+                            "{} ({:?}): strategy rejected: {e}",
+                            row.file, row.semantics
+                        ))
+                    },
+                );
             }
             Ok(None) => {}
-            Err(SynthError::StrategyTooLarge(_)) => too_large.push(row.file.clone()),
             Err(e) => panic!("{}: {e}", row.file),
         }
-        match solver.counter_strategy(&spec) {
+        match solver.counter_strategy_prefix(&spec, CHECK_LIMIT) {
             Ok(Some(c)) => {
-                checked += 1;
-                if let Err(e) = gr1::check::check_counterstrategy(&spec, &c, row.semantics) {
-                    failures.push(format!(
-                        "{} ({:?}): counter-strategy rejected: {e}",
-                        row.file, row.semantics
-                    ));
-                }
+                let report = gr1::check::check_counterstrategy_prefix(
+                    &spec,
+                    &c.machine,
+                    row.semantics,
+                    c.expanded,
+                );
+                tally(&mut tallies, &row.file, c.complete, report.map(|_| ())).unwrap_or_else(
+                    |e| {
+                        failures.push(format!(
+                            "{} ({:?}): counter-strategy rejected: {e}",
+                            row.file, row.semantics
+                        ))
+                    },
+                );
             }
             Ok(None) => {}
-            Err(SynthError::StrategyTooLarge(_)) => too_large.push(row.file.clone()),
             Err(e) => panic!("{}: {e}", row.file),
         }
         eprintln!(
@@ -123,9 +152,12 @@ fn run(select: impl Fn(&Row) -> bool) {
         failures.join("\n")
     );
     eprintln!(
-        "{count} corpus instances agree with slugs; {checked} strategies checked, {} larger than {CHECK_LIMIT} states not extracted: {}",
-        too_large.len(),
-        too_large.join(", ")
+        "{count} corpus instances agree with slugs; {} (counter-)strategies checked in full; \
+         {} larger than {CHECK_LIMIT} states checked on their first {CHECK_LIMIT} states \
+         (moves, not liveness): {}",
+        tallies.complete,
+        tallies.prefixes.len(),
+        tallies.prefixes.join(", ")
     );
 }
 

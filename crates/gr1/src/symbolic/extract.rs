@@ -62,9 +62,14 @@ fn eval_transition(enc: &Encoding, f: &Bdd, l: &Layout, pre: &[bool], post: &[bo
     f.eval(args)
 }
 
-pub(crate) fn strategy(solver: &Solver, spec: &Spec) -> Result<Strategy, SynthError> {
+/// The system's strategy, explored breadth-first until it has more than `limit` states: then
+/// the nodes from the returned count on are a frontier without successors.
+pub(crate) fn strategy(
+    solver: &Solver,
+    spec: &Spec,
+    limit: usize,
+) -> Result<(Strategy, usize), SynthError> {
     let enc = &solver.enc;
-    let limit = solver.max_strategy_states;
     let w = solver.winning_region();
     let mut stats = Stats::default();
     let mut positional = Vec::with_capacity(enc.sys_live.len());
@@ -119,18 +124,27 @@ pub(crate) fn strategy(solver: &Solver, spec: &Spec) -> Result<Strategy, SynthEr
         }
     }
     let goals = enc.sys_live.len();
+    let mut frontier = None;
     while let Some(id) = queue.pop_front() {
         solver.check_time()?;
         if nodes.len() > limit {
-            return Err(SynthError::StrategyTooLarge(limit));
+            frontier = Some(id);
+            break;
         }
         let (state, rank) = (nodes[id].state.clone(), nodes[id].rank);
         let cube = enc.minterm(&l.order, &state, false)?;
         let env_moves = oom(enc.env_trans.restrict(&cube))?;
         let strat_here = oom(positional[rank].restrict(&cube))?;
         let goal_here = oom(enc.sys_live[rank].restrict(&cube))?;
+        let moves_x = match enc.enumerate(&env_moves, &l.inputs, true, limit) {
+            Err(SynthError::StrategyTooLarge(_)) => {
+                frontier = Some(id);
+                break;
+            }
+            other => other?,
+        };
         let mut succ = Vec::new();
-        for x in enc.enumerate(&env_moves, &l.inputs, true, limit)? {
+        for x in moves_x {
             let cx = enc.minterm(&l.inputs, &x, true)?;
             let moves = oom(strat_here.restrict(&cx))?;
             assert!(
@@ -151,12 +165,14 @@ pub(crate) fn strategy(solver: &Solver, spec: &Spec) -> Result<Strategy, SynthEr
         }
         nodes[id].successors = succ;
     }
-    Ok(Strategy {
+    let expanded = frontier.unwrap_or(nodes.len());
+    let strategy = Strategy {
         variables: l.names,
         num_inputs: l.inputs.len(),
         nodes,
         initial,
-    })
+    };
+    Ok((strategy, expanded))
 }
 
 /// The rings of the environment's fixpoint for one outer iteration k.
@@ -224,12 +240,13 @@ fn env_rings(solver: &Solver) -> Result<Vec<Ring>, SynthError> {
     }
 }
 
+/// The environment's strategy, explored as [`strategy`] is.
 pub(crate) fn counter_strategy(
     solver: &Solver,
     spec: &Spec,
-) -> Result<CounterStrategy, SynthError> {
+    limit: usize,
+) -> Result<(CounterStrategy, usize), SynthError> {
     let enc = &solver.enc;
-    let limit = solver.max_strategy_states;
     let rings = env_rings(solver)?;
     let lost = rings
         .last()
@@ -295,10 +312,12 @@ pub(crate) fn counter_strategy(
     }
     let assumptions = enc.env_live.len();
     let mut forcing: HashMap<(usize, usize, usize, usize), Bdd> = HashMap::new();
+    let mut frontier = None;
     while let Some(id) = queue.pop_front() {
         solver.check_time()?;
         if nodes.len() > limit {
-            return Err(SynthError::StrategyTooLarge(limit));
+            frontier = Some(id);
+            break;
         }
         let (state, goal, assumption) = (
             nodes[id].state.clone(),
@@ -339,8 +358,15 @@ pub(crate) fn counter_strategy(
             .expect("the environment has a forcing input");
         let cx = enc.minterm(&l.inputs, &x, true)?;
         let responses = oom(oom(enc.sys_trans.restrict(&cube))?.restrict(&cx))?;
+        let responses_y = match enc.enumerate(&responses, &l.outputs, true, limit) {
+            Err(SynthError::StrategyTooLarge(_)) => {
+                frontier = Some(id);
+                break;
+            }
+            other => other?,
+        };
         let mut succ = Vec::new();
-        for y in enc.enumerate(&responses, &l.outputs, true, limit)? {
+        for y in responses_y {
             let next = l.join(&x, &y);
             let hit = eval_transition(enc, &enc.env_live[assumption], &l, &state, &next);
             let next_assumption = if hit {
@@ -364,10 +390,12 @@ pub(crate) fn counter_strategy(
         }
         nodes[id].successors = succ;
     }
-    Ok(CounterStrategy {
+    let expanded = frontier.unwrap_or(nodes.len());
+    let counter = CounterStrategy {
         variables: l.names,
         num_inputs: l.inputs.len(),
         nodes,
         initial,
-    })
+    };
+    Ok((counter, expanded))
 }

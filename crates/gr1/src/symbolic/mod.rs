@@ -47,6 +47,28 @@ pub enum SynthError {
     StrategyTooLarge(usize),
 }
 
+/// A (counter-)strategy explored breadth-first up to a size limit.
+#[derive(Clone, Debug)]
+pub struct Explored<T> {
+    /// The machine; nodes with an id `≥ expanded` have no successors yet.
+    pub machine: T,
+    /// How many nodes (the first ones) have their successors.
+    pub expanded: usize,
+    /// Whether every node is expanded: the machine is the whole strategy.
+    pub complete: bool,
+}
+
+impl<T> Explored<T> {
+    /// The whole machine, or [`SynthError::StrategyTooLarge`] (with `limit`) if it is a prefix.
+    pub fn into_complete(self, limit: usize) -> Result<T, SynthError> {
+        if self.complete {
+            Ok(self.machine)
+        } else {
+            Err(SynthError::StrategyTooLarge(limit))
+        }
+    }
+}
+
 /// Settings of a synthesis run.
 #[derive(Clone, Debug)]
 pub struct Options {
@@ -207,24 +229,66 @@ impl Solver {
         &self.enc
     }
 
-    /// An explicit winning strategy of the system. `None` when unrealizable.
+    /// An explicit winning strategy of the system. `None` when unrealizable;
+    /// [`SynthError::StrategyTooLarge`] beyond [`Options::max_strategy_states`].
     pub fn strategy(&self, spec: &Spec) -> Result<Option<Strategy>, SynthError> {
+        let limit = self.max_strategy_states;
+        self.strategy_prefix(spec, limit)?
+            .map(|e| e.into_complete(limit))
+            .transpose()
+    }
+
+    /// The system's winning strategy explored breadth-first up to `max_states` states (plus
+    /// the successors of the last node expanded): the part of a strategy too large to build in
+    /// full that the explicit checker can still verify ([`crate::check::check_strategy_prefix`]).
+    /// `None` when unrealizable.
+    pub fn strategy_prefix(
+        &self,
+        spec: &Spec,
+        max_states: usize,
+    ) -> Result<Option<Explored<Strategy>>, SynthError> {
         if !self.realizable {
             return Ok(None);
         }
-        self.enc
-            .without_sifting(|| extract::strategy(self, spec))
-            .map(Some)
+        let (machine, expanded) = self
+            .enc
+            .without_sifting(|| extract::strategy(self, spec, max_states))?;
+        let complete = expanded == machine.nodes.len();
+        Ok(Some(Explored {
+            machine,
+            expanded,
+            complete,
+        }))
     }
 
-    /// An explicit winning strategy of the environment. `None` when realizable.
+    /// An explicit winning strategy of the environment. `None` when realizable;
+    /// [`SynthError::StrategyTooLarge`] beyond [`Options::max_strategy_states`].
     pub fn counter_strategy(&self, spec: &Spec) -> Result<Option<CounterStrategy>, SynthError> {
+        let limit = self.max_strategy_states;
+        self.counter_strategy_prefix(spec, limit)?
+            .map(|e| e.into_complete(limit))
+            .transpose()
+    }
+
+    /// The environment's winning strategy explored as [`Solver::strategy_prefix`] explores
+    /// the system's. `None` when realizable.
+    pub fn counter_strategy_prefix(
+        &self,
+        spec: &Spec,
+        max_states: usize,
+    ) -> Result<Option<Explored<CounterStrategy>>, SynthError> {
         if self.realizable {
             return Ok(None);
         }
-        self.enc
-            .without_sifting(|| extract::counter_strategy(self, spec))
-            .map(Some)
+        let (machine, expanded) = self
+            .enc
+            .without_sifting(|| extract::counter_strategy(self, spec, max_states))?;
+        let complete = expanded == machine.nodes.len();
+        Ok(Some(Explored {
+            machine,
+            expanded,
+            complete,
+        }))
     }
 
     pub(crate) fn check_time(&self) -> Result<(), SynthError> {
@@ -422,6 +486,43 @@ mod tests {
         assert!(vacuous(&format!("{base}[ENV_INIT]\nx\n[ENV_TRANS]\n! x\n"))
             .unwrap()
             .contains("initial"));
+    }
+
+    /// Beyond the state limit, `strategy` is an error and `strategy_prefix` a checkable prefix.
+    #[test]
+    fn strategies_beyond_the_limit_are_prefixes() {
+        // Four free inputs, the output copies the first from the second step on: 16 initial
+        // states (y = 0) and 8 more with a = y = 1.
+        let text = "[INPUT]\na\nb\nc\nd\n[OUTPUT]\ny\n[SYS_TRANS]\n! ^ y' a'\n";
+        let spec = crate::parse::slugsin::parse_str("t", text).unwrap();
+        let options = Options {
+            max_strategy_states: 20,
+            ..Options::default()
+        };
+        let solver = Solver::new(&spec, &options).unwrap();
+        assert_eq!(
+            solver.strategy(&spec).err(),
+            Some(SynthError::StrategyTooLarge(20))
+        );
+        let prefix = solver.strategy_prefix(&spec, 20).unwrap().unwrap();
+        assert!(!prefix.complete);
+        assert!(prefix.expanded >= 1 && prefix.expanded < prefix.machine.nodes.len());
+        let report = crate::check::check_strategy_prefix(
+            &spec,
+            &prefix.machine,
+            InitSemantics::Default,
+            prefix.expanded,
+        )
+        .unwrap();
+        assert!(!report.liveness_checked);
+        let full = solver.strategy_prefix(&spec, 100).unwrap().unwrap();
+        assert!(full.complete);
+        assert_eq!(full.machine.nodes.len(), 24);
+        assert!(
+            crate::check::check_strategy(&spec, &full.machine, InitSemantics::Default)
+                .unwrap()
+                .liveness_checked
+        );
     }
 
     #[test]
