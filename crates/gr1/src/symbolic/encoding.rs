@@ -89,9 +89,12 @@ pub(crate) struct AutoReorder {
     /// While building: the manager size (live and dead nodes) at which to check `next`
     /// (a collection costs a sweep of the apply cache, so checks are spaced out).
     sift_check: Cell<usize>,
-    start: Instant,
     capacity: usize,
     deadline: Option<Instant>,
+    /// Nodes created by the real work so far (growth of the node table between looks).
+    created: Cell<u64>,
+    /// The node table's size (live and dead) at the last look.
+    seen: Cell<usize>,
     pub(crate) count: Cell<usize>,
     pub(crate) time: Cell<Duration>,
 }
@@ -116,12 +119,21 @@ const SIFT_CHECK_GAP: usize = 32;
 /// Sifting passes repeat while one shrinks the diagram below this fraction of its size.
 const SIFT_CONVERGE: f64 = 0.95;
 
-/// A sifting run (all its passes) may last this many seconds plus `REORDER_RATIO` times
-/// the time spent on real work so far.
-const REORDER_ALLOW: f64 = 0.25;
+/// A sifting run (all its passes) may touch this many nodes in level swaps, plus
+/// `REORDER_RATIO` times the nodes the real work has created so far.
+const REORDER_ALLOW: u64 = 4_000_000;
 
 /// See `REORDER_ALLOW`.
 const REORDER_RATIO: f64 = 1.0;
+
+impl AutoReorder {
+    /// Counts the node table's growth since the last look as nodes created.
+    fn look(&self, nodes: usize) {
+        let grown = nodes.saturating_sub(self.seen.get()) as u64;
+        self.created.set(self.created.get() + grown);
+        self.seen.set(nodes);
+    }
+}
 
 impl Encoding {
     /// Builds the BDDs of `spec` in a manager holding at most `max_nodes` inner nodes.
@@ -207,9 +219,10 @@ impl Encoding {
                 gc_next: Cell::new(0),
                 building: Cell::new(true),
                 sift_check: Cell::new(FIRST_REORDER),
-                start: Instant::now(),
                 capacity: capacity as usize,
                 deadline: opts.deadline,
+                created: Cell::new(0),
+                seen: Cell::new(0),
                 count: Cell::new(0),
                 time: Cell::new(Duration::ZERO),
             },
@@ -364,8 +377,10 @@ impl Encoding {
         GC_MIN.min(self.auto.capacity / 4).max(GC_FACTOR * live)
     }
 
-    /// Sifts now (when reordering is on and there is room in the manager), for at most a
-    /// time budget: a fixed allowance plus the time already spent on real work.
+    /// Sifts now (when reordering is on and there is room in the manager), within a work
+    /// budget: a fixed allowance plus the nodes the real work has created so far (see
+    /// [`SiftLimits::budget`]; a budget in time made the order, and the strategies, depend on
+    /// the machine's load).
     pub(crate) fn reorder_now(&self) {
         let a = &self.auto;
         if !a.enabled {
@@ -378,25 +393,26 @@ impl Encoding {
             a.next.set(usize::MAX);
             return;
         }
-        let work = a.start.elapsed().saturating_sub(a.time.get()).as_secs_f64();
-        let budget = Duration::from_secs_f64(REORDER_ALLOW + REORDER_RATIO * work);
-        let stop = t0 + budget;
-        let limits = SiftLimits {
-            max_growth: 1.2,
-            hard_cap: a.capacity / 2,
-            deadline: Some(a.deadline.map_or(stop, |d| d.min(stop))),
-        };
+        let mut budget = REORDER_ALLOW + (REORDER_RATIO * a.created.get() as f64) as u64;
         let mut after;
         loop {
-            let (before, now) = self
+            let limits = SiftLimits {
+                max_growth: 1.2,
+                hard_cap: a.capacity / 2,
+                deadline: a.deadline,
+                budget,
+            };
+            let (before, now, spent) = self
                 .manager
                 .with_manager_exclusive(|m| reorder::sift(m, 2, limits));
             after = now;
+            budget = budget.saturating_sub(spent);
             // Sift again while a pass still gains (CUDD's "converging" sifting).
-            if now as f64 > SIFT_CONVERGE * before as f64 || Instant::now() >= stop {
+            if now as f64 > SIFT_CONVERGE * before as f64 || budget == 0 {
                 break;
             }
         }
+        a.seen.set(after);
         a.next.set((2 * after).max(FIRST_REORDER));
         a.sift_check.set(a.next.get());
         a.gc_next.set(after + self.gc_slack(after));
@@ -456,9 +472,12 @@ impl Encoding {
 
     /// Collects unreferenced nodes.
     pub fn gc(&self) {
-        self.manager.with_manager_shared(|m| {
+        let after = self.manager.with_manager_shared(|m| {
+            self.auto.look(m.approx_num_inner_nodes());
             m.gc();
+            m.approx_num_inner_nodes()
         });
+        self.auto.seen.set(after);
     }
 
     /// Number of spec variables.

@@ -20,12 +20,19 @@ pub(crate) struct SiftLimits {
     pub max_growth: f64,
     /// Never let the node count pass this (a safe fraction of the manager's capacity).
     pub hard_cap: usize,
-    /// Give up (leaving a valid, possibly partly improved order) at this instant.
+    /// Give up (leaving a valid, possibly partly improved order) at this instant (the user's
+    /// time limit).
     pub deadline: Option<Instant>,
+    /// Give up once the swaps have touched this many nodes (the sum, over the swaps, of the
+    /// nodes of the two blocks swapped): a budget in work, not in time, so that the order
+    /// reached — and with it every strategy extracted — does not depend on the machine's
+    /// speed or load.
+    pub budget: u64,
 }
 
-/// Sifts blocks of `block` adjacent levels. Returns the node counts before and after.
-pub(crate) fn sift<M>(m: &mut M, block: u32, limits: SiftLimits) -> (usize, usize)
+/// Sifts blocks of `block` adjacent levels. Returns the node counts before and after, and
+/// the work spent (in the units of [`SiftLimits::budget`]).
+pub(crate) fn sift<M>(m: &mut M, block: u32, limits: SiftLimits) -> (usize, usize, u64)
 where
     M: Manager,
     M::InnerNode: HasLevel,
@@ -36,8 +43,12 @@ where
         let levels = m.num_levels();
         let blocks = levels / block;
         if blocks < 2 {
-            return (before, before);
+            return (before, before, 0);
         }
+        let mut spent: u64 = 0;
+        let out_of_budget = |spent: u64| {
+            spent >= limits.budget || limits.deadline.is_some_and(|d| Instant::now() >= d)
+        };
         let block_size = |m: &M, b: u32| -> usize {
             (0..block)
                 .map(|k| level_len(m, b * block + k))
@@ -50,7 +61,7 @@ where
             .collect();
         todo.sort_by_key(|&(s, _)| std::cmp::Reverse(s));
         for (_, var) in todo {
-            if limits.deadline.is_some_and(|d| Instant::now() >= d) {
+            if out_of_budget(spent) {
                 break;
             }
             let start = m.var_to_level(var) / block;
@@ -61,7 +72,7 @@ where
             for phase in 0..2 {
                 let down = (phase == 0) == down_first;
                 loop {
-                    if limits.deadline.is_some_and(|d| Instant::now() >= d) {
+                    if out_of_budget(spent) {
                         break;
                     }
                     let next = if down {
@@ -77,10 +88,11 @@ where
                     };
                     let upper = pos.min(next);
                     // A swap at most adds twice the nodes of the levels involved.
-                    let growth = 2 * (block_size(m, upper) + block_size(m, upper + 1));
-                    if m.num_inner_nodes() + growth > limits.hard_cap {
+                    let touched = block_size(m, upper) + block_size(m, upper + 1);
+                    if m.num_inner_nodes() + 2 * touched > limits.hard_cap {
                         break;
                     }
+                    spent += touched as u64;
                     swap_blocks(m, upper, block);
                     pos = next;
                     let size = m.num_inner_nodes();
@@ -104,7 +116,7 @@ where
             }
             m.gc();
         }
-        (before, m.num_inner_nodes())
+        (before, m.num_inner_nodes(), spent)
     })
 }
 
