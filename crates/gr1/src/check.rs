@@ -128,8 +128,7 @@ pub fn check_strategy_prefix(
     semantics: InitSemantics,
     expanded: usize,
 ) -> Result<CheckReport, CheckFailure> {
-    let game = Game::new(spec)?;
-    let nodes: Vec<(&[bool], &[usize])> = strategy
+    let nodes = strategy
         .nodes
         .iter()
         .map(|n| (&n.state[..], &n.successors[..]))
@@ -141,7 +140,7 @@ pub fn check_strategy_prefix(
         initial: &strategy.initial,
         expanded,
     };
-    check_machine(&game, &machine, Side::System, semantics)
+    check_machine(spec, &machine, Side::System, semantics)
 }
 
 /// Checks that `counter` is a winning strategy of the environment for `spec` under
@@ -173,8 +172,7 @@ pub fn check_counterstrategy_prefix(
     semantics: InitSemantics,
     expanded: usize,
 ) -> Result<CheckReport, CheckFailure> {
-    let game = Game::new(spec)?;
-    let nodes: Vec<(&[bool], &[usize])> = counter
+    let nodes = counter
         .nodes
         .iter()
         .map(|n| (&n.state[..], &n.successors[..]))
@@ -186,7 +184,7 @@ pub fn check_counterstrategy_prefix(
         initial: &counter.initial,
         expanded,
     };
-    check_machine(&game, &machine, Side::Environment, semantics)
+    check_machine(spec, &machine, Side::Environment, semantics)
 }
 
 /// Whose strategy a machine is.
@@ -209,11 +207,12 @@ struct Machine<'a> {
 /// The checks common to both players, with the side-specific ones for initial states, moves
 /// and liveness.
 fn check_machine(
-    game: &Game<'_>,
+    spec: &Spec,
     m: &Machine<'_>,
     side: Side,
     semantics: InitSemantics,
 ) -> Result<CheckReport, CheckFailure> {
+    let game = Game::new(spec)?;
     let nodes = &m.nodes;
     game.check_shape(m.variables, m.num_inputs, nodes, m.initial)?;
     let mut report = CheckReport {

@@ -10,7 +10,7 @@
 //! environment satisfies next.
 
 use super::encoding::{and_not, is_false, oom, Bdd, Encoding};
-use super::{Solver, Stats, SynthError};
+use super::{Explored, Solver, Stats, SynthError};
 use crate::spec::{InitSemantics, Spec};
 use crate::strategy::{CounterNode, CounterStrategy, Strategy, StrategyNode};
 use oxidd::{BooleanFunction, BooleanFunctionQuant};
@@ -62,13 +62,12 @@ fn eval_transition(enc: &Encoding, f: &Bdd, l: &Layout, pre: &[bool], post: &[bo
     f.eval(args)
 }
 
-/// The system's strategy, explored breadth-first until it has more than `limit` states: then
-/// the nodes from the returned count on are a frontier without successors.
+/// The system's strategy, explored breadth-first until it has more than `limit` states.
 pub(crate) fn strategy(
     solver: &Solver,
     spec: &Spec,
     limit: usize,
-) -> Result<(Strategy, usize), SynthError> {
+) -> Result<Explored<Strategy>, SynthError> {
     let enc = &solver.enc;
     let w = solver.winning_region();
     let mut stats = Stats::default();
@@ -172,7 +171,11 @@ pub(crate) fn strategy(
         nodes,
         initial,
     };
-    Ok((strategy, expanded))
+    Ok(Explored {
+        machine: strategy,
+        expanded,
+        complete: frontier.is_none(),
+    })
 }
 
 /// The rings of the environment's fixpoint for one outer iteration k.
@@ -245,7 +248,7 @@ pub(crate) fn counter_strategy(
     solver: &Solver,
     spec: &Spec,
     limit: usize,
-) -> Result<(CounterStrategy, usize), SynthError> {
+) -> Result<Explored<CounterStrategy>, SynthError> {
     let enc = &solver.enc;
     let rings = env_rings(solver)?;
     let lost = rings
@@ -397,5 +400,9 @@ pub(crate) fn counter_strategy(
         nodes,
         initial,
     };
-    Ok((counter, expanded))
+    Ok(Explored {
+        machine: counter,
+        expanded,
+        complete: frontier.is_none(),
+    })
 }

@@ -250,15 +250,9 @@ impl Solver {
         if !self.realizable {
             return Ok(None);
         }
-        let (machine, expanded) = self
-            .enc
-            .without_sifting(|| extract::strategy(self, spec, max_states))?;
-        let complete = expanded == machine.nodes.len();
-        Ok(Some(Explored {
-            machine,
-            expanded,
-            complete,
-        }))
+        self.enc
+            .without_sifting(|| extract::strategy(self, spec, max_states))
+            .map(Some)
     }
 
     /// An explicit winning strategy of the environment. `None` when realizable;
@@ -280,15 +274,9 @@ impl Solver {
         if self.realizable {
             return Ok(None);
         }
-        let (machine, expanded) = self
-            .enc
-            .without_sifting(|| extract::counter_strategy(self, spec, max_states))?;
-        let complete = expanded == machine.nodes.len();
-        Ok(Some(Explored {
-            machine,
-            expanded,
-            complete,
-        }))
+        self.enc
+            .without_sifting(|| extract::counter_strategy(self, spec, max_states))
+            .map(Some)
     }
 
     pub(crate) fn check_time(&self) -> Result<(), SynthError> {
