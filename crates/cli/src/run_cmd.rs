@@ -302,14 +302,7 @@ fn controller_for<'a>(
                 .effective_invariant(t.pred, t.region, t.action)
                 .map(|s| s.iter().copied().collect())
                 .unwrap_or_else(|| vec![t.region, t.action]);
-            (
-                *t,
-                FunnelController {
-                    funnel: f,
-                    robot: *robot,
-                    allowed,
-                },
-            )
+            (*t, FunnelController::new(f, *robot, allowed))
         })
         .collect()
 }
@@ -366,16 +359,7 @@ pub fn simulate_outcome(
             let list = b
                 .bridges
                 .iter()
-                .map(|(t, f)| {
-                    (
-                        *t,
-                        FunnelController {
-                            funnel: f,
-                            robot: *robot,
-                            allowed: allowed.clone(),
-                        },
-                    )
-                })
+                .map(|(t, f)| (*t, FunnelController::new(f, *robot, allowed.clone())))
                 .collect();
             (*s, list)
         })
@@ -431,7 +415,10 @@ fn write_pictures(
             .conditioned_invariant(t.pred, t.region, t.action)
             .is_some();
         let colour = if adapted { "#d62728" } else { "#2171b5" };
-        draw_funnel(&mut canvas, f, colour);
+        // A funnel tree: every branch.
+        for branch in f.tree() {
+            draw_funnel(&mut canvas, branch, colour);
+        }
     }
     // Where the failed transitions had to start (their start contracts), in red.
     for t in implementer.failures.keys() {
@@ -528,6 +515,21 @@ fn report_json(
     let abs = &outcome.abstraction;
     let name = |r: RegionId| abs.name(r).to_string();
     let triple = |t: &UsedTransition| json!({ "pred": t.pred.map(name), "region": name(t.region), "action": name(t.action) });
+    // Funnel trees (funnels::tree): a single funnel has no branches.
+    let tree_branches = |f: &Funnel| f.tree().count() * usize::from(!f.branches.is_empty());
+    let (trees, branches) = planner::funnel_impl::tree_counts(outcome.controllers.values());
+    let (bridge_trees, bridge_branches) = planner::funnel_impl::tree_counts(
+        outcome
+            .bridges
+            .values()
+            .flat_map(|b| b.bridges.iter().map(|(_, f)| f)),
+    );
+    let trees_json = json!({
+        "transitions": trees,
+        "branches": branches,
+        "bridges": bridge_trees,
+        "bridge_branches": bridge_branches,
+    });
     json!({
         "realizable": outcome.verdict != Verdict::Unrealizable,
         "implementable": outcome.verdict == Verdict::Implementable,
@@ -550,7 +552,9 @@ fn report_json(
             "mc_escapes": f.mc.escapes,
             "inlet_volume": f.inlet_volume(),
             "duration_s": f.trajectory.duration(),
+            "tree_branches": tree_branches(f),
         })).collect::<Vec<_>>(),
+        "funnel_trees": trees_json,
         "failures": implementer.failures.iter().map(|(t, why)| json!({ "transition": triple(t), "reason": why })).collect::<Vec<_>>(),
         "funnels_from_cache": implementer.cache_hits,
         "reactive_composition": outcome.bridges.iter().map(|(s, b)| json!({
@@ -622,12 +626,29 @@ fn print_summary(
             it.synthesis_time.as_secs_f64()
         );
     }
-    let escapes: usize = outcome.controllers.values().map(|f| f.mc.escapes).sum();
+    let escapes: usize = outcome
+        .controllers
+        .values()
+        .flat_map(|f| f.tree())
+        .map(|f| f.mc.escapes)
+        .sum();
     println!(
         "\nfunnels: {} verified, {} Monte Carlo escapes",
         outcome.controllers.len(),
         escapes
     );
+    let (trees, branches) = planner::funnel_impl::tree_counts(outcome.controllers.values());
+    let (bridge_trees, bridge_branches) = planner::funnel_impl::tree_counts(
+        outcome
+            .bridges
+            .values()
+            .flat_map(|b| b.bridges.iter().map(|(_, f)| f)),
+    );
+    if trees + bridge_trees > 0 {
+        println!(
+            "funnel trees: {trees} transitions ({branches} branches), {bridge_trees} bridges ({bridge_branches} branches)"
+        );
+    }
     if let Some(r) = run {
         println!(
             "simulation: {:.0} s, {} regions visited, {} monitor violations",

@@ -117,9 +117,40 @@ pub enum FunnelFailure {
         /// The last reason.
         reason: String,
     },
+    /// Funnels were certified, but for none of them did the entry window cover the start
+    /// contract (sequential composition, Definition 4.1, see [`crate::entry`]): the case a funnel
+    /// tree ([`FunnelBuilder::build_tree_to`]) can fix. (When some trajectory failed for
+    /// another reason, the failure is [`FunnelFailure::NotCertified`].)
+    #[error("no composable funnel into region {target} ({attempts} trajectories certified, none covers the start contract): {reason}")]
+    EntryWindow {
+        /// Target region.
+        target: RegionIdx,
+        /// Trajectories tried (all certified).
+        attempts: usize,
+        /// The smallest shortfall need/ρ over the trajectories tried (> 1).
+        shortfall: f64,
+        /// The shortfall of the last trajectory, or what the tree tried.
+        reason: String,
+    },
     /// The Monte Carlo check found escapes: a bug in the certificate.
     #[error("Monte Carlo check failed (a bug): {0:?}")]
     MonteCarlo(McReport),
+}
+
+/// Why one candidate trajectory gave no funnel.
+enum AttemptError {
+    /// Certified, but the entry window does not cover the start contract: need/ρ > 1.
+    Window(f64, String),
+    /// Anything else.
+    Other(String),
+}
+
+impl AttemptError {
+    fn reason(self) -> String {
+        match self {
+            AttemptError::Window(_, r) | AttemptError::Other(r) => r,
+        }
+    }
 }
 
 /// A verified funnel: nominal trajectory, TVLQR gains, the certified slices, the Monte Carlo
@@ -156,9 +187,43 @@ pub struct Funnel {
     /// (the straight pre-roll through the contract, see [`crate::entry`]).
     #[serde(default)]
     pub entry_steps: usize,
+    /// The other branches of a funnel tree ([`crate::tree`], [`FunnelBuilder::build_tree_to`]):
+    /// funnels with their own trajectories and entry windows, whose start contracts together
+    /// with this funnel's cover the transition's start contract, all ending in this funnel's
+    /// goal contract (Definition 4.1 holds branch by branch). Empty for a single funnel.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub branches: Vec<Funnel>,
 }
 
 impl Funnel {
+    /// This funnel and its tree branches ([`Funnel::branches`]), this one first.
+    pub fn tree(&self) -> impl Iterator<Item = &Funnel> {
+        std::iter::once(self).chain(self.branches.iter())
+    }
+
+    /// The branch of a funnel tree a robot at `x` enters, and the grid index at which its clock
+    /// starts: the first branch (this funnel first) whose start contract contains `x` (exact
+    /// test; that branch's entry window covers its contract), else the first branch whose entry
+    /// window or slices contain it ([`Funnel::takeover_index`], as for a single funnel). The
+    /// flag tells whether `x` was in the chosen branch's start contract.
+    pub fn tree_entry(&self, x: &[f64]) -> Option<(usize, usize, bool)> {
+        if self.branches.is_empty() {
+            return self.takeover_index(x).map(|i| (0, i, true));
+        }
+        let by_contract = self.tree().enumerate().find_map(|(b, f)| {
+            let inside = f.inlet_contract.as_ref().is_some_and(|c| c.contains(x));
+            inside
+                .then(|| f.entry_index(x))
+                .flatten()
+                .map(|i| (b, i, true))
+        });
+        by_contract.or_else(|| {
+            self.tree()
+                .enumerate()
+                .find_map(|(b, f)| f.takeover_index(x).map(|i| (b, i, false)))
+        })
+    }
+
     /// ρ at grid point i (linear between knots).
     pub fn rho_at(&self, i: usize) -> f64 {
         rho_interp(&self.knots, i)
@@ -721,6 +786,9 @@ impl<'a> FunnelBuilder<'a> {
         let cands = self.candidates_for(start, goal, target, &allowed)?;
         let mut reason = String::new();
         let mut attempts = 0;
+        // The smallest window shortfall, while every attempt failed only at the window.
+        let mut shortfall: Option<f64> = None;
+        let mut only_window = true;
         let mut sdps = SdpStats::default();
         for p in cands.iter().take(self.settings.max_attempts) {
             attempts += 1;
@@ -739,14 +807,30 @@ impl<'a> FunnelBuilder<'a> {
                     b.funnel.build_time = t0.elapsed().as_secs_f64();
                     return Ok(b.funnel);
                 }
-                Err(e) => reason = e,
+                Err(e) => {
+                    match &e {
+                        AttemptError::Window(r, _) => {
+                            shortfall = Some(shortfall.map_or(*r, |s: f64| s.min(*r)));
+                        }
+                        AttemptError::Other(_) => only_window = false,
+                    }
+                    reason = e.reason();
+                }
             }
         }
-        Err(FunnelFailure::NotCertified {
-            target,
-            attempts,
-            reason,
-        })
+        match shortfall {
+            Some(shortfall) if only_window => Err(FunnelFailure::EntryWindow {
+                target,
+                attempts,
+                shortfall,
+                reason,
+            }),
+            _ => Err(FunnelFailure::NotCertified {
+                target,
+                attempts,
+                reason,
+            }),
+        }
     }
 
     /// The largest ρ with {(x ⊖ c)ᵀS(x ⊖ c) ≤ ρ} ⊆ `outer` (0 when even tiny levels are not).
@@ -855,7 +939,7 @@ impl<'a> FunnelBuilder<'a> {
         target: RegionIdx,
         allowed: &RegionSet,
         sdps: &mut SdpStats,
-    ) -> Result<Built, String> {
+    ) -> Result<Built, AttemptError> {
         let traj = p.candidate.trajectory(&self.robot, self.settings.dt);
         let (q, r, _) = self.weights();
         let qf = self.terminal_weight(traj.states[traj.len()][2]);
@@ -877,13 +961,17 @@ impl<'a> FunnelBuilder<'a> {
             end = end.min(Self::fit_level(&traj.states[n], &lqr.s[n], g));
         }
         if end <= 0.0 {
-            return Err("the outlet does not fit in the target (or the goal)".into());
+            return Err(AttemptError::Other(
+                "the outlet does not fit in the target (or the goal)".into(),
+            ));
         }
         let knots = self.knots_of(&traj);
         let res = certify_backward(&mut cert, &knots, &caps, end, self.settings.rho_tol);
         sdps.count += cert.stats.count;
         sdps.time += cert.stats.time;
-        let rho = res.map_err(|e| format!("knot {} (t = {:.2} s): {}", e.knot, e.t, e.reason))?;
+        let rho = res.map_err(|e| {
+            AttemptError::Other(format!("knot {} (t = {:.2} s): {}", e.knot, e.t, e.reason))
+        })?;
         let slices = slices_of(&traj, &lqr, &knots, &rho);
         self.window_covers(&p.window, &traj, &lqr, &slices)?;
         let funnel = self.assemble(traj, lqr, slices, p, target, allowed, &set, &tset, true);
@@ -899,12 +987,15 @@ impl<'a> FunnelBuilder<'a> {
         traj: &Trajectory,
         lqr: &Tvlqr,
         slices: &[Slice],
-    ) -> Result<(), String> {
+    ) -> Result<(), AttemptError> {
         let (i, need, have) = self.window_shortfall(window, traj, lqr, slices);
         if need > have {
-            return Err(format!(
-                "not composable: the entry window needs ρ ≥ {need:.4} at t = {:.2} s, certified {have:.4}",
-                i as f64 * traj.dt
+            return Err(AttemptError::Window(
+                need / have,
+                format!(
+                    "not composable: the entry window needs ρ ≥ {need:.4} at t = {:.2} s, certified {have:.4}",
+                    i as f64 * traj.dt
+                ),
             ));
         }
         Ok(())
@@ -951,6 +1042,7 @@ impl<'a> FunnelBuilder<'a> {
             target,
             allowed: allowed.iter().collect(),
             inlet_contract: Some(p.contract.clone()),
+            branches: Vec::new(),
         };
         if with_mc {
             f.mc = monte_carlo(

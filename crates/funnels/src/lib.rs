@@ -4,7 +4,8 @@
 //! inside the allowed regions, the outlet inside the target; a Monte Carlo cross-check of every
 //! funnel; sequential composition (entry windows and exact ellipsoid containment,
 //! Definition 4.1); what reactive composition (Definition 4.2) is built from — inner tubes,
-//! bridges and takeovers ([`tube`]); the minimal funnel of problem (5) and the invariant Π̂_inv
+//! bridges and takeovers ([`tube`]); funnel trees where one entry window cannot cover a
+//! contract ([`tree`]); the minimal funnel of problem (5) and the invariant Π̂_inv
 //! of eq. (6); a persistent cache.
 //!
 //! Entry point: [`FunnelBuilder`]. The crate knows nothing about GR(1).
@@ -30,6 +31,7 @@ pub mod plan;
 pub mod poly;
 pub mod sos;
 pub mod trajectory;
+pub mod tree;
 pub mod tube;
 
 pub use builder::{

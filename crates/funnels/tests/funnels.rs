@@ -436,3 +436,78 @@ fn inner_tube_and_bridge() {
     assert!(f.takeover_of(&away, 8).is_none());
     assert!(f.monte_carlo_from(&map, &robot, &away, 200, 3).escapes > 0);
 }
+
+/// Funnel trees (LQR-trees, `funnels::tree`): a start contract much wider across the direction
+/// of travel than a funnel's slices is covered by no single entry window
+/// ([`FunnelFailure::EntryWindow`], sequential composition, Definition 4.1), but by the
+/// windows of a tree's branches (here the 2 × 2 grid, one part split once more): every branch is
+/// verified with its 1,000-sample Monte Carlo check, all end at the same place, the branches
+/// survive a JSON round trip, and every sampled point of the contract enters a branch
+/// by the executor's rule ([`funnels::Funnel::tree_entry`]) through that branch's own contract.
+#[test]
+fn funnel_tree_covers_a_wide_contract() {
+    let map = corridor(5.0);
+    let robot = Unicycle::new(1.0, 1.0);
+    let b = FunnelBuilder::new(
+        &map,
+        &robot,
+        Settings {
+            max_attempts: 1,
+            ..Settings::default()
+        },
+    );
+    // The outlet shape of a funnel heading east, twice as wide laterally and in heading.
+    let mut s = b.terminal_weight(0.0);
+    for (i, j) in [(1, 1), (1, 2), (2, 1), (2, 2)] {
+        s[(i, j)] /= 4.0;
+    }
+    let contract = Ellipsoid {
+        center: vec![5.0, 2.5, 0.0],
+        s,
+        rho: 0.02,
+        angles: vec![2],
+    };
+    let allowed = RegionSet::from_indices([0, 1, 2]);
+    let start = Start::Outlet(contract.clone());
+    let single = b.build_to(&start, None, 2, &allowed).map(|f| f.rho_at(0));
+    assert!(
+        matches!(single, Err(FunnelFailure::EntryWindow { .. })),
+        "{single:?}"
+    );
+    let tree = b
+        .build_tree_to(&start, None, 2, &allowed)
+        .unwrap_or_else(|e| panic!("{e}"));
+    eprintln!("single: {}", single.unwrap_err());
+    eprintln!("{} branches, {:.2} s", tree.tree().count(), tree.build_time);
+    assert!(!tree.branches.is_empty(), "a single funnel");
+    let end = tree.outlet();
+    for f in tree.tree() {
+        assert_eq!(f.mc.samples, 1000);
+        assert!(f.mc.passed(), "{:?}", f.mc);
+        // Every branch ends inside the first branch's outlet (the shared goal contract).
+        assert!(end.contains_ellipsoid(&f.outlet()));
+    }
+    // Persisted with its branches (funnels.json, the cache): a JSON round trip keeps them.
+    let text = serde_json::to_string(&tree).unwrap();
+    let back: funnels::Funnel = serde_json::from_str(&text).unwrap();
+    assert_eq!(back.branches.len(), tree.branches.len());
+    assert!(back
+        .tree()
+        .zip(tree.tree())
+        .all(|(a, b)| a.inlet_contract == b.inlet_contract));
+    let mut rng = Rng::new(17);
+    for n in 0..3000 {
+        let mut z = rng.in_ball(3);
+        if n % 3 == 0 {
+            let l = z.iter().map(|v| v * v).sum::<f64>().sqrt();
+            z.iter_mut().for_each(|v| *v /= l);
+        }
+        let x = contract.from_unit(&z);
+        let (branch, i, by_contract) = tree
+            .tree_entry(&x)
+            .unwrap_or_else(|| panic!("{x:?} enters no branch"));
+        assert!(by_contract, "{x:?} is in no branch's contract");
+        let f = tree.tree().nth(branch).unwrap();
+        assert!(f.slice_at(i).contains(&x));
+    }
+}

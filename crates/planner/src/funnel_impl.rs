@@ -16,6 +16,12 @@
 //! sequential walk. Every attempt (funnel or failure) and every minimal funnel is remembered
 //! with the contracts it was computed for: [`FunnelImplementer::memo`] is what a later run
 //! preloads, and a remembered attempt is reused only when its contracts are the current ones.
+//!
+//! Funnel trees (LQR-trees, `funnels::tree`): when a transition's or a bridge's single funnel
+//! fails only because no entry window covers its start contract, the contract is split into
+//! parts that cover it, each with its own funnel ending in the same goal contract; the tree is
+//! one controller (`Funnel::branches`), remembered like any funnel. [`tree_counts`] gives
+//! the report's figures.
 
 use crate::algorithm::{Bridges, Implementer};
 use crate::walk::{RegionId, Switch, UsedTransition};
@@ -386,7 +392,7 @@ impl Implementer for FunnelImplementer<'_> {
                     let (t, allowed) = &jobs[*j];
                     let r = self
                         .builder
-                        .build_to(
+                        .build_tree_to(
                             &self.start(start, t),
                             goal.as_ref(),
                             self.to_map[t.action],
@@ -502,6 +508,15 @@ impl Implementer for FunnelImplementer<'_> {
         });
         result
     }
+}
+
+/// How many of `funnels` are trees and how many branches they have in all:
+/// (trees, branches).
+pub fn tree_counts<'f>(funnels: impl IntoIterator<Item = &'f Funnel>) -> (usize, usize) {
+    funnels
+        .into_iter()
+        .filter(|f| !f.branches.is_empty())
+        .fold((0, 0), |(t, b), f| (t + 1, b + 1 + f.branches.len()))
 }
 
 /// One bridge to build: the switch, the grid index, the tube slice, the goal contract, the
@@ -683,7 +698,7 @@ impl FunnelImplementer<'_> {
             .map(|((s, _, start, goal, allowed), r)| {
                 let r = r.unwrap_or_else(|| {
                     self.builder
-                        .build_to(
+                        .build_tree_to(
                             &Start::Outlet(start.clone()),
                             goal.as_ref(),
                             self.to_map[s.to],

@@ -1,35 +1,69 @@
 //! Verified funnels as atomic controllers of the executor: the saturated TVLQR law
-//! u = sat(u₀(t) − K(t)(x − x₀(t))) integrated with RK4 on the unicycle.
+//! u = sat(u₀(t) − K(t)(x − x₀(t))) integrated with RK4 on the unicycle. A funnel tree
+//! (`funnels::tree`) is one controller: on entry it takes the branch whose start contract (or
+//! else entry window) contains the robot's state ([`Funnel::tree_entry`]) and follows it.
 
 use crate::run::AtomicController;
 use funnels::{Dynamics, Funnel, Unicycle};
 use nalgebra::DVector;
 use planner::walk::RegionId;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// A funnel with the robot it was verified for and its invariant (abstraction region ids).
+/// A funnel (or funnel tree) with the robot it was verified for and its invariant
+/// (abstraction region ids).
 pub struct FunnelController<'a> {
-    /// The verified funnel.
+    /// The verified funnel (the first branch of a tree).
     pub funnel: &'a Funnel,
     /// The robot model.
     pub robot: Unicycle,
     /// The regions the transition's invariant allows.
     pub allowed: Vec<RegionId>,
+    /// The branch followed since the last entry (0: `funnel` itself), and whether the robot was
+    /// in the first branch's start contract then (×2 + flag).
+    branch: AtomicUsize,
 }
 
-impl FunnelController<'_> {
+/// Branch 0, entered through its start contract.
+const ROOT_BY_CONTRACT: usize = 1;
+
+impl<'a> FunnelController<'a> {
+    /// A controller for `funnel` (and its tree branches).
+    pub fn new(funnel: &'a Funnel, robot: Unicycle, allowed: Vec<RegionId>) -> Self {
+        FunnelController {
+            funnel,
+            robot,
+            allowed,
+            branch: AtomicUsize::new(ROOT_BY_CONTRACT),
+        }
+    }
+
+    /// The branch of the tree followed since the last entry.
+    pub fn active_branch(&self) -> usize {
+        self.branch.load(Ordering::Relaxed) / 2
+    }
+
+    fn active(&self) -> &'a Funnel {
+        let b = self.active_branch();
+        if b == 0 {
+            self.funnel
+        } else {
+            &self.funnel.branches[b - 1]
+        }
+    }
+
     fn index(&self, t: f64) -> usize {
-        let traj = &self.funnel.trajectory;
+        let traj = &self.active().trajectory;
         ((t / traj.dt + 1e-6).floor().max(0.0) as usize).min(traj.len().saturating_sub(1))
     }
 }
 
 impl AtomicController for FunnelController<'_> {
     fn duration(&self) -> f64 {
-        self.funnel.trajectory.duration()
+        self.active().trajectory.duration()
     }
 
     fn step(&self, t: f64, x: &[f64], dt: f64) -> Vec<f64> {
-        let f = self.funnel;
+        let f = self.active();
         let traj = &f.trajectory;
         let i = self.index(t);
         let tau = (t - i as f64 * traj.dt).clamp(0.0, traj.dt);
@@ -47,14 +81,24 @@ impl AtomicController for FunnelController<'_> {
     }
 
     fn in_funnel(&self, t: f64, x: &[f64]) -> bool {
-        let traj = &self.funnel.trajectory;
+        let f = self.active();
+        let traj = &f.trajectory;
         let i = ((t / traj.dt).round().max(0.0) as usize).min(traj.len());
-        self.funnel.slice_at(i).contains(x)
+        f.slice_at(i).contains(x)
     }
 
     fn entry(&self, x: &[f64]) -> Option<f64> {
-        let f = self.funnel;
-        f.takeover_index(x).map(|i| i as f64 * f.trajectory.dt)
+        let (b, i, by_contract) = self.funnel.tree_entry(x)?;
+        self.branch
+            .store(2 * b + usize::from(by_contract), Ordering::Relaxed);
+        let f = self.active();
+        Some(i as f64 * f.trajectory.dt)
+    }
+
+    /// Bridges leave the first branch's inner tube, which is certified for robots that entered
+    /// through that branch's start contract; a tree entered otherwise waits for its completion.
+    fn bridgeable(&self) -> bool {
+        self.funnel.branches.is_empty() || self.branch.load(Ordering::Relaxed) == ROOT_BY_CONTRACT
     }
 
     fn allows_region(&self, r: RegionId) -> bool {

@@ -34,6 +34,12 @@ pub trait AtomicController {
     }
     /// Whether the invariant of this transition allows the robot in region `r`.
     fn allows_region(&self, r: RegionId) -> bool;
+    /// Whether mid-flight switches may leave this controller, as entered last, through the
+    /// bridges of its transition (a funnel tree entered by a branch other than the one the
+    /// bridges leave from may not: the switch waits for the completion).
+    fn bridgeable(&self) -> bool {
+        true
+    }
 }
 
 /// Where the propositions sit in a strategy state (inputs then outputs).
@@ -425,7 +431,7 @@ pub fn simulate<'a>(
             let to = action_of_state(&strategy.nodes[m].state);
             if let (None, Some(to)) = (completed, to.filter(|&to| to != a.key.action)) {
                 let tau = t - a.started;
-                let next_bridge = if a.bridge {
+                let next_bridge = if a.bridge || !a.controller.bridgeable() {
                     None
                 } else {
                     (setup.bridge)(&Switch { from: a.key, to }, tau - 1e-9)

@@ -125,11 +125,7 @@ fn simulate_with(p: &Planned, script: &Script, shift: f64, lookup: &Lookup) -> s
         .controllers
         .iter()
         .map(|(t, f)| {
-            let c = FunnelController {
-                funnel: f,
-                robot,
-                allowed: invariant(t),
-            };
+            let c = FunnelController::new(f, robot, invariant(t));
             (*t, c)
         })
         .collect();
@@ -167,11 +163,7 @@ fn simulate_with(p: &Planned, script: &Script, shift: f64, lookup: &Lookup) -> s
                 .iter()
                 .map(|(t, f)| (t, moved(f, shift)))
                 .map(|(t, f)| {
-                    let c = FunnelController {
-                        funnel: f,
-                        robot,
-                        allowed: invariant(&s.target()),
-                    };
+                    let c = FunnelController::new(f, robot, invariant(&s.target()));
                     (*t, c)
                 })
                 .collect();
