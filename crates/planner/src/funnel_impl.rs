@@ -696,9 +696,13 @@ impl FunnelImplementer<'_> {
             .par_iter()
             .zip(recalled)
             .map(|((s, _, start, goal, allowed), r)| {
+                // A single funnel, not a tree: a bridge that cannot be built leaves its slot to
+                // the next bridge time (or the switch waits for the completion), and trees
+                // for bridges took the inspection task's bridges from 59.9 s to 82.2 s without
+                // making one more switch composable.
                 let r = r.unwrap_or_else(|| {
                     self.builder
-                        .build_tree_to(
+                        .build_to(
                             &Start::Outlet(start.clone()),
                             goal.as_ref(),
                             self.to_map[s.to],
