@@ -334,14 +334,7 @@ impl Funnel {
         (0..samples)
             .into_par_iter()
             .map(one)
-            .reduce(McReport::default, |a, b| McReport {
-                samples: a.samples + b.samples,
-                escapes: a.escapes + b.escapes,
-                left_allowed: a.left_allowed + b.left_allowed,
-                missed_target: a.missed_target + b.missed_target,
-                saturated_steps: a.saturated_steps + b.saturated_steps,
-                max_level: a.max_level.max(b.max_level),
-            })
+            .reduce(McReport::default, McReport::merge)
     }
 
     /// Where the executor starts this funnel's clock for a robot at `x`: the grid index of the
@@ -473,14 +466,7 @@ fn monte_carlo(
     (0..samples)
         .into_par_iter()
         .map(one)
-        .reduce(McReport::default, |a, b| McReport {
-            samples: a.samples + b.samples,
-            escapes: a.escapes + b.escapes,
-            left_allowed: a.left_allowed + b.left_allowed,
-            missed_target: a.missed_target + b.missed_target,
-            saturated_steps: a.saturated_steps + b.saturated_steps,
-            max_level: a.max_level.max(b.max_level),
-        })
+        .reduce(McReport::default, McReport::merge)
 }
 
 /// The certified slices at the knots.

@@ -536,6 +536,18 @@ impl McReport {
     pub fn passed(&self) -> bool {
         self.escapes == 0 && self.left_allowed == 0 && self.missed_target == 0
     }
+
+    /// The report of two disjoint batches of samples together.
+    pub fn merge(self, other: McReport) -> McReport {
+        McReport {
+            samples: self.samples + other.samples,
+            escapes: self.escapes + other.escapes,
+            left_allowed: self.left_allowed + other.left_allowed,
+            missed_target: self.missed_target + other.missed_target,
+            saturated_steps: self.saturated_steps + other.saturated_steps,
+            max_level: self.max_level.max(other.max_level),
+        }
+    }
 }
 
 /// A small deterministic generator (SplitMix64) for reproducible sampling.

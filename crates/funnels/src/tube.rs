@@ -230,12 +230,5 @@ fn tube_monte_carlo(
     (0..samples)
         .into_par_iter()
         .map(one)
-        .reduce(McReport::default, |a, b| McReport {
-            samples: a.samples + b.samples,
-            escapes: a.escapes + b.escapes,
-            left_allowed: a.left_allowed + b.left_allowed,
-            missed_target: a.missed_target + b.missed_target,
-            saturated_steps: a.saturated_steps + b.saturated_steps,
-            max_level: a.max_level.max(b.max_level),
-        })
+        .reduce(McReport::default, McReport::merge)
 }
