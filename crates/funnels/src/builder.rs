@@ -308,28 +308,16 @@ impl Funnel {
         let one = |k: usize| {
             let mut rng = Rng::new(seed ^ (k as u64).wrapping_mul(0xA24B_AED4_963E_E407));
             let x = robot.normalize(&DVector::from_vec(from.from_unit(&rng.in_ball(3))));
-            let mut rep = McReport {
-                samples: 1,
-                ..Default::default()
-            };
             let xs: Vec<f64> = x.iter().copied().collect();
             let Some(i0) = self.takeover_index(&xs) else {
-                rep.escapes = 1;
-                return rep;
+                return McReport {
+                    samples: 1,
+                    escapes: 1,
+                    ..Default::default()
+                };
             };
-            let (mut esc, mut left) = (false, false);
-            let (xf, sat) = closed_loop.simulate(i0, [x[0], x[1], x[2]], |i, x| {
-                let l = closed_loop.value(i, x) / rhos[i];
-                rep.max_level = rep.max_level.max(l);
-                esc |= l > 1.0 + 1e-6;
-                left |= !set.contains_point([x[0], x[1]]);
-                true
-            });
-            rep.saturated_steps = sat;
-            rep.escapes = esc as usize;
-            rep.left_allowed = left as usize;
-            rep.missed_target = (!tset.contains_point([xf[0], xf[1]])) as usize;
-            rep
+            let level = |i: usize, x: &[f64; 3]| closed_loop.value(i, x) / rhos[i];
+            score_sample(&closed_loop, i0, [x[0], x[1], x[2]], level, &set, &tset)
         };
         (0..samples)
             .into_par_iter()
@@ -419,10 +407,6 @@ fn monte_carlo(
     // One generator per sample (seeded from `seed` and the index): parallel and reproducible.
     let one = |k: usize| {
         let mut rng = Rng::new(seed ^ (k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let mut rep = McReport {
-            samples: 1,
-            ..Default::default()
-        };
         let z = rng.in_ball(3);
         let (x, i0) = match &f.inlet_contract {
             Some(c) if k.is_multiple_of(2) => {
@@ -445,28 +429,42 @@ fn monte_carlo(
                 )
             }
         };
-        let (mut esc, mut left) = (false, false);
-        let (xf, sat) = closed_loop.simulate(i0, x, |i, x| {
-            let lvl = level(i, x);
-            rep.max_level = rep.max_level.max(lvl);
-            if lvl > 1.0 + 1e-6 {
-                esc = true;
-            }
-            if !set.contains_point([x[0], x[1]]) {
-                left = true;
-            }
-            true
-        });
-        rep.saturated_steps = sat;
-        rep.escapes = esc as usize;
-        rep.left_allowed = left as usize;
-        rep.missed_target = (!tset.contains_point([xf[0], xf[1]])) as usize;
-        rep
+        score_sample(&closed_loop, i0, x, level, set, tset)
     };
     (0..samples)
         .into_par_iter()
         .map(one)
         .reduce(McReport::default, McReport::merge)
+}
+
+/// One Monte Carlo sample: the closed loop from `x` at grid index `i0`, scored against the
+/// funnel (`level` = V/ρ at a grid index, an escape above 1), the allowed set at every grid
+/// time and the target at the end.
+fn score_sample(
+    closed_loop: &UnicycleLoop,
+    i0: usize,
+    x: [f64; 3],
+    level: impl Fn(usize, &[f64; 3]) -> f64,
+    set: &AllowedSet<'_>,
+    tset: &AllowedSet<'_>,
+) -> McReport {
+    let mut rep = McReport {
+        samples: 1,
+        ..Default::default()
+    };
+    let (mut esc, mut left) = (false, false);
+    let (xf, sat) = closed_loop.simulate(i0, x, |i, x| {
+        let l = level(i, x);
+        rep.max_level = rep.max_level.max(l);
+        esc |= l > 1.0 + 1e-6;
+        left |= !set.contains_point([x[0], x[1]]);
+        true
+    });
+    rep.saturated_steps = sat;
+    rep.escapes = esc as usize;
+    rep.left_allowed = left as usize;
+    rep.missed_target = (!tset.contains_point([xf[0], xf[1]])) as usize;
+    rep
 }
 
 /// The certified slices at the knots.
