@@ -505,6 +505,19 @@ pub fn run_svg(mission: &Mission, run: &sim::run::Run) -> String {
     canvas.finish()
 }
 
+/// The funnel trees of an outcome, (trees, branches in all): among the transitions' funnels,
+/// and among the bridges.
+fn funnel_trees(outcome: &Outcome<Funnel>) -> ((usize, usize), (usize, usize)) {
+    let bridges = outcome
+        .bridges
+        .values()
+        .flat_map(|b| b.bridges.iter().map(|(_, f)| f));
+    (
+        planner::funnel_impl::tree_counts(outcome.controllers.values()),
+        planner::funnel_impl::tree_counts(bridges),
+    )
+}
+
 fn report_json(
     outcome: &Outcome<Funnel>,
     implementer: &FunnelImplementer<'_>,
@@ -517,13 +530,7 @@ fn report_json(
     let triple = |t: &UsedTransition| json!({ "pred": t.pred.map(name), "region": name(t.region), "action": name(t.action) });
     // Funnel trees (funnels::tree): a single funnel has no branches.
     let tree_branches = |f: &Funnel| f.tree().count() * usize::from(!f.branches.is_empty());
-    let (trees, branches) = planner::funnel_impl::tree_counts(outcome.controllers.values());
-    let (bridge_trees, bridge_branches) = planner::funnel_impl::tree_counts(
-        outcome
-            .bridges
-            .values()
-            .flat_map(|b| b.bridges.iter().map(|(_, f)| f)),
-    );
+    let ((trees, branches), (bridge_trees, bridge_branches)) = funnel_trees(outcome);
     let trees_json = json!({
         "transitions": trees,
         "branches": branches,
@@ -637,13 +644,7 @@ fn print_summary(
         outcome.controllers.len(),
         escapes
     );
-    let (trees, branches) = planner::funnel_impl::tree_counts(outcome.controllers.values());
-    let (bridge_trees, bridge_branches) = planner::funnel_impl::tree_counts(
-        outcome
-            .bridges
-            .values()
-            .flat_map(|b| b.bridges.iter().map(|(_, f)| f)),
-    );
+    let ((trees, branches), (bridge_trees, bridge_branches)) = funnel_trees(outcome);
     if trees + bridge_trees > 0 {
         println!(
             "funnel trees: {trees} transitions ({branches} branches), {bridge_trees} bridges ({bridge_branches} branches)"
