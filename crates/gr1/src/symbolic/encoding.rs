@@ -51,6 +51,8 @@ pub struct Encoding {
     pub(crate) env_trans: Bdd,
     /// ρs
     pub(crate) sys_trans: Bdd,
+    /// ρe and ρs split into their state invariants and steps (for [`Encoding::cpre`]).
+    factored: Factored,
     /// Jᵉᵢ (at least one: `TRUE` when the spec has none)
     pub(crate) env_live: Vec<Bdd>,
     /// Jˢⱼ (at least one: `TRUE` when the spec has none)
@@ -61,6 +63,27 @@ pub struct Encoding {
     pub(crate) auto: AutoReorder,
     /// Entries of the apply cache (every collection clears them all).
     cache_entries: usize,
+}
+
+/// A transition relation split into the clauses that mention no primed variable (a state
+/// invariant I(s)) and the others (the step R(s, s')): ρ = I ∧ R.
+struct Split {
+    invariant: Bdd,
+    step: Bdd,
+}
+
+/// ρe = Iₑ ∧ Rₑ and ρs = Iₛ ∧ Rₛ, plus the states where the environment has no step.
+///
+/// The invariants do not depend on the primed variables, so they leave the quantifiers of
+/// cpre (see [`Encoding::cpre`]) and the relational product runs on the step Rₛ alone,
+/// which is smaller: GenBuf's 1128 pairwise mutual exclusions of its acknowledgements are
+/// all invariant clauses (ρs 6400 nodes, Rₛ 2541). Measured (GenBuf-48, cpre time summed
+/// over the run): 6.3 s with ρs, 4.3 s with Rₛ.
+struct Factored {
+    env: Split,
+    sys: Split,
+    /// ∀x'. ¬Rₑ
+    env_stuck: Bdd,
 }
 
 /// Settings of the encoding (a subset of [`super::Options`]).
@@ -115,6 +138,16 @@ const GC_MIN: usize = 1 << 20;
 /// While building, the sifting threshold is checked at most once per this fraction of the
 /// apply cache's entries allocated.
 const SIFT_CHECK_GAP: usize = 32;
+
+/// In the fixpoint, the sifting threshold is also checked (at the cost of a collection, which
+/// clears the apply cache) once the node table, garbage included, holds this many times the
+/// threshold; otherwise only when garbage forces a collection (`GC_MIN`). Without it, AMBA-7's
+/// ν X grew to 40k-node sets with 10-s cpre calls while the diagram waited for a million nodes
+/// of garbage before it was sifted. Measured with the invariants factored out of cpre
+/// (release, one run each): 4 → AMBA-5 2.3 s, GenBuf-48 14.4 s; 8 → 1.4 s, 9.3 s (AMBA-8
+/// 25 s, AMBA-12 17.5 s, both out of reach before); 16 → 2.0 s, 8.8 s (AMBA-8 and AMBA-12
+/// beyond 60 s).
+const SIFT_CHECK_FACTOR: usize = 8;
 
 /// Sifting passes repeat while one shrinks the diagram below this fraction of its size.
 const SIFT_CONVERGE: f64 = 0.95;
@@ -208,6 +241,17 @@ impl Encoding {
             sys_init: t.clone(),
             env_trans: t.clone(),
             sys_trans: t.clone(),
+            factored: Factored {
+                env: Split {
+                    invariant: t.clone(),
+                    step: t.clone(),
+                },
+                sys: Split {
+                    invariant: t.clone(),
+                    step: t.clone(),
+                },
+                env_stuck: t.clone(),
+            },
             env_live: Vec::new(),
             sys_live: Vec::new(),
             partition: None,
@@ -245,6 +289,24 @@ impl Encoding {
         enc.sys_init = conj(&enc, &spec.sys_init)?;
         enc.env_trans = conj(&enc, &spec.env_trans)?;
         enc.sys_trans = conj(&enc, &spec.sys_trans)?;
+        let split = |clauses: &[crate::spec::Clause]| -> Result<Split, SynthError> {
+            let (inv, step): (Vec<_>, Vec<_>) = clauses
+                .iter()
+                .cloned()
+                .partition(|c| !mentions_primed(spec, c.root));
+            Ok(Split {
+                invariant: conj(&enc, &inv)?,
+                step: conj(&enc, &step)?,
+            })
+        };
+        let env = split(&spec.env_trans)?;
+        let sys = split(&spec.sys_trans)?;
+        let env_stuck = oom(oom(env.step.not())?.forall(&enc.post_inputs))?;
+        enc.factored = Factored {
+            env,
+            sys,
+            env_stuck,
+        };
         if opts.partition {
             let clauses: Vec<Bdd> = spec.sys_trans.iter().map(|c| get(c.root)).collect();
             let max_cluster = DEFAULT_CLUSTER;
@@ -345,7 +407,9 @@ impl Encoding {
             .manager
             .with_manager_shared(|m| m.approx_num_inner_nodes());
         let sifting = a.enabled && !a.paused.get();
-        let check_sift = sifting && a.building.get() && nodes >= a.sift_check.get();
+        let check_sift = sifting
+            && (a.building.get() && nodes >= a.sift_check.get()
+                || nodes >= SIFT_CHECK_FACTOR.saturating_mul(a.next.get()));
         if nodes < a.gc_next.get() && !check_sift {
             return Ok(());
         }
@@ -438,18 +502,27 @@ impl Encoding {
     /// The controllable predecessor of a transition target T(s, s'):
     /// cpre(T) = ∀x'. ρe → ∃y'. ρs ∧ T — the states from which the system can force a
     /// transition in T whatever legal input the environment picks.
+    ///
+    /// Computed with the invariants taken out of the quantifiers ([`Factored`]):
+    /// with M = ∃y'. Rₛ ∧ T, ∀x'. (Iₑ ∧ Rₑ → Iₛ ∧ M) = ¬Iₑ ∨ ((Iₛ ∨ ∀x'. ¬Rₑ) ∧ ∀x'. (Rₑ → M)),
+    /// because ∀x' distributes over the conjunction (¬Rₑ ∨ Iₛ) ∧ (¬Rₑ ∨ M).
     pub fn cpre(&self, target: &Bdd) -> Result<Bdd, SynthError> {
+        let f = &self.factored;
         let moves = match &self.partition {
             Some(p) => p.and_exists(target)?,
-            None => oom(self.sys_trans.apply_exists(
+            None => oom(f.sys.step.apply_exists(
                 oxidd::BooleanOperator::And,
                 target,
                 &self.post_outputs,
             ))?,
         };
-        oom(self
-            .env_trans
-            .apply_forall(oxidd::BooleanOperator::Imp, &moves, &self.post_inputs))
+        let answered =
+            oom(f
+                .env
+                .step
+                .apply_forall(oxidd::BooleanOperator::Imp, &moves, &self.post_inputs))?;
+        let kept = oom(f.sys.invariant.or(&f.env_stuck))?;
+        oom(f.env.invariant.imp(&oom(kept.and(&answered))?))
     }
 
     /// The environment's predecessor of a transition target T(s, s'):
@@ -611,6 +684,14 @@ impl Encoding {
     pub fn forall(&self, f: &Bdd, cube: &Bdd) -> Result<Bdd, SynthError> {
         oom(f.forall(cube))
     }
+}
+
+/// Whether the formula at `root` mentions a primed variable.
+fn mentions_primed(spec: &Spec, root: NodeId) -> bool {
+    spec.exprs
+        .cone(&[root])
+        .into_iter()
+        .any(|id| matches!(spec.exprs.node(id), Node::Var { primed: true, .. }))
 }
 
 /// a ∧ ¬b (oxidd's strict implication `b < a`).

@@ -6,7 +6,8 @@
 //! therefore moves whole blocks. Each block in turn (largest first) is moved through every
 //! position, towards the nearer end first, and put back where the diagram was smallest. A
 //! direction is abandoned once the diagram grows past `max_growth` times the best size seen,
-//! and whenever it would come close to the manager's capacity (a level swap that runs out of
+//! once the nodes on the side the block moves away from (which no later swap in that
+//! direction changes) already reach the best size, and whenever it would come close to the manager's capacity (a level swap that runs out of
 //! nodes aborts the process, so we never let it).
 
 use oxidd::{HasLevel, LevelNo, Manager};
@@ -66,13 +67,24 @@ where
             }
             let start = m.var_to_level(var) / block;
             let mut pos = start;
-            let mut best = m.num_inner_nodes();
+            // The node count, kept up to date from the two blocks each swap changes (a swap
+            // touches no other level; `num_inner_nodes` would lock every level per step).
+            let mut size = m.num_inner_nodes();
+            let mut best = size;
             let mut best_pos = pos;
             let down_first = blocks - 1 - pos < pos;
             for phase in 0..2 {
                 let down = (phase == 0) == down_first;
+                // Lower bound on the size at any position further on: the nodes on the
+                // side the block moves away from (levels a swap does not involve keep their
+                // nodes, and the blocks the moving one has passed stay put from then on).
+                let mut bound: usize = if down {
+                    (0..pos).map(|b| block_size(m, b)).sum()
+                } else {
+                    (pos + 1..blocks).map(|b| block_size(m, b)).sum()
+                };
                 loop {
-                    if out_of_budget(spent) {
+                    if out_of_budget(spent) || bound >= best {
                         break;
                     }
                     let next = if down {
@@ -89,13 +101,20 @@ where
                     let upper = pos.min(next);
                     // A swap at most adds twice the nodes of the levels involved.
                     let touched = block_size(m, upper) + block_size(m, upper + 1);
-                    if m.num_inner_nodes() + 2 * touched > limits.hard_cap {
+                    if size + 2 * touched > limits.hard_cap {
                         break;
                     }
                     spent += touched as u64;
                     swap_blocks(m, upper, block);
                     pos = next;
-                    let size = m.num_inner_nodes();
+                    let (moved, passed) = if down {
+                        (block_size(m, upper + 1), block_size(m, upper))
+                    } else {
+                        (block_size(m, upper), block_size(m, upper + 1))
+                    };
+                    size = size - touched + moved + passed;
+                    bound += passed;
+                    debug_assert_eq!(size, m.num_inner_nodes());
                     if size < best {
                         best = size;
                         best_pos = pos;
