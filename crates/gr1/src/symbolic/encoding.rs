@@ -114,6 +114,9 @@ pub(crate) struct AutoReorder {
     sift_check: Cell<usize>,
     capacity: usize,
     deadline: Option<Instant>,
+    /// Size of the last large fixpoint result that made [`Encoding::maybe_reorder_after`]
+    /// check the threshold (0 after a sift).
+    big_checked: Cell<usize>,
     /// Nodes created by the real work so far (growth of the node table between looks).
     created: Cell<u64>,
     /// The node table's size (live and dead) at the last look.
@@ -265,6 +268,7 @@ impl Encoding {
                 sift_check: Cell::new(FIRST_REORDER),
                 capacity: capacity as usize,
                 deadline: opts.deadline,
+                big_checked: Cell::new(0),
                 created: Cell::new(0),
                 seen: Cell::new(0),
                 count: Cell::new(0),
@@ -413,6 +417,33 @@ impl Encoding {
         if nodes < a.gc_next.get() && !check_sift {
             return Ok(());
         }
+        self.collect_and_check(sifting);
+        Ok(())
+    }
+
+    /// [`Encoding::maybe_reorder`] after a fixpoint step that produced the state set
+    /// `result`. A set of more than half the sifting threshold is a reason to check the
+    /// threshold now: the next relational product runs on it, and when the order suits it
+    /// badly that single product can blow up long before garbage forces a collection.
+    /// AMBA-9: the first iterate of a ν X has 47k nodes at a threshold of 57k, and the second
+    /// cpre did not end within 60 s; with this check the diagram is sifted there and the
+    /// game is solved in 12 s. A set is checked again only once it is half as large again.
+    pub(crate) fn maybe_reorder_after(&self, result: &Bdd) -> Result<(), SynthError> {
+        let a = &self.auto;
+        let sifting = a.enabled && !a.paused.get();
+        let size = result.node_count();
+        if sifting && 2 * size > a.next.get() && 2 * size > 3 * a.big_checked.get() {
+            a.big_checked.set(size);
+            self.collect_and_check(sifting);
+            return Ok(());
+        }
+        self.maybe_reorder()
+    }
+
+    /// Collects garbage, resets the collection threshold, and sifts if the live nodes have
+    /// passed the sifting threshold.
+    fn collect_and_check(&self, sifting: bool) {
+        let a = &self.auto;
         // Garbage collection clears the whole apply cache: only once garbage dominates.
         self.gc();
         let live = self.live_nodes();
@@ -422,7 +453,6 @@ impl Encoding {
         if sifting && live >= a.next.get() {
             self.reorder_now();
         }
-        Ok(())
     }
 
     /// Runs `f` with automatic sifting held off (garbage is still collected). Strategy
@@ -480,6 +510,7 @@ impl Encoding {
         a.next.set((2 * after).max(FIRST_REORDER));
         a.sift_check.set(a.next.get());
         a.gc_next.set(after + self.gc_slack(after));
+        a.big_checked.set(0);
         a.count.set(a.count.get() + 1);
         a.time.set(a.time.get() + t0.elapsed());
     }

@@ -400,7 +400,7 @@ impl Solver {
                     let new_x = self.enc.cpre(&paths)?;
                     stats.cpre_calls += 1;
                     self.note_nodes(stats);
-                    self.enc.maybe_reorder()?;
+                    self.enc.maybe_reorder_after(&new_x)?;
                     if new_x == x {
                         break;
                     }
