@@ -78,7 +78,10 @@ struct Split {
 /// cpre (see [`Encoding::cpre`]) and the relational product runs on the step Rₛ alone,
 /// which is smaller: GenBuf's 1128 pairwise mutual exclusions of its acknowledgements are
 /// all invariant clauses (ρs 6400 nodes, Rₛ 2541). Measured (GenBuf-48, cpre time summed
-/// over the run): 6.3 s with ρs, 4.3 s with Rₛ.
+/// over the run): 6.3 s with ρs, 4.3 s with Rₛ. ρ itself is built as I ∧ R from the two
+/// parts (release, one run each, against conjoining all clauses in one sequence: AMBA-16
+/// encoding 7.9 s → 0.5 s and solving 36 s → 23 s; AMBA-13 and AMBA-15 > 60 s → 18 s and
+/// 55 s; GenBuf-48 unchanged).
 struct Factored {
     env: Split,
     sys: Split,
@@ -291,8 +294,6 @@ impl Encoding {
         };
         enc.env_init = conj(&enc, &spec.env_init)?;
         enc.sys_init = conj(&enc, &spec.sys_init)?;
-        enc.env_trans = conj(&enc, &spec.env_trans)?;
-        enc.sys_trans = conj(&enc, &spec.sys_trans)?;
         let split = |clauses: &[crate::spec::Clause]| -> Result<Split, SynthError> {
             let (inv, step): (Vec<_>, Vec<_>) = clauses
                 .iter()
@@ -306,6 +307,8 @@ impl Encoding {
         let env = split(&spec.env_trans)?;
         let sys = split(&spec.sys_trans)?;
         let env_stuck = oom(oom(env.step.not())?.forall(&enc.post_inputs))?;
+        enc.env_trans = oom(env.invariant.and(&env.step))?;
+        enc.sys_trans = oom(sys.invariant.and(&sys.step))?;
         enc.factored = Factored {
             env,
             sys,
