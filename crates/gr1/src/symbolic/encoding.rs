@@ -802,6 +802,49 @@ mod tests {
         );
     }
 
+    /// The factored cpre equals ∀x'. ρe → ∃y'. ρs ∧ T on a game with invariant clauses on
+    /// both sides (with states where the environment has no step: a ∧ b), for targets
+    /// built from every variable.
+    #[test]
+    fn factored_cpre_is_the_controllable_predecessor() {
+        let text =
+            "[INPUT]\na\nb\n[OUTPUT]\nx\ny\n[ENV_TRANS]\n| a b\n| ! a ! b'\n| ! & a b & a' ! a'\n\
+                    [SYS_TRANS]\n| ! x ! y\n| ! a' x'\n| ! & b y y'\n";
+        let (_, enc) = encoding(text);
+        let [a, b, x, y] = [0, 1, 2, 3].map(|v| enc.vars[v].clone());
+        let plain = |t: &Bdd| -> Bdd {
+            let moves = enc
+                .sys_trans
+                .and(t)
+                .unwrap()
+                .exists(&enc.post_outputs)
+                .unwrap();
+            enc.env_trans
+                .imp(&moves)
+                .unwrap()
+                .forall(&enc.post_inputs)
+                .unwrap()
+        };
+        let targets = [
+            enc.tru(),
+            enc.fals(),
+            x.1.clone(),
+            a.1.xor(&y.1).unwrap(),
+            x.0.and(&b.1).unwrap().or(&y.1.not().unwrap()).unwrap(),
+            a.0.equiv(&x.1)
+                .unwrap()
+                .and(&b.1.imp(&y.1).unwrap())
+                .unwrap(),
+        ];
+        for t in &targets {
+            assert!(enc.cpre(t).unwrap() == plain(t));
+        }
+        // The clauses were split: each side has a non-trivial invariant and step.
+        assert!(!is_true(&enc.factored.env.invariant) && !is_true(&enc.factored.env.step));
+        assert!(!is_true(&enc.factored.sys.invariant) && !is_true(&enc.factored.sys.step));
+        assert!(enc.factored.env_stuck == a.0.and(&b.0).unwrap());
+    }
+
     /// A minterm holds exactly at its assignment.
     #[test]
     fn minterm_holds_at_one_assignment() {
