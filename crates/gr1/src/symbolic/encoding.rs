@@ -107,6 +107,9 @@ pub(crate) struct AutoReorder {
     paused: Cell<bool>,
     /// Sift once this many nodes are alive.
     next: Cell<usize>,
+    /// `next` is this many times the size after the last sift: 2 (CUDD's ratio) after a
+    /// sift that paid, twice the previous factor after one that did not (`SIFT_PAID`).
+    growth: Cell<usize>,
     /// Collect garbage once the manager holds this many nodes (live or dead).
     gc_next: Cell<usize>,
     /// While the spec's BDDs are built, the sifting threshold is checked whenever the
@@ -157,6 +160,19 @@ const SIFT_CHECK_FACTOR: usize = 8;
 
 /// Sifting passes repeat while one shrinks the diagram below this fraction of its size.
 const SIFT_CONVERGE: f64 = 0.95;
+
+/// A sifting run that leaves more than this fraction of the diagram did not pay: what
+/// made the diagram grow were the sets the fixpoint keeps (recycled ν X iterates, the
+/// per-goal results), not a bad order, and sifting again at twice the size would not pay
+/// either. The next threshold is then put twice as far off as the last one (up to
+/// `MAX_GROWTH` times the size). GenBuf-48's fixpoint sifted at 11k, 22k and 50k nodes for
+/// gains of 6 %, 0.3 % and 0 % (2.1 s for the last two). Measured (release, median of 3,
+/// against a threshold of always twice the size): GenBuf-48 9.9 → 7.5 s, GenBuf-32 4.0 →
+/// 3.6 s, AMBA-10 6.3 → 5.3 s; AMBA-5, -8 and -12 within 8 % either way.
+const SIFT_PAID: f64 = 0.9;
+
+/// Upper bound of [`AutoReorder::growth`].
+const MAX_GROWTH: usize = 64;
 
 /// A sifting run (all its passes) may touch this many nodes in level swaps, plus
 /// `REORDER_RATIO` times the nodes the real work has created so far.
@@ -266,6 +282,7 @@ impl Encoding {
                 enabled: opts.reorder,
                 paused: Cell::new(false),
                 next: Cell::new(FIRST_REORDER),
+                growth: Cell::new(2),
                 gc_next: Cell::new(0),
                 building: Cell::new(true),
                 sift_check: Cell::new(FIRST_REORDER),
@@ -492,6 +509,7 @@ impl Encoding {
         }
         let mut budget = REORDER_ALLOW + (REORDER_RATIO * a.created.get() as f64) as u64;
         let mut after;
+        let mut first = None;
         loop {
             let limits = SiftLimits {
                 max_growth: 1.2,
@@ -502,6 +520,7 @@ impl Encoding {
             let (before, now, spent) = self
                 .manager
                 .with_manager_exclusive(|m| reorder::sift(m, 2, limits));
+            first.get_or_insert(before);
             after = now;
             budget = budget.saturating_sub(spent);
             // Sift again while a pass still gains (CUDD's "converging" sifting).
@@ -509,8 +528,15 @@ impl Encoding {
                 break;
             }
         }
+        let before = first.unwrap_or(after);
+        let growth = if after as f64 <= SIFT_PAID * before as f64 {
+            2
+        } else {
+            (2 * a.growth.get()).min(MAX_GROWTH)
+        };
+        a.growth.set(growth);
         a.seen.set(after);
-        a.next.set((2 * after).max(FIRST_REORDER));
+        a.next.set((growth * after).max(FIRST_REORDER));
         a.sift_check.set(a.next.get());
         a.gc_next.set(after + self.gc_slack(after));
         a.big_checked.set(0);
