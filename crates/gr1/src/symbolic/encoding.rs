@@ -164,12 +164,27 @@ const SIFT_CONVERGE: f64 = 0.95;
 /// A sifting run that leaves more than this fraction of the diagram did not pay: what
 /// made the diagram grow were the sets the fixpoint keeps (recycled ν X iterates, the
 /// per-goal results), not a bad order, and sifting again at twice the size would not pay
-/// either. The next threshold is then put twice as far off as the last one (up to
-/// `MAX_GROWTH` times the size). GenBuf-48's fixpoint sifted at 11k, 22k and 50k nodes for
-/// gains of 6 %, 0.3 % and 0 % (2.1 s for the last two). Measured (release, median of 3,
-/// against a threshold of always twice the size): GenBuf-48 9.9 → 7.5 s, GenBuf-32 4.0 →
-/// 3.6 s, AMBA-10 6.3 → 5.3 s; AMBA-5, -8 and -12 within 8 % either way.
+/// either. The next threshold is then put `UNPAID_BACKOFF` times as far off as the last one
+/// (up to `MAX_GROWTH` times the size). GenBuf-48's fixpoint sifted at 11k, 22k and 50k
+/// nodes for gains of 6 %, 0.3 % and 0 % (2.1 s for the last two). Measured with a backoff
+/// of 2 (release, median of 3, against a threshold of always twice the size): GenBuf-48
+/// 9.9 → 7.5 s, GenBuf-32 4.0 → 3.6 s, AMBA-10 6.3 → 5.3 s; AMBA-5, -8 and -12 within 8 %
+/// either way.
 const SIFT_PAID: f64 = 0.9;
+
+/// See `SIFT_PAID`. Measured (release, median of 3 interleaved runs, backoff 2 → 4):
+/// GenBuf-48 6.3 → 4.9 s, AMBA-12 8.1 → 7.4 s, AMBA-10 5.7 → 5.4 s, AMBA-8 2.8 → 3.0 s,
+/// AMBA-5, GenBuf-32 and cinderella n6c1_14 unchanged; one run each: AMBA-16 19.2 → 17.2 s,
+/// AMBA-14 13.7 → 13.0 s, GenBuf-80 21.4 → 20.4 s, AMBA-15 and GenBuf-64 within 8 %.
+const UNPAID_BACKOFF: usize = 4;
+
+/// A block stops moving in a direction once the diagram is this many times the smallest
+/// size seen in the block's sift (CUDD's default is 1.2). Measured (release, 1.2 → 1.1,
+/// median of 3 interleaved runs): AMBA-5 1.44 → 1.25 s, AMBA-8 2.85 → 2.32 s, GenBuf-32
+/// 2.97 → 2.72 s, the others within noise or better; one run each: AMBA-14 15.0 → 12.3 s,
+/// AMBA-16 19.9 → 18.2 s, GenBuf-64 11.9 → 11.1 s. 1.05 was better on some (AMBA-10,
+/// GenBuf-48) and worse on others (AMBA-8 3.9 s, AMBA-16, GenBuf-64).
+const SIFT_MAX_GROWTH: f64 = 1.1;
 
 /// Upper bound of [`AutoReorder::growth`].
 const MAX_GROWTH: usize = 64;
@@ -512,7 +527,7 @@ impl Encoding {
         let mut first = None;
         loop {
             let limits = SiftLimits {
-                max_growth: 1.2,
+                max_growth: SIFT_MAX_GROWTH,
                 hard_cap: a.capacity / 2,
                 deadline: a.deadline,
                 budget,
@@ -532,7 +547,7 @@ impl Encoding {
         let growth = if after as f64 <= SIFT_PAID * before as f64 {
             2
         } else {
-            (2 * a.growth.get()).min(MAX_GROWTH)
+            (UNPAID_BACKOFF * a.growth.get()).min(MAX_GROWTH)
         };
         a.growth.set(growth);
         a.seen.set(after);
