@@ -687,8 +687,10 @@ impl Encoding {
     }
 
     /// Every assignment of `vars` (primed or not) that extends to a satisfying assignment of
-    /// `f` (the projection of `f` onto `vars`), each once, in lexicographic order of the
-    /// variables' levels (false first). More than `limit` of them end the walk with
+    /// `f` (the projection of `f` onto `vars`), each once, in the lexicographic order of
+    /// `vars` (false first), whatever the variables' levels: the successors of a strategy's
+    /// state, and with them the numbering of its states, do not change when sifting moves
+    /// levels. More than `limit` of them end the walk with
     /// [`SynthError::StrategyTooLarge`]: explicit strategies are built from these lists, and
     /// a state can have exponentially many successors.
     ///
@@ -710,6 +712,8 @@ impl Encoding {
         let mut out = Vec::new();
         let mut values = vec![false; vars.len()];
         self.enumerate_from(f, &by_level, &mut values, &mut out, limit)?;
+        // The walk yields them in the order of the levels.
+        out.sort_unstable();
         Ok(out)
     }
 
@@ -808,7 +812,7 @@ mod tests {
             vec![inputs[2], inputs[0]],
             inputs.clone(),
         ] {
-            let mut got = enc.enumerate(&f, &vars, false, usize::MAX).unwrap();
+            let got = enc.enumerate(&f, &vars, false, usize::MAX).unwrap();
             let mut want = Vec::new();
             for bits in 0u32..(1 << vars.len()) {
                 let values: Vec<bool> = (0..vars.len()).map(|k| bits >> k & 1 == 1).collect();
@@ -817,7 +821,7 @@ mod tests {
                     want.push(values);
                 }
             }
-            got.sort();
+            // In the lexicographic order of `vars`, whatever their levels.
             want.sort();
             assert_eq!(got, want, "vars {vars:?}");
         }
