@@ -108,7 +108,8 @@ pub(crate) struct AutoReorder {
     /// Sift once this many nodes are alive.
     next: Cell<usize>,
     /// `next` is this many times the size after the last sift: 2 (CUDD's ratio) after a
-    /// sift that paid, twice the previous factor after one that did not (`SIFT_PAID`).
+    /// sift that paid, `UNPAID_BACKOFF` times the previous factor after one that did not
+    /// (`SIFT_PAID`), at most `MAX_GROWTH`.
     growth: Cell<usize>,
     /// Collect garbage once the manager holds this many nodes (live or dead).
     gc_next: Cell<usize>,
@@ -578,7 +579,7 @@ impl Encoding {
     /// cpre(T) = ∀x'. ρe → ∃y'. ρs ∧ T — the states from which the system can force a
     /// transition in T whatever legal input the environment picks.
     ///
-    /// Computed with the invariants taken out of the quantifiers ([`Factored`]):
+    /// Computed with the invariants taken out of the quantifiers (the private `Factored`):
     /// with M = ∃y'. Rₛ ∧ T, ∀x'. (Iₑ ∧ Rₑ → Iₛ ∧ M) = ¬Iₑ ∨ ((Iₛ ∨ ∀x'. ¬Rₑ) ∧ ∀x'. (Rₑ → M)),
     /// because ∀x' distributes over the conjunction (¬Rₑ ∨ Iₛ) ∧ (¬Rₑ ∨ M).
     pub fn cpre(&self, target: &Bdd) -> Result<Bdd, SynthError> {

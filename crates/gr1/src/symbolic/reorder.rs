@@ -7,8 +7,9 @@
 //! position, towards the nearer end first, and put back where the diagram was smallest. A
 //! direction is abandoned once the diagram grows past `max_growth` times the best size seen,
 //! once the nodes on the side the block moves away from (which no later swap in that
-//! direction changes) already reach the best size, and whenever it would come close to the manager's capacity (a level swap that runs out of
-//! nodes aborts the process, so we never let it).
+//! direction changes) already reach the best size, and whenever it would come close to the
+//! manager's capacity (a level swap that runs out of nodes aborts the process, so we never
+//! let it).
 
 use oxidd::{HasLevel, LevelNo, Manager};
 use oxidd_core::LevelView;
