@@ -376,6 +376,16 @@ impl Solver {
     /// stopping test is unchanged. Recycling stays valid: the schedule is the same in every
     /// outer iteration and monotone in Z. Measured (cpre calls): GenBuf-48 1976 → 1484,
     /// AMBA-10 722 → 616.
+    ///
+    /// Every ν X is taken inside Z: νX. Z ∧ cpre(…), iterated down from Z (or from the
+    /// recycled X ∧ Z) instead of from TRUE. This changes no result the solver uses. The
+    /// operator is still monotone and below the unrestricted one, so Z still only shrinks
+    /// and still contains the winning region W; and at Z = W both give the same X. There,
+    /// the unrestricted X lies inside W: from it the system forces a visit of Jˢⱼ ∧ W, or of
+    /// Y (an attractor of that visit, so winning), or keeps the play in ¬Jᵉᵢ for ever
+    /// (the environment then loses). So the outer fixpoint, and every strategy built at W,
+    /// are unchanged, while each X starts from a set that a first cpre from TRUE would
+    /// have to find. Measured (cpre calls): GenBuf-48 1484 → 817, AMBA-10 616 → 509.
     fn goal_attractor_with(
         &self,
         stats: &mut Stats,
@@ -395,9 +405,9 @@ impl Solver {
             let mut xs = Vec::with_capacity(self.enc.env_live.len());
             for i in 0..self.enc.env_live.len() {
                 let not_ji = oom(self.enc.env_live[i].not())?;
-                let mut x = match recycle.as_deref() {
-                    Some(r) => r.start(k, i).unwrap_or_else(|| self.enc.tru()),
-                    None => self.enc.tru(),
+                let mut x = match recycle.as_deref().and_then(|r| r.start(k, i)) {
+                    Some(old) => oom(old.and(z))?,
+                    None => z.clone(),
                 };
                 let mut paths;
                 loop {
@@ -405,7 +415,7 @@ impl Solver {
                     let x_next = self.enc.prime(&x)?;
                     let stay = oom(x_next.and(&not_ji))?;
                     paths = oom(live_y.or(&stay))?;
-                    let new_x = self.enc.cpre(&paths)?;
+                    let new_x = oom(self.enc.cpre(&paths)?.and(z))?;
                     stats.cpre_calls += 1;
                     self.note_nodes(stats);
                     self.enc.maybe_reorder_after(&new_x)?;
@@ -447,7 +457,8 @@ impl Solver {
 /// induction the k-th Y iterate and each ν X inside it shrink too, and so does the operator
 /// of each ν X. The old X of the same (Y step k, assumption i) is a fixpoint of the old
 /// operator, hence F(X_old) ⊆ X_old for the new one F, and iterating F from X_old decreases
-/// to the new greatest fixpoint, in fewer steps than from TRUE. Past the old Y sequence's end
+/// to the new greatest fixpoint, in fewer steps than from TRUE (the start is X_old ∧ Z, also
+/// above the new fixpoint, which lies inside both). Past the old Y sequence's end
 /// its last X serves (that Y was already the old fixpoint, above every new Y iterate).
 /// Measured (cpre calls, median time of 3): AMBA-5 540 → 382 calls (time unchanged),
 /// GenBuf-32 1596 → 1336 calls, 7.9 s → 6.2 s.
