@@ -12,6 +12,14 @@
 //! (an AMBA master's grant, lock and counter; a GenBuf sender's request and acknowledgement)
 //! end up next to each other. On AMBA-4 this order alone (no sifting) solves in 1.2 s where
 //! the sifted first-occurrence order took 11 s.
+//!
+//! FORCE moves pairs, not single variables: two variables that are each other's strongest
+//! partner in the small clauses are placed as one unit (see [`pair_up`]). Alone, FORCE
+//! let many clauses pull a variable away from its one real partner: GenBuf's
+//! acknowledgements, each in 47 mutual-exclusion clauses with the other acknowledgements and
+//! in 6 clauses with its own sender's request, ended up in one block with the requests
+//! apart, and sifting had to pair them up during the encoding (5 sifts, 0.8 s of GenBuf-48's
+//! 1.2-s encoding).
 
 use crate::spec::{Node, NodeId, Section, Spec};
 
@@ -22,9 +30,10 @@ pub enum StaticOrder {
     Declaration,
     /// First occurrence in a depth-first walk of the formulas.
     FirstOccurrence,
-    /// The first-occurrence order improved by FORCE (Aloul, Markov, Sakallah 2003): the
-    /// variables of each clause are pulled together, which keeps the state bits of one
-    /// component (one master, one sender) next to each other.
+    /// The first-occurrence order improved by FORCE (Aloul, Markov, Sakallah 2003) on
+    /// mutually strongest pairs of variables: the variables of each clause are pulled
+    /// together, which keeps the state bits of one component (one master, one sender) next
+    /// to each other.
     #[default]
     Force,
 }
@@ -69,7 +78,7 @@ pub(crate) fn variable_order(spec: &Spec, kind: StaticOrder) -> Vec<usize> {
     }
     order.extend((0..n).filter(|&v| !placed[v]));
     if kind == StaticOrder::Force {
-        force(&clause_supports(spec), order)
+        force_on_pairs(n, &clause_supports(spec), order)
     } else {
         order
     }
@@ -100,6 +109,88 @@ fn clause_supports(spec: &Spec) -> Vec<Vec<usize>> {
     }
     out
 }
+
+/// [`force`] on the units of [`pair_up`]; each unit is laid out in the start order.
+fn force_on_pairs(n: usize, edges: &[Vec<usize>], start: Vec<usize>) -> Vec<usize> {
+    let units = pair_up(n, edges, &start);
+    let mut unit_of = vec![0; n];
+    for (u, members) in units.iter().enumerate() {
+        for &v in members {
+            unit_of[v] = u;
+        }
+    }
+    let unit_edges: Vec<Vec<usize>> = edges
+        .iter()
+        .filter_map(|e| {
+            let mut us: Vec<usize> = e.iter().map(|&v| unit_of[v]).collect();
+            us.sort_unstable();
+            us.dedup();
+            (us.len() >= 2).then_some(us)
+        })
+        .collect();
+    force(&unit_edges, (0..units.len()).collect())
+        .into_iter()
+        .flat_map(|u| units[u].iter().copied())
+        .collect()
+}
+
+/// Groups the variables into units of one or two, in the start order: v and u form a pair
+/// when each is the other's strongest partner, the strength of a pair being its weight in
+/// the clauses of at most [`PAIR_CLAUSE_MAX`] variables (a clause of k variables gives each
+/// of its pairs 1/(k - 1)); ties go to the partner earlier in `start`. A variable without
+/// such a partner is a unit alone. Mutual choice keeps to pairs that no third variable
+/// competes for, such as GenBuf's request and acknowledgement of one sender (6 clauses of
+/// two). A greedy matching (each variable with its strongest free partner) split AMBA's
+/// `hmaster` bits and cost AMBA-8 2.5 → 4.1 s; keeping each integer's bits in one unit
+/// measured no better than pairs alone.
+fn pair_up(n: usize, edges: &[Vec<usize>], start: &[usize]) -> Vec<Vec<usize>> {
+    let mut rank = vec![0; n];
+    for (r, &v) in start.iter().enumerate() {
+        rank[v] = r;
+    }
+    let mut weight: std::collections::HashMap<(usize, usize), f64> = Default::default();
+    for e in edges.iter().filter(|e| e.len() <= PAIR_CLAUSE_MAX) {
+        let w = 1.0 / (e.len() - 1) as f64;
+        for (k, &a) in e.iter().enumerate() {
+            for &b in &e[k + 1..] {
+                *weight.entry((a.min(b), a.max(b))).or_default() += w;
+            }
+        }
+    }
+    // Each variable's strongest partner: (weight, earlier in start) is the larger key.
+    let mut strongest: Vec<Option<(f64, usize)>> = vec![None; n];
+    for (&(a, b), &w) in &weight {
+        for (v, u) in [(a, b), (b, a)] {
+            let better = match strongest[v] {
+                None => true,
+                Some((bw, bu)) => w > bw || (w == bw && rank[u] < rank[bu]),
+            };
+            if better {
+                strongest[v] = Some((w, u));
+            }
+        }
+    }
+    let partner = |v: usize| strongest[v].map(|(_, u)| u);
+    let mut placed = vec![false; n];
+    let mut units = Vec::with_capacity(n);
+    for &v in start {
+        if std::mem::replace(&mut placed[v], true) {
+            continue;
+        }
+        match partner(v) {
+            Some(u) if partner(u) == Some(v) && !placed[u] => {
+                placed[u] = true;
+                units.push(vec![v, u]);
+            }
+            _ => units.push(vec![v]),
+        }
+    }
+    units
+}
+
+/// Clauses of more variables than this do not count in [`pair_up`]'s strengths (each of
+/// their pairs would weigh little, and there are many).
+const PAIR_CLAUSE_MAX: usize = 16;
 
 /// FORCE: every clause's centre of gravity is the mean position of its variables, every
 /// variable moves to the mean centre of the clauses it occurs in; repeated while the total
@@ -166,3 +257,52 @@ fn force(edges: &[Vec<usize>], start: Vec<usize>) -> Vec<usize> {
 
 /// Rounds of FORCE at most.
 const FORCE_ROUNDS: usize = 50;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_mutually_strongest_partners_pair_up() {
+        // 0–1 share three clauses; 2 is drawn to 1 (two clauses) but 1 prefers 0; 3–4 share
+        // one clause of two; 4, 5, 6 one of three (1/2 for each pair): 5 and 6 both prefer
+        // 4 (the tie goes to the earlier variable), which prefers 3.
+        let edges = vec![
+            vec![0, 1],
+            vec![0, 1],
+            vec![0, 1],
+            vec![1, 2],
+            vec![1, 2],
+            vec![3, 4],
+            vec![4, 5, 6],
+        ];
+        let units = pair_up(7, &edges, &[0, 1, 2, 3, 4, 5, 6]);
+        assert_eq!(
+            units,
+            vec![vec![0, 1], vec![2], vec![3, 4], vec![5], vec![6]]
+        );
+    }
+
+    #[test]
+    fn pairs_stay_adjacent_in_the_order() {
+        // A sender-like pattern: a_i and b_i share four clauses; the b's exclude each other
+        // pairwise. FORCE alone packs the b's together; on pairs each a_i sits by its b_i.
+        let k = 6;
+        let (a, b) = (|i: usize| i, |i: usize| k + i);
+        let mut edges = Vec::new();
+        for i in 0..k {
+            edges.extend(std::iter::repeat_n(vec![a(i), b(i)], 4));
+            for j in i + 1..k {
+                edges.push(vec![b(i), b(j)]);
+            }
+        }
+        let order = force_on_pairs(2 * k, &edges, (0..2 * k).collect());
+        let mut pos = vec![0; 2 * k];
+        for (p, &v) in order.iter().enumerate() {
+            pos[v] = p;
+        }
+        for i in 0..k {
+            assert_eq!(pos[a(i)].abs_diff(pos[b(i)]), 1, "{order:?}");
+        }
+    }
+}
