@@ -123,6 +123,8 @@ pub(crate) fn strategy(
         }
     }
     let goals = enc.sys_live.len();
+    // The cubes of the environment's inputs x', shared by every state that allows them.
+    let mut input_cubes: HashMap<Vec<bool>, Bdd> = HashMap::new();
     let mut frontier = None;
     while let Some(id) = queue.pop_front() {
         solver.check_time()?;
@@ -144,7 +146,17 @@ pub(crate) fn strategy(
         };
         let mut succ = Vec::new();
         for x in moves_x {
-            let cx = enc.minterm(&l.inputs, &x, true)?;
+            let cx = match input_cubes.get(&x) {
+                Some(c) => c.clone(),
+                None => {
+                    if input_cubes.len() >= INPUT_CUBES_KEPT {
+                        input_cubes.clear();
+                    }
+                    let c = enc.minterm(&l.inputs, &x, true)?;
+                    input_cubes.insert(x.clone(), c.clone());
+                    c
+                }
+            };
             let moves = oom(strat_here.restrict(&cx))?;
             assert!(
                 !is_false(&moves),
@@ -158,7 +170,8 @@ pub(crate) fn strategy(
             };
             let y = enc.pick(pick_from, &l.outputs, true).expect("satisfiable");
             let next = l.join(&x, &y);
-            let reached = eval_transition(enc, &enc.sys_live[rank], &l, &state, &next);
+            // The move satisfies Jˢ exactly when one could: `reaching` holds the moves that do.
+            let reached = !is_false(&reaching);
             let next_rank = if reached { (rank + 1) % goals } else { rank };
             succ.push(intern(next, next_rank, &mut nodes, &mut queue));
         }
@@ -177,6 +190,11 @@ pub(crate) fn strategy(
         complete: frontier.is_none(),
     })
 }
+
+/// The input cubes [`strategy`] keeps at most (it starts afresh when full): each state
+/// restricts its moves by the cube of every input it allows, and inputs repeat from state to
+/// state. Building them anew was a quarter of AMBA-2's extraction time.
+const INPUT_CUBES_KEPT: usize = 1 << 12;
 
 /// The rings of the environment's fixpoint for one outer iteration k.
 struct Ring {
