@@ -149,7 +149,10 @@ fn pair_up(n: usize, edges: &[Vec<usize>], start: &[usize]) -> Vec<Vec<usize>> {
         rank[v] = r;
     }
     let mut weight: std::collections::HashMap<(usize, usize), f64> = Default::default();
-    for e in edges.iter().filter(|e| e.len() <= PAIR_CLAUSE_MAX) {
+    for e in edges
+        .iter()
+        .filter(|e| (2..=PAIR_CLAUSE_MAX).contains(&e.len()))
+    {
         let w = 1.0 / (e.len() - 1) as f64;
         for (k, &a) in e.iter().enumerate() {
             for &b in &e[k + 1..] {
@@ -281,6 +284,13 @@ mod tests {
             units,
             vec![vec![0, 1], vec![2], vec![3, 4], vec![5], vec![6]]
         );
+    }
+
+    #[test]
+    fn clauses_of_fewer_than_two_variables_pair_nothing() {
+        let units = pair_up(3, &[vec![], vec![1]], &[2, 0, 1]);
+        assert_eq!(units, vec![vec![2], vec![0], vec![1]]);
+        assert!(force_on_pairs(0, &[], Vec::new()).is_empty());
     }
 
     #[test]
