@@ -353,9 +353,11 @@ impl Solver {
         Ok(())
     }
 
-    /// μY. ∨ᵢ νX. cpre((Jˢⱼ ∧ Z') ∨ Y' ∨ (¬Jᵉᵢ ∧ X')): the states from which the system can
-    /// force a visit of goal j into Z. With `record`, stores the transition sets of every
-    /// (Y-iteration, i) in order (the strategy for goal j prefers earlier entries).
+    /// μY. ∨ᵢ νX. Z ∧ cpre((Jˢⱼ ∧ Z') ∨ Y' ∨ (¬Jᵉᵢ ∧ X')): the states from which the system
+    /// can force a visit of goal j into Z (with each X inside Z; at Z = W the same sets as
+    /// without, see [`Solver::goal_attractor_with`]). With `record`, stores the transition
+    /// sets of every (Y-iteration, i) in order (the strategy for goal j prefers earlier
+    /// entries).
     pub(crate) fn goal_attractor(
         &self,
         stats: &mut Stats,
