@@ -231,7 +231,7 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
     if args.stats {
         let s = solver.stats();
         eprintln!(
-            "stats: vars {} | encode {:.3} s | solve {:.3} s | outer iterations {} | cpre {} | peak nodes {} | reorderings {} ({:.3} s) | total {:.3} s",
+            "stats: vars {} | encode {:.3} s | solve {:.3} s | outer iterations {} | cpre {} | peak nodes {} | reorderings {} ({} undone, {:.3} s) | total {:.3} s",
             spec.variables.len(),
             s.encode_time.as_secs_f64(),
             s.solve_time.as_secs_f64(),
@@ -239,6 +239,7 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
             s.cpre_calls,
             s.peak_nodes,
             s.reorderings,
+            s.reorderings_undone,
             s.reorder_time.as_secs_f64(),
             start.elapsed().as_secs_f64()
         );

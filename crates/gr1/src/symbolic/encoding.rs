@@ -16,7 +16,7 @@ use oxidd::bcdd::{BCDDFunction, BCDDManagerRef};
 use oxidd::{
     BooleanFunction, BooleanFunctionQuant, Function, FunctionSubst, Manager, ManagerRef, Subst,
 };
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
@@ -128,7 +128,14 @@ pub(crate) struct AutoReorder {
     created: Cell<u64>,
     /// The node table's size (live and dead) at the last look.
     seen: Cell<usize>,
+    /// The block swaps of the sifts made while the spec's BDDs were built, not judged yet
+    /// (see [`Encoding::judge_building_sifts`]).
+    unjudged: RefCell<Vec<u32>>,
+    /// The target of the latest cpre: the probe that judges a sift in the fixpoint.
+    probe: RefCell<Option<Bdd>>,
     pub(crate) count: Cell<usize>,
+    /// Sifts taken back because the probe's work did not drop.
+    pub(crate) undone: Cell<usize>,
     pub(crate) time: Cell<Duration>,
 }
 
@@ -186,6 +193,15 @@ const UNPAID_BACKOFF: usize = 4;
 /// AMBA-16 19.9 → 18.2 s, GenBuf-64 11.9 → 11.1 s. 1.05 was better on some (AMBA-10,
 /// GenBuf-48) and worse on others (AMBA-8 3.9 s, AMBA-16, GenBuf-64).
 const SIFT_MAX_GROWTH: f64 = 1.1;
+
+/// Taking the sifts made during the encoding back may grow the diagram to this many times
+/// its size on the way (see [`Encoding::judge_building_sifts`]); beyond it, the static
+/// order is not tried: a sift that cut the diagram that much is trusted. At the end of the
+/// encoding (release, one run each), the static order is 1.8 times the sifted size in
+/// GenBuf-48 and GenBuf-64 (and the probe prefers it: 377 against 1006 new nodes, 489
+/// against 1416), 5.5 times in AMBA-12, 6.3 in AMBA-10 and 38 in AMBA-16 (where the probe
+/// prefers the sifted order 3 to 18 times over; trying the static order cost AMBA-16 5.6 s).
+const STATIC_CAP: usize = 4;
 
 /// Upper bound of [`AutoReorder::growth`].
 const MAX_GROWTH: usize = 64;
@@ -307,7 +323,10 @@ impl Encoding {
                 big_checked: Cell::new(0),
                 created: Cell::new(0),
                 seen: Cell::new(0),
+                unjudged: RefCell::new(Vec::new()),
+                probe: RefCell::new(None),
                 count: Cell::new(0),
+                undone: Cell::new(0),
                 time: Cell::new(Duration::ZERO),
             },
         };
@@ -511,6 +530,19 @@ impl Encoding {
     /// budget: a fixed allowance plus the nodes the real work has created so far (see
     /// [`SiftLimits::budget`]; a budget in time made the order, and the strategies, depend on
     /// the machine's load).
+    ///
+    /// Sifting makes the live diagram small, which is not the same as making the fixpoint's
+    /// work small: most of that work is the intermediate nodes of cpre's relational product,
+    /// garbage that no sift sees. So a sift in the fixpoint is judged by a probe, the latest
+    /// cpre target, run before and after: the sift is kept only when the nodes the probe
+    /// creates do not grow, and otherwise taken back ([`reorder::undo`]). The probe's count
+    /// of new nodes is deterministic, like the budget. Sifts made while the spec is built,
+    /// before there is any cpre, are judged at the first one
+    /// ([`Encoding::judge_building_sifts`]).
+    ///
+    /// GenBuf-48 shows the gap: sifting there halved the live nodes and doubled cpre's
+    /// time (the and-exists created 1.75 M new nodes over the run against 0.71 M in the
+    /// static order), because it spread the selector bits `SLC` among the 48 senders.
     pub(crate) fn reorder_now(&self) {
         let a = &self.auto;
         if !a.enabled {
@@ -523,9 +555,16 @@ impl Encoding {
             a.next.set(usize::MAX);
             return;
         }
+        let probe = if a.building.get() {
+            None
+        } else {
+            a.probe.borrow().clone()
+        };
+        let work_before = probe.as_ref().and_then(|t| self.probe_work(t));
         let mut budget = REORDER_ALLOW + (REORDER_RATIO * a.created.get() as f64) as u64;
         let mut after;
         let mut first = None;
+        let mut swaps = Vec::new();
         loop {
             let limits = SiftLimits {
                 max_growth: SIFT_MAX_GROWTH,
@@ -533,19 +572,35 @@ impl Encoding {
                 deadline: a.deadline,
                 budget,
             };
-            let (before, now, spent) = self
+            let pass = self
                 .manager
                 .with_manager_exclusive(|m| reorder::sift(m, 2, limits));
-            first.get_or_insert(before);
-            after = now;
-            budget = budget.saturating_sub(spent);
+            first.get_or_insert(pass.before);
+            after = pass.after;
+            swaps.extend(pass.swaps);
+            budget = budget.saturating_sub(pass.spent);
             // Sift again while a pass still gains (CUDD's "converging" sifting).
-            if now as f64 > SIFT_CONVERGE * before as f64 || budget == 0 {
+            if pass.after as f64 > SIFT_CONVERGE * pass.before as f64 || budget == 0 {
                 break;
             }
         }
         let before = first.unwrap_or(after);
-        let growth = if after as f64 <= SIFT_PAID * before as f64 {
+        let mut paid = after as f64 <= SIFT_PAID * before as f64;
+        if a.building.get() {
+            a.unjudged.borrow_mut().extend(swaps.iter().copied());
+        } else if let (Some(t), Some(old)) = (&probe, work_before) {
+            let kept = self.probe_work(t).is_some_and(|new| new <= old);
+            if !kept {
+                // The path back is the sift's own, whose sizes were all within its cap.
+                let cap = a.capacity / 2;
+                self.manager
+                    .with_manager_exclusive(|m| reorder::undo(m, &swaps, 2, cap));
+                after = self.live_nodes();
+                paid = false;
+                a.undone.set(a.undone.get() + 1);
+            }
+        }
+        let growth = if paid {
             2
         } else {
             (UNPAID_BACKOFF * a.growth.get()).min(MAX_GROWTH)
@@ -557,6 +612,63 @@ impl Encoding {
         a.gc_next.set(after + self.gc_slack(after));
         a.big_checked.set(0);
         a.count.set(a.count.get() + 1);
+        a.time.set(a.time.get() + t0.elapsed());
+    }
+
+    /// The nodes that cpre(`target`) creates in the current order (its result is dropped);
+    /// `None` when the manager is full. The count is only comparable between runs on a
+    /// collected table: callers make sure of it (collections clear the apply cache, so they
+    /// are not repeated here when one has just run).
+    fn probe_work(&self, target: &Bdd) -> Option<usize> {
+        let nodes = || {
+            self.manager
+                .with_manager_shared(|m| m.approx_num_inner_nodes())
+        };
+        let start = nodes();
+        self.cpre_unprobed(target).ok().map(|_| nodes() - start)
+    }
+
+    /// Judges the sifts made while the spec's BDDs were built (see [`Encoding::reorder_now`])
+    /// with the first cpre `target`: they are taken back, to the static order, when the
+    /// probe creates fewer nodes there. The way back may not grow the diagram past
+    /// `STATIC_CAP` times its size; otherwise the sifted order stays.
+    fn judge_building_sifts(&self, target: &Bdd) {
+        let swaps = std::mem::take(&mut *self.auto.unjudged.borrow_mut());
+        if swaps.is_empty() {
+            return;
+        }
+        let t0 = Instant::now();
+        self.gc();
+        let cap = (STATIC_CAP * self.live_nodes()).min(self.auto.capacity / 2);
+        let Some(sifted) = self.probe_work(target) else {
+            return;
+        };
+        let back = self
+            .manager
+            .with_manager_exclusive(|m| reorder::undo(m, &swaps, 2, cap));
+        let a = &self.auto;
+        if back {
+            if self
+                .probe_work(target)
+                .is_some_and(|unsifted| unsifted < sifted)
+            {
+                // Like a sift that did not pay: the live size misleads here, so the next
+                // sift waits until the diagram has grown well past it.
+                a.undone.set(a.undone.get() + 1);
+                a.growth
+                    .set((UNPAID_BACKOFF * a.growth.get()).min(MAX_GROWTH));
+                a.next
+                    .set((a.growth.get() * self.live_nodes()).max(FIRST_REORDER));
+                a.sift_check.set(a.next.get());
+            } else {
+                self.manager
+                    .with_manager_exclusive(|m| reorder::redo(m, &swaps, 2));
+            }
+        }
+        self.gc();
+        let live = self.live_nodes();
+        a.seen.set(live);
+        a.gc_next.set(live + self.gc_slack(live));
         a.time.set(a.time.get() + t0.elapsed());
     }
 
@@ -583,6 +695,15 @@ impl Encoding {
     /// with M = ∃y'. Rₛ ∧ T, ∀x'. (Iₑ ∧ Rₑ → Iₛ ∧ M) = ¬Iₑ ∨ ((Iₛ ∨ ∀x'. ¬Rₑ) ∧ ∀x'. (Rₑ → M)),
     /// because ∀x' distributes over the conjunction (¬Rₑ ∨ Iₛ) ∧ (¬Rₑ ∨ M).
     pub fn cpre(&self, target: &Bdd) -> Result<Bdd, SynthError> {
+        if self.auto.enabled {
+            self.judge_building_sifts(target);
+            self.auto.probe.replace(Some(target.clone()));
+        }
+        self.cpre_unprobed(target)
+    }
+
+    /// [`Encoding::cpre`] without the bookkeeping of automatic sifting.
+    fn cpre_unprobed(&self, target: &Bdd) -> Result<Bdd, SynthError> {
         let f = &self.factored;
         let moves = match &self.partition {
             Some(p) => p.and_exists(target)?,

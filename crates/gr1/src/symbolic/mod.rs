@@ -124,7 +124,9 @@ pub struct Stats {
     pub solve_time: Duration,
     /// Sifting passes run (during the encoding and the fixpoint).
     pub reorderings: usize,
-    /// Time spent sifting.
+    /// Sifting passes taken back: their order made a probe cpre create more nodes.
+    pub reorderings_undone: usize,
+    /// Time spent sifting (and judging the sifts).
     pub reorder_time: Duration,
 }
 
@@ -172,6 +174,7 @@ impl Solver {
         solver.solve(options.exact_winning_region)?;
         solver.stats.solve_time = t1.elapsed();
         solver.stats.reorderings = solver.enc.auto.count.get();
+        solver.stats.reorderings_undone = solver.enc.auto.undone.get();
         solver.stats.reorder_time = solver.enc.auto.time.get();
         Ok(solver)
     }

@@ -32,9 +32,23 @@ pub(crate) struct SiftLimits {
     pub budget: u64,
 }
 
-/// Sifts blocks of `block` adjacent levels. Returns the node counts before and after, and
-/// the work spent (in the units of [`SiftLimits::budget`]).
-pub(crate) fn sift<M>(m: &mut M, block: u32, limits: SiftLimits) -> (usize, usize, u64)
+/// What a sifting pass did.
+#[derive(Debug)]
+pub(crate) struct Sifted {
+    /// Live nodes before the pass.
+    pub before: usize,
+    /// Live nodes after it.
+    pub after: usize,
+    /// Work spent, in the units of [`SiftLimits::budget`].
+    pub spent: u64,
+    /// The pass's net effect as block swaps: `p` swaps the blocks at positions p and p + 1.
+    /// Applied in order to the order before the pass, they give the order after it; in
+    /// reverse ([`undo`]) they give back the order before.
+    pub swaps: Vec<u32>,
+}
+
+/// Sifts blocks of `block` adjacent levels.
+pub(crate) fn sift<M>(m: &mut M, block: u32, limits: SiftLimits) -> Sifted
 where
     M: Manager,
     M::InnerNode: HasLevel,
@@ -44,8 +58,14 @@ where
         let before = m.num_inner_nodes();
         let levels = m.num_levels();
         let blocks = levels / block;
+        let mut swaps = Vec::new();
         if blocks < 2 {
-            return (before, before, 0);
+            return Sifted {
+                before,
+                after: before,
+                spent: 0,
+                swaps,
+            };
         }
         let mut spent: u64 = 0;
         let out_of_budget = |spent: u64| {
@@ -134,10 +154,76 @@ where
                 swap_blocks(m, pos - 1, block);
                 pos -= 1;
             }
+            // The block's net move, from `start` to `best_pos`.
+            if best_pos > start {
+                swaps.extend(start..best_pos);
+            } else {
+                swaps.extend((best_pos..start).rev());
+            }
             m.gc();
         }
-        (before, m.num_inner_nodes(), spent)
+        Sifted {
+            before,
+            after: m.num_inner_nodes(),
+            spent,
+            swaps,
+        }
     })
+}
+
+/// Applies the block `swaps` in reverse, which takes the order back to where it was before
+/// they were made (a swap of two adjacent blocks is its own inverse). When the diagram
+/// could pass `hard_cap` nodes on the way, the swaps undone so far are made again (their
+/// sizes were just seen), and the result is `false`: the order is then as it was on entry.
+pub(crate) fn undo<M>(m: &mut M, swaps: &[u32], block: u32, hard_cap: usize) -> bool
+where
+    M: Manager,
+    M::InnerNode: HasLevel,
+{
+    m.reorder(|m| {
+        m.gc();
+        let mut size = m.num_inner_nodes();
+        for (done, &p) in swaps.iter().rev().enumerate() {
+            // A swap at most adds twice the nodes of the levels involved.
+            let touched = pair_size(m, p, block);
+            if size + 2 * touched > hard_cap {
+                apply(m, &swaps[swaps.len() - done..], block);
+                return false;
+            }
+            swap_blocks(m, p, block);
+            size = size - touched + pair_size(m, p, block);
+        }
+        true
+    })
+}
+
+/// Applies `swaps` in order (to take back an [`undo`]: the sizes on the way are the ones
+/// it saw).
+pub(crate) fn redo<M>(m: &mut M, swaps: &[u32], block: u32)
+where
+    M: Manager,
+    M::InnerNode: HasLevel,
+{
+    m.reorder(|m| {
+        m.gc();
+        apply(m, swaps, block)
+    });
+}
+
+/// Makes the block `swaps` in order (inside `Manager::reorder`).
+fn apply<M>(m: &M, swaps: &[u32], block: u32)
+where
+    M: Manager,
+    M::InnerNode: HasLevel,
+{
+    for &p in swaps {
+        swap_blocks(m, p, block);
+    }
+}
+
+/// Nodes of the blocks at positions `p` and `p + 1`.
+fn pair_size<M: Manager>(m: &M, p: u32, block: u32) -> usize {
+    (p * block..(p + 2) * block).map(|l| level_len(m, l)).sum()
 }
 
 fn level_len<M: Manager>(m: &M, level: LevelNo) -> usize {
@@ -160,5 +246,88 @@ where
             unsafe { oxidd_reorder::level_down(m, l - 1) };
             l -= 1;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use oxidd::bcdd::BCDDFunction;
+    use oxidd::{BooleanFunction, Function, ManagerRef};
+
+    /// ⋁ᵢ aᵢ ∧ bᵢ over the order a₀ … a₃ b₀ … b₃ (exponential; pairing aᵢ with bᵢ makes it
+    /// linear), with the manager's order as the variable at each level.
+    fn badly_ordered() -> (oxidd::bcdd::BCDDManagerRef, BCDDFunction) {
+        let mref = oxidd::bcdd::new_manager(1 << 16, 1 << 10, 1);
+        // Operations lock the manager themselves: only the variables are made under the lock.
+        let (vars, mut f) = mref.with_manager_exclusive(|m| {
+            let vars: Vec<BCDDFunction> = m
+                .add_vars(8)
+                .map(|v| BCDDFunction::var(m, v).unwrap())
+                .collect();
+            (vars, BCDDFunction::f(m))
+        });
+        for i in 0..4 {
+            f = f.or(&vars[i].and(&vars[4 + i]).unwrap()).unwrap();
+        }
+        (mref, f)
+    }
+
+    fn order(mref: &oxidd::bcdd::BCDDManagerRef) -> Vec<oxidd::VarNo> {
+        mref.with_manager_shared(|m| (0..m.num_levels()).map(|l| m.level_to_var(l)).collect())
+    }
+
+    fn truth_table(f: &BCDDFunction) -> Vec<bool> {
+        (0u32..256)
+            .map(|bits| f.eval((0..8).map(|v| (v, bits >> v & 1 == 1))))
+            .collect()
+    }
+
+    /// A sift's swaps, undone, give back the order before it, and redone the order after
+    /// it; the function never changes.
+    #[test]
+    fn undo_and_redo_move_between_the_two_orders() {
+        let (mref, f) = badly_ordered();
+        let table = truth_table(&f);
+        let start = order(&mref);
+        let limits = SiftLimits {
+            max_growth: 2.0,
+            hard_cap: 1 << 15,
+            deadline: None,
+            budget: u64::MAX,
+        };
+        let pass = mref.with_manager_exclusive(|m| sift(m, 1, limits));
+        assert!(pass.after < pass.before, "{pass:?}");
+        let sifted = order(&mref);
+        assert_ne!(sifted, start);
+        assert!(mref.with_manager_exclusive(|m| undo(m, &pass.swaps, 1, 1 << 15)));
+        assert_eq!(order(&mref), start);
+        assert_eq!(
+            f.node_count(),
+            pass.before + 1,
+            "inner nodes and the terminal"
+        );
+        mref.with_manager_exclusive(|m| redo(m, &pass.swaps, 1));
+        assert_eq!(order(&mref), sifted);
+        assert_eq!(truth_table(&f), table);
+    }
+
+    /// An undo that would pass the cap leaves the order as it found it.
+    #[test]
+    fn undo_over_the_cap_changes_nothing() {
+        let (mref, f) = badly_ordered();
+        let limits = SiftLimits {
+            max_growth: 2.0,
+            hard_cap: 1 << 15,
+            deadline: None,
+            budget: u64::MAX,
+        };
+        let pass = mref.with_manager_exclusive(|m| sift(m, 1, limits));
+        let sifted = order(&mref);
+        // Room for the sifted diagram, not for the way back to the exponential one.
+        let cap = pass.after + 4;
+        assert!(!mref.with_manager_exclusive(|m| undo(m, &pass.swaps, 1, cap)));
+        assert_eq!(order(&mref), sifted);
+        assert_eq!(f.node_count(), pass.after + 1);
     }
 }
