@@ -4,8 +4,9 @@
 //! Variable order: each unprimed copy directly followed by its primed copy (interleaved
 //! x/x'), so priming a set moves every node one level down and stays linear in size. The
 //! spec variables start in a static order ([`StaticOrder`]) and are then sifted as blocks
-//! (x, x') whenever the diagram doubles ([`Encoding::maybe_reorder`]). BDD variable numbers
-//! never change (2v unprimed, 2v + 1 primed); only their levels do.
+//! (x, x') whenever the diagram doubles ([`Encoding::maybe_reorder`]); a sift is kept only
+//! when a probe cpre does not get more expensive (`Encoding::reorder_now`). BDD variable
+//! numbers never change (2v unprimed, 2v + 1 primed); only their levels do.
 
 use super::order::{variable_order, StaticOrder};
 use super::partition::Partition;

@@ -9,7 +9,9 @@
 //! once the nodes on the side the block moves away from (which no later swap in that
 //! direction changes) already reach the best size, and whenever it would come close to the
 //! manager's capacity (a level swap that runs out of nodes aborts the process, so we never
-//! let it).
+//! let it). A pass reports its net effect as block swaps, so that [`undo`] can take it back
+//! when its order turns out to make the fixpoint's work larger (see
+//! `Encoding::reorder_now`).
 
 use oxidd::{HasLevel, LevelNo, Manager};
 use oxidd_core::LevelView;
