@@ -9,7 +9,7 @@
 //! kept ring by ring. The memory is the blocked guarantee j and the assumption i that the
 //! environment satisfies next.
 
-use super::encoding::{and_not, is_false, oom, Bdd, Encoding};
+use super::encoding::{and_not, is_false, oom, Bdd};
 use super::{Explored, Solver, Stats, SynthError};
 use crate::spec::{InitSemantics, Spec};
 use crate::strategy::{CounterNode, CounterStrategy, Strategy, StrategyNode};
@@ -46,7 +46,8 @@ impl Layout {
     }
 }
 
-fn eval_transition(enc: &Encoding, f: &Bdd, l: &Layout, pre: &[bool], post: &[bool]) -> bool {
+/// f(s, s') at the state `pre` and the next state `post` (values in `l.order`).
+fn eval_transition(f: &Bdd, l: &Layout, pre: &[bool], post: &[bool]) -> bool {
     let args = l
         .order
         .iter()
@@ -58,7 +59,6 @@ fn eval_transition(enc: &Encoding, f: &Bdd, l: &Layout, pre: &[bool], post: &[bo
                 .zip(post)
                 .map(|(&v, &b)| (2 * v as u32 + 1, b)),
         );
-    let _ = enc;
     f.eval(args)
 }
 
@@ -389,7 +389,7 @@ pub(crate) fn counter_strategy(
         let mut succ = Vec::new();
         for y in responses_y {
             let next = l.join(&x, &y);
-            let hit = eval_transition(enc, &enc.env_live[assumption], &l, &state, &next);
+            let hit = eval_transition(&enc.env_live[assumption], &l, &state, &next);
             let next_assumption = if hit {
                 (assumption + 1) % assumptions
             } else {
