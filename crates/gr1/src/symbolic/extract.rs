@@ -16,6 +16,37 @@ use crate::strategy::{CounterNode, CounterStrategy, Strategy, StrategyNode};
 use oxidd::{BooleanFunction, BooleanFunctionQuant};
 use std::collections::{HashMap, VecDeque};
 
+/// The nodes a breadth-first exploration has met, numbered in the order it met them, and
+/// the ones whose successors are still to be found (shared by both extractions).
+struct Search<K, N> {
+    nodes: Vec<N>,
+    index: HashMap<K, usize>,
+    queue: VecDeque<usize>,
+}
+
+impl<K: Eq + std::hash::Hash, N> Search<K, N> {
+    fn new() -> Self {
+        Search {
+            nodes: Vec::new(),
+            index: HashMap::new(),
+            queue: VecDeque::new(),
+        }
+    }
+
+    /// The number of the node under `key`; when there is none yet, `node` makes it and it
+    /// is queued for exploration.
+    fn intern(&mut self, key: K, node: impl FnOnce() -> N) -> usize {
+        if let Some(&id) = self.index.get(&key) {
+            return id;
+        }
+        let id = self.nodes.len();
+        self.nodes.push(node());
+        self.index.insert(key, id);
+        self.queue.push_back(id);
+        id
+    }
+}
+
 /// Variable bookkeeping shared by both extractions.
 struct Layout {
     order: Vec<usize>,
@@ -85,21 +116,12 @@ pub(crate) fn strategy(
         positional.push(strat);
     }
     let l = Layout::new(spec);
-    let mut nodes: Vec<StrategyNode> = Vec::new();
-    let mut index: HashMap<(Vec<bool>, usize), usize> = HashMap::new();
-    let mut queue = VecDeque::new();
-    let mut intern = |state: Vec<bool>,
-                      rank: usize,
-                      nodes: &mut Vec<StrategyNode>,
-                      queue: &mut VecDeque<usize>| {
-        *index.entry((state.clone(), rank)).or_insert_with(|| {
-            nodes.push(StrategyNode {
-                rank,
-                state,
-                successors: Vec::new(),
-            });
-            queue.push_back(nodes.len() - 1);
-            nodes.len() - 1
+    let mut search: Search<(Vec<bool>, usize), StrategyNode> = Search::new();
+    let intern = |search: &mut Search<_, _>, state: Vec<bool>, rank: usize| {
+        search.intern((state.clone(), rank), || StrategyNode {
+            rank,
+            state,
+            successors: Vec::new(),
         })
     };
     let mut initial = Vec::new();
@@ -112,13 +134,13 @@ pub(crate) fn strategy(
                 let y = enc
                     .pick(&choices, &l.outputs, false)
                     .expect("realizable: every initial input has a winning output");
-                initial.push(intern(l.join(&x, &y), 0, &mut nodes, &mut queue));
+                initial.push(intern(&mut search, l.join(&x, &y), 0));
             }
         }
         InitSemantics::Robotics => {
             let init = oom(enc.env_init.and(&enc.sys_init))?;
             for s in enc.enumerate(&init, &l.order, false, limit)? {
-                initial.push(intern(s, 0, &mut nodes, &mut queue));
+                initial.push(intern(&mut search, s, 0));
             }
         }
     }
@@ -126,13 +148,13 @@ pub(crate) fn strategy(
     // The cubes of the environment's inputs x', shared by every state that allows them.
     let mut input_cubes: HashMap<Vec<bool>, Bdd> = HashMap::new();
     let mut frontier = None;
-    while let Some(id) = queue.pop_front() {
+    while let Some(id) = search.queue.pop_front() {
         solver.check_time()?;
-        if nodes.len() > limit {
+        if search.nodes.len() > limit {
             frontier = Some(id);
             break;
         }
-        let (state, rank) = (nodes[id].state.clone(), nodes[id].rank);
+        let (state, rank) = (search.nodes[id].state.clone(), search.nodes[id].rank);
         let cube = enc.minterm(&l.order, &state, false)?;
         let env_moves = oom(enc.env_trans.restrict(&cube))?;
         let strat_here = oom(positional[rank].restrict(&cube))?;
@@ -173,15 +195,15 @@ pub(crate) fn strategy(
             // The move satisfies Jˢ exactly when one could: `reaching` holds the moves that do.
             let reached = !is_false(&reaching);
             let next_rank = if reached { (rank + 1) % goals } else { rank };
-            succ.push(intern(next, next_rank, &mut nodes, &mut queue));
+            succ.push(intern(&mut search, next, next_rank));
         }
-        nodes[id].successors = succ;
+        search.nodes[id].successors = succ;
     }
-    let expanded = frontier.unwrap_or(nodes.len());
+    let expanded = frontier.unwrap_or(search.nodes.len());
     let strategy = Strategy {
         variables: l.names,
         num_inputs: l.inputs.len(),
-        nodes,
+        nodes: search.nodes,
         initial,
     };
     Ok(Explored {
@@ -280,34 +302,21 @@ pub(crate) fn counter_strategy(
     // The ring of a state and the first guarantee it can block there.
     let ring_of = |s: &[bool]| rings.iter().position(|r| holds(&r.all, s));
     let goal_of = |k: usize, s: &[bool]| rings[k].goals.iter().position(|(y, _)| holds(y, s));
-    let mut nodes: Vec<CounterNode> = Vec::new();
-    let mut index: HashMap<(Vec<bool>, usize, usize), usize> = HashMap::new();
-    let mut queue = VecDeque::new();
-    let mut intern = |state: Vec<bool>,
-                      goal: usize,
-                      assumption: usize,
-                      nodes: &mut Vec<CounterNode>,
-                      queue: &mut VecDeque<usize>| {
-        *index
-            .entry((state.clone(), goal, assumption))
-            .or_insert_with(|| {
-                nodes.push(CounterNode {
-                    goal,
-                    assumption,
-                    state,
-                    successors: Vec::new(),
-                });
-                queue.push_back(nodes.len() - 1);
-                nodes.len() - 1
-            })
+    let mut search: Search<(Vec<bool>, usize, usize), CounterNode> = Search::new();
+    let intern = |search: &mut Search<_, _>, state: Vec<bool>, goal: usize, assumption: usize| {
+        search.intern((state.clone(), goal, assumption), || CounterNode {
+            goal,
+            assumption,
+            state,
+            successors: Vec::new(),
+        })
     };
     let mut initial = Vec::new();
-    let mut start =
-        |s: Vec<bool>, nodes: &mut Vec<CounterNode>, queue: &mut VecDeque<usize>| -> usize {
-            let k = ring_of(&s).expect("initial state is losing for the system");
-            let j = goal_of(k, &s).expect("a ring state blocks some goal");
-            intern(s, j, 0, nodes, queue)
-        };
+    let start = |search: &mut Search<_, _>, s: Vec<bool>| -> usize {
+        let k = ring_of(&s).expect("initial state is losing for the system");
+        let j = goal_of(k, &s).expect("a ring state blocks some goal");
+        intern(search, s, j, 0)
+    };
     match solver.semantics {
         InitSemantics::Default => {
             // An input x with θe(x) such that every y with θs(x, y) is lost.
@@ -319,7 +328,7 @@ pub(crate) fn counter_strategy(
                 let cx = enc.minterm(&l.inputs, &x, false)?;
                 let ys = oom(enc.sys_init.and(&cx))?;
                 for y in enc.enumerate(&ys, &l.outputs, false, limit)? {
-                    initial.push(start(l.join(&x, &y), &mut nodes, &mut queue));
+                    initial.push(start(&mut search, l.join(&x, &y)));
                 }
             }
         }
@@ -327,24 +336,21 @@ pub(crate) fn counter_strategy(
             let init = oom(enc.env_init.and(&enc.sys_init))?;
             let bad = oom(init.and(&lost))?;
             if let Some(s) = enc.pick(&bad, &l.order, false) {
-                initial.push(start(s, &mut nodes, &mut queue));
+                initial.push(start(&mut search, s));
             }
         }
     }
     let assumptions = enc.env_live.len();
     let mut forcing: HashMap<(usize, usize, usize, usize), Bdd> = HashMap::new();
     let mut frontier = None;
-    while let Some(id) = queue.pop_front() {
+    while let Some(id) = search.queue.pop_front() {
         solver.check_time()?;
-        if nodes.len() > limit {
+        if search.nodes.len() > limit {
             frontier = Some(id);
             break;
         }
-        let (state, goal, assumption) = (
-            nodes[id].state.clone(),
-            nodes[id].goal,
-            nodes[id].assumption,
-        );
+        let node = &search.nodes[id];
+        let (state, goal, assumption) = (node.state.clone(), node.goal, node.assumption);
         let k = ring_of(&state).expect("nodes stay in the losing region");
         let ring = &rings[k];
         let (ybar, per_i) = &ring.goals[goal];
@@ -401,21 +407,15 @@ pub(crate) fn counter_strategy(
             } else {
                 goal_of(k2, &next).expect("ring state")
             };
-            succ.push(intern(
-                next,
-                next_goal,
-                next_assumption,
-                &mut nodes,
-                &mut queue,
-            ));
+            succ.push(intern(&mut search, next, next_goal, next_assumption));
         }
-        nodes[id].successors = succ;
+        search.nodes[id].successors = succ;
     }
-    let expanded = frontier.unwrap_or(nodes.len());
+    let expanded = frontier.unwrap_or(search.nodes.len());
     let counter = CounterStrategy {
         variables: l.names,
         num_inputs: l.inputs.len(),
-        nodes,
+        nodes: search.nodes,
         initial,
     };
     Ok(Explored {
