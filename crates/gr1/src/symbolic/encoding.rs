@@ -588,7 +588,7 @@ impl Encoding {
         let before = first.unwrap_or(after);
         let mut paid = after as f64 <= SIFT_PAID * before as f64;
         if a.building.get() {
-            a.unjudged.borrow_mut().extend(swaps.iter().copied());
+            a.unjudged.borrow_mut().extend(swaps);
         } else if let (Some(t), Some(old)) = (&probe, work_before) {
             let kept = self.probe_work(t).is_some_and(|new| new <= old);
             if !kept {
@@ -601,19 +601,27 @@ impl Encoding {
                 a.undone.set(a.undone.get() + 1);
             }
         }
+        self.rearm(after, paid);
+        a.count.set(a.count.get() + 1);
+        a.time.set(a.time.get() + t0.elapsed());
+    }
+
+    /// Sets the thresholds after a sift (or after taking one back) that left `size` live
+    /// nodes: the next sift at twice the size when it `paid`, otherwise at `UNPAID_BACKOFF`
+    /// times the last factor (at most `MAX_GROWTH`).
+    fn rearm(&self, size: usize, paid: bool) {
+        let a = &self.auto;
         let growth = if paid {
             2
         } else {
             (UNPAID_BACKOFF * a.growth.get()).min(MAX_GROWTH)
         };
         a.growth.set(growth);
-        a.seen.set(after);
-        a.next.set((growth * after).max(FIRST_REORDER));
+        a.seen.set(size);
+        a.next.set((growth * size).max(FIRST_REORDER));
         a.sift_check.set(a.next.get());
-        a.gc_next.set(after + self.gc_slack(after));
+        a.gc_next.set(size + self.gc_slack(size));
         a.big_checked.set(0);
-        a.count.set(a.count.get() + 1);
-        a.time.set(a.time.get() + t0.elapsed());
     }
 
     /// The nodes that cpre(`target`) creates in the current order (its result is dropped);
@@ -648,28 +656,25 @@ impl Encoding {
             .manager
             .with_manager_exclusive(|m| reorder::undo(m, &swaps, 2, cap));
         let a = &self.auto;
-        if back {
-            if self
+        let unsifted = back
+            && self
                 .probe_work(target)
-                .is_some_and(|unsifted| unsifted < sifted)
-            {
-                // Like a sift that did not pay: the live size misleads here, so the next
-                // sift waits until the diagram has grown well past it.
-                a.undone.set(a.undone.get() + 1);
-                a.growth
-                    .set((UNPAID_BACKOFF * a.growth.get()).min(MAX_GROWTH));
-                a.next
-                    .set((a.growth.get() * self.live_nodes()).max(FIRST_REORDER));
-                a.sift_check.set(a.next.get());
-            } else {
-                self.manager
-                    .with_manager_exclusive(|m| reorder::redo(m, &swaps, 2));
-            }
+                .is_some_and(|unsifted| unsifted < sifted);
+        if back && !unsifted {
+            self.manager
+                .with_manager_exclusive(|m| reorder::redo(m, &swaps, 2));
         }
         self.gc();
         let live = self.live_nodes();
-        a.seen.set(live);
-        a.gc_next.set(live + self.gc_slack(live));
+        if unsifted {
+            // Like a sift that did not pay: the live size misleads here, so the next sift
+            // waits until the diagram has grown well past it.
+            a.undone.set(a.undone.get() + 1);
+            self.rearm(live, false);
+        } else {
+            a.seen.set(live);
+            a.gc_next.set(live + self.gc_slack(live));
+        }
         a.time.set(a.time.get() + t0.elapsed());
     }
 

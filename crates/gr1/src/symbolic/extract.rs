@@ -14,6 +14,7 @@ use super::{Explored, Solver, Stats, SynthError};
 use crate::spec::{InitSemantics, Spec};
 use crate::strategy::{CounterNode, CounterStrategy, Strategy, StrategyNode};
 use oxidd::{BooleanFunction, BooleanFunctionQuant};
+use std::collections::hash_map::Entry;
 use std::collections::{HashMap, VecDeque};
 
 /// The nodes a breadth-first exploration has met, numbered in the order it met them, and
@@ -36,14 +37,16 @@ impl<K: Eq + std::hash::Hash, N> Search<K, N> {
     /// The number of the node under `key`; when there is none yet, `node` makes it and it
     /// is queued for exploration.
     fn intern(&mut self, key: K, node: impl FnOnce() -> N) -> usize {
-        if let Some(&id) = self.index.get(&key) {
-            return id;
+        match self.index.entry(key) {
+            Entry::Occupied(e) => *e.get(),
+            Entry::Vacant(e) => {
+                let id = self.nodes.len();
+                e.insert(id);
+                self.nodes.push(node());
+                self.queue.push_back(id);
+                id
+            }
         }
-        let id = self.nodes.len();
-        self.nodes.push(node());
-        self.index.insert(key, id);
-        self.queue.push_back(id);
-        id
     }
 }
 

@@ -123,7 +123,7 @@ where
                     };
                     let upper = pos.min(next);
                     // A swap at most adds twice the nodes of the levels involved.
-                    let touched = block_size(m, upper) + block_size(m, upper + 1);
+                    let touched = pair_size(m, upper, block);
                     if size + 2 * touched > limits.hard_cap {
                         break;
                     }
@@ -285,12 +285,14 @@ mod tests {
             .collect()
     }
 
-    /// A sift's swaps, undone, give back the order before it, and redone the order after
-    /// it; the function never changes.
-    #[test]
-    fn undo_and_redo_move_between_the_two_orders() {
+    /// [`badly_ordered`], its order, and one sifting pass over it (levels sifted singly).
+    fn sifted() -> (
+        oxidd::bcdd::BCDDManagerRef,
+        BCDDFunction,
+        Vec<oxidd::VarNo>,
+        Sifted,
+    ) {
         let (mref, f) = badly_ordered();
-        let table = truth_table(&f);
         let start = order(&mref);
         let limits = SiftLimits {
             max_growth: 2.0,
@@ -299,6 +301,15 @@ mod tests {
             budget: u64::MAX,
         };
         let pass = mref.with_manager_exclusive(|m| sift(m, 1, limits));
+        (mref, f, start, pass)
+    }
+
+    /// A sift's swaps, undone, give back the order before it, and redone the order after
+    /// it; the function never changes.
+    #[test]
+    fn undo_and_redo_move_between_the_two_orders() {
+        let (mref, f, start, pass) = sifted();
+        let table = truth_table(&f);
         assert!(pass.after < pass.before, "{pass:?}");
         let sifted = order(&mref);
         assert_ne!(sifted, start);
@@ -317,14 +328,7 @@ mod tests {
     /// An undo that would pass the cap leaves the order as it found it.
     #[test]
     fn undo_over_the_cap_changes_nothing() {
-        let (mref, f) = badly_ordered();
-        let limits = SiftLimits {
-            max_growth: 2.0,
-            hard_cap: 1 << 15,
-            deadline: None,
-            budget: u64::MAX,
-        };
-        let pass = mref.with_manager_exclusive(|m| sift(m, 1, limits));
+        let (mref, f, _, pass) = sifted();
         let sifted = order(&mref);
         // Room for the sifted diagram, not for the way back to the exponential one.
         let cap = pass.after + 4;
