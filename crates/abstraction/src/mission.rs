@@ -11,6 +11,10 @@
 //! model = "unicycle"                  # x' = v cos θ, y' = v sin θ, θ' = ω, |ω| ≤ omega_max
 //! v = 0.5                             # constant forward speed, m/s
 //! omega_max = 1.0                     # turn-rate bound, rad/s
+//!
+//! [robot.disturbance]                 # optional: bounds the funnels are proved robust to
+//! velocity = 0.025                    # ‖(w_x, w_y)‖ ≤ this, m/s (x' = v cos θ + w_x, ...)
+//! turn_rate = 0.05                    # |w_ω| ≤ this, rad/s (θ' = ω + w_ω)
 //! ```
 //!
 //! Paths are relative to the folder. Every error names the file and the line.
@@ -48,6 +52,10 @@ pub struct Unicycle {
     pub v: f64,
     /// Turn-rate bound ω_max (rad/s), positive.
     pub omega_max: f64,
+    /// Bound on the norm of an additive disturbance of the planar velocity (m/s), ≥ 0.
+    pub disturbance_velocity: f64,
+    /// Bound on an additive disturbance of the turn rate (rad/s), ≥ 0.
+    pub disturbance_turn_rate: f64,
 }
 
 impl Unicycle {
@@ -101,6 +109,14 @@ struct RobotFile {
     model: Spanned<String>,
     v: Spanned<f64>,
     omega_max: Spanned<f64>,
+    disturbance: Option<DisturbanceFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DisturbanceFile {
+    velocity: Option<Spanned<f64>>,
+    turn_rate: Option<Spanned<f64>>,
 }
 
 /// 1-based line and column of a byte offset.
@@ -153,9 +169,32 @@ impl Mission {
                 ));
             }
         }
+        let (v, omega_max) = (*robot.v.get_ref(), *robot.omega_max.get_ref());
+        let bound = |d: Option<&Spanned<f64>>, what: &str, unit: &str, below: f64| match d {
+            None => Ok(0.0),
+            Some(x) => {
+                let y = *x.get_ref();
+                if y.is_finite() && y >= 0.0 && y < below {
+                    Ok(y)
+                } else {
+                    Err(at(
+                        x.span(),
+                        format!("disturbance {what} must be a number of {unit} in [0, {below}), got {y}"),
+                    ))
+                }
+            }
+        };
+        let d = robot.disturbance.as_ref();
         let robot = Unicycle {
-            v: *robot.v.get_ref(),
-            omega_max: *robot.omega_max.get_ref(),
+            v,
+            omega_max,
+            disturbance_velocity: bound(d.and_then(|d| d.velocity.as_ref()), "velocity", "m/s", v)?,
+            disturbance_turn_rate: bound(
+                d.and_then(|d| d.turn_rate.as_ref()),
+                "turn_rate",
+                "rad/s",
+                omega_max,
+            )?,
         };
         let init = match mf.init.as_ref() {
             None => InitSemantics::Default,

@@ -112,7 +112,9 @@ pub fn plan<'m>(
                 cache_path.display()
             );
         }
-        implementer.preload(memo);
+        for w in implementer.preload(memo) {
+            eprintln!("warning: {}: {w}; recomputing", cache_path.display());
+        }
     }
     let encode = |abs: &ControlledAbstraction| -> Result<(gr1::Spec, Propositions), String> {
         let spec = mission.encode(abs).map_err(|e| e.to_string())?;
@@ -211,7 +213,11 @@ fn progress_bar(done: usize, total: usize) {
 
 /// The robot model of a mission.
 pub fn robot_of(mission: &Mission) -> funnels::Unicycle {
-    funnels::Unicycle::new(mission.robot.v, mission.robot.omega_max)
+    let r = &mission.robot;
+    funnels::Unicycle::new(r.v, r.omega_max).with_disturbance(funnels::Disturbance {
+        velocity: r.disturbance_velocity,
+        turn_rate: r.disturbance_turn_rate,
+    })
 }
 
 /// Runs `dynabs run`.
@@ -554,6 +560,7 @@ fn report_json(
         "funnels": outcome.controllers.iter().map(|(t, f)| json!({
             "transition": triple(t),
             "verified": f.mc.passed(),
+            "proof": "continuous",
             "sdp_count": f.sdp_count,
             "mc_samples": f.mc.samples,
             "mc_escapes": f.mc.escapes,

@@ -80,6 +80,13 @@ fn main() {
                     f.mc.samples,
                     f.mc.max_level
                 );
+                let t = Instant::now();
+                let proof = f.prove(&map, &robot);
+                println!(
+                    "           re-proved in {:.3} s: {:?}",
+                    t.elapsed().as_secs_f64(),
+                    proof
+                );
             }
             Err(e) => println!("{from:>8} -> {:<8} FAIL {e}", names[*t]),
         }

@@ -3,11 +3,10 @@
 
 use crate::dynamics::{Dynamics, Unicycle};
 use crate::entry::EntryWindow;
-use crate::funnel::{
-    certify_backward, certify_forward, Certifier, Ellipsoid, McReport, Rng, SdpStats, Slice,
-    UnicycleLoop,
-};
+use crate::funnel::{Ellipsoid, McReport, Rng, SdpStats, Slice, UnicycleLoop};
+use crate::pass::{Certified, Pass};
 use crate::plan::{self, Candidate, PlanOptions};
+use crate::proof::{IntervalCertificate, Lyapunov};
 use crate::trajectory::{Trajectory, Tvlqr};
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
@@ -193,9 +192,28 @@ pub struct Funnel {
     /// goal contract (Definition 4.1 holds branch by branch). Empty for a single funnel.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub branches: Vec<Funnel>,
+    /// One SOS certificate per knot interval, proving it for all of its times
+    /// ([`crate::proof`]): with the funnel's own numbers they let [`Funnel::prove`] re-check it
+    /// without an SDP.
+    #[serde(default)]
+    pub certificates: Vec<IntervalCertificate>,
 }
 
 impl Funnel {
+    /// The feedback gain (world frame) at τ ∈ [0, dt] into cell i: the cell's gain turned with
+    /// the nominal (one body-frame gain per knot interval, [`crate::proof`]).
+    pub fn gain_at(&self, i: usize, tau: f64) -> [f64; 3] {
+        let traj = &self.trajectory;
+        let i = i.min(traj.len() - 1);
+        let k = &self.gains[i];
+        crate::proof::turn_gain([k[(0, 0)], k[(0, 1)], k[(0, 2)]], traj.inputs[i][0], tau)
+    }
+
+    /// The Lyapunov function and law of the funnel for `robot` (None: a singular S).
+    pub fn lyapunov(&self, robot: &Unicycle) -> Option<Lyapunov> {
+        Lyapunov::new(robot, &self.trajectory, &self.s, &self.gains)
+    }
+
     /// This funnel and its tree branches ([`Funnel::branches`]), this one first.
     pub fn tree(&self) -> impl Iterator<Item = &Funnel> {
         std::iter::once(self).chain(self.branches.iter())
@@ -317,7 +335,8 @@ impl Funnel {
                 };
             };
             let level = |i: usize, x: &[f64; 3]| closed_loop.value(i, x) / rhos[i];
-            score_sample(&closed_loop, i0, [x[0], x[1], x[2]], level, &set, &tset)
+            let w = disturbance(robot, &closed_loop, k, &mut rng);
+            score_sample(&closed_loop, i0, [x[0], x[1], x[2]], level, w, &set, &tset)
         };
         (0..samples)
             .into_par_iter()
@@ -369,7 +388,7 @@ impl Funnel {
     }
 }
 
-fn rho_interp(knots: &[Slice], i: usize) -> f64 {
+pub(crate) fn rho_interp(knots: &[Slice], i: usize) -> f64 {
     let k = knots.partition_point(|s| s.index <= i);
     if k == 0 {
         return knots[0].rho;
@@ -429,7 +448,8 @@ fn monte_carlo(
                 )
             }
         };
-        score_sample(&closed_loop, i0, x, level, set, tset)
+        let w = disturbance(robot, &closed_loop, k / 2, &mut rng);
+        score_sample(&closed_loop, i0, x, level, w, set, tset)
     };
     (0..samples)
         .into_par_iter()
@@ -437,14 +457,52 @@ fn monte_carlo(
         .reduce(McReport::default, McReport::merge)
 }
 
-/// One Monte Carlo sample: the closed loop from `x` at grid index `i0`, scored against the
-/// funnel (`level` = V/ρ at a grid index, an escape above 1), the allowed set at every grid
-/// time and the target at the end.
+/// The disturbance of Monte Carlo sample `k` within the robot's bound: even samples draw a
+/// random one on every cell (uniform in the velocity disc and the turn-rate interval), odd ones
+/// push outward along ∇V with the full bound (the worst case of the certificate).
+pub(crate) fn disturbance<'a>(
+    robot: &Unicycle,
+    closed_loop: &'a UnicycleLoop,
+    k: usize,
+    rng: &'a mut Rng,
+) -> impl FnMut(usize, &[f64; 3]) -> [f64; 3] + 'a {
+    let d = robot.disturbance;
+    let adversarial = k % 2 == 1;
+    move |i, x| {
+        if d.is_zero() {
+            return [0.0; 3];
+        }
+        if adversarial {
+            let g = closed_loop.gradient(i, x);
+            let n = (g[0] * g[0] + g[1] * g[1]).sqrt();
+            let (wx, wy) = if n > 0.0 {
+                (d.velocity * g[0] / n, d.velocity * g[1] / n)
+            } else {
+                (0.0, 0.0)
+            };
+            [wx, wy, d.turn_rate * g[2].signum()]
+        } else {
+            let r = d.velocity * rng.uniform().sqrt();
+            let a = 2.0 * std::f64::consts::PI * rng.uniform();
+            [
+                r * a.cos(),
+                r * a.sin(),
+                d.turn_rate * (2.0 * rng.uniform() - 1.0),
+            ]
+        }
+    }
+}
+
+/// One Monte Carlo sample: the closed loop from `x` at grid index `i0` under the disturbance
+/// `w`, scored against the funnel (`level` = V/ρ at a grid index: an escape above 1, or an input
+/// that saturates on a step that starts inside the funnel, which the certificate rules out),
+/// the allowed set at every grid time and the target at the end.
 fn score_sample(
     closed_loop: &UnicycleLoop,
     i0: usize,
     x: [f64; 3],
     level: impl Fn(usize, &[f64; 3]) -> f64,
+    w: impl FnMut(usize, &[f64; 3]) -> [f64; 3],
     set: &AllowedSet<'_>,
     tset: &AllowedSet<'_>,
 ) -> McReport {
@@ -452,11 +510,12 @@ fn score_sample(
         samples: 1,
         ..Default::default()
     };
-    let (mut esc, mut left) = (false, false);
-    let (xf, sat) = closed_loop.simulate(i0, x, |i, x| {
+    let (mut esc, mut left, mut inside) = (false, false, false);
+    let (xf, sat) = closed_loop.simulate_disturbed(i0, x, w, |i, x, saturated| {
         let l = level(i, x);
         rep.max_level = rep.max_level.max(l);
-        esc |= l > 1.0 + 1e-6;
+        esc |= l > 1.0 + 1e-6 || (saturated && inside);
+        inside = l <= 1.0;
         left |= !set.contains_point([x[0], x[1]]);
         true
     });
@@ -574,7 +633,9 @@ impl<'a> FunnelBuilder<'a> {
     /// A fingerprint of the map, robot and settings (cache validity).
     pub fn fingerprint(&self) -> String {
         let text = format!(
-            "{}|{}|{}",
+            "{}|{}|{}|{}|{}",
+            crate::verify::FORMAT_VERSION,
+            env!("CARGO_PKG_VERSION"),
             self.map.to_toml_string(),
             serde_json::to_string(&self.robot).unwrap_or_default(),
             serde_json::to_string(&self.settings).unwrap_or_default()
@@ -848,20 +909,14 @@ impl<'a> FunnelBuilder<'a> {
 
     /// Largest certifiable ρ at grid point i with the slice's xy-projection inside `set`
     /// (bisection on the exact ellipse-in-polygons test), ≤ `hi`.
-    fn geo_cap(set: &AllowedSet<'_>, x0: &[f64], s: &DMatrix<f64>, hi: f64) -> f64 {
-        let inv = match s.clone().try_inverse() {
-            Some(x) => x,
-            None => return 0.0,
-        };
-        let fits = |rho: f64| {
-            let sig = [
-                [rho * inv[(0, 0)], rho * inv[(0, 1)]],
-                [rho * inv[(1, 0)], rho * inv[(1, 1)]],
-            ];
-            workspace::Ellipse::from_inverse([x0[0], x0[1]], sig)
-                .map(|e| set.contains_ellipse(&e))
-                .unwrap_or(false)
-        };
+    fn geo_cap(
+        set: &AllowedSet<'_>,
+        x0: &[f64],
+        s: &DMatrix<f64>,
+        hi: f64,
+        sweep: (f64, f64),
+    ) -> f64 {
+        let fits = |rho: f64| crate::verify::slice_fits(set, x0, s, rho, sweep);
         if fits(hi) {
             return hi;
         }
@@ -881,39 +936,57 @@ impl<'a> FunnelBuilder<'a> {
     }
 
     fn knots_of(&self, traj: &Trajectory) -> Vec<usize> {
-        let n = traj.len();
-        let step = ((self.settings.knot_dt / traj.dt).round() as usize).max(1);
-        let mut k: Vec<usize> = (0..n).step_by(step).collect();
-        if n - k[k.len() - 1] < step / 2 && k.len() > 1 {
-            k.pop();
-        }
-        k.push(n);
-        k
+        crate::proof::knots_of(traj, (self.settings.knot_dt / traj.dt).round() as usize)
     }
 
-    /// Per-grid-point caps: geometry (in `set`), saturation, angular width.
+    /// Per-grid-point caps: geometry (the slice swept over its cells in `set`, see
+    /// [`crate::proof::swept_level`]), saturation on the adjacent cells, angular width; and the
+    /// outlet's cap in the target.
     fn caps(
         &self,
-        cert: &Certifier<'_, Unicycle>,
+        frame: &Lyapunov,
+        traj: &Trajectory,
+        s: &[DMatrix<f64>],
         set: &AllowedSet<'_>,
         tset: &AllowedSet<'_>,
     ) -> (Vec<f64>, f64) {
-        let traj = cert.traj;
         let n = traj.len();
         let ma = self.settings.max_angle;
         let caps: Vec<f64> = (0..=n)
             .map(|i| {
-                let s = &cert.lqr.s[i];
-                let ang = s
+                let ang = s[i]
                     .clone()
                     .try_inverse()
                     .map_or(0.0, |inv| ma * ma / inv[(2, 2)]);
-                let c = cert.saturation_cap(i).min(ang);
-                Self::geo_cap(set, &traj.states[i], s, c)
+                let c = frame.saturation_cap(i).min(ang);
+                let sweep = crate::verify::sweep_at(&self.robot, traj, i);
+                Self::geo_cap(set, &traj.states[i], &s[i], c, sweep)
             })
             .collect();
-        let end = Self::geo_cap(tset, &traj.states[n], &cert.lqr.s[n], caps[n]);
+        let end = Self::geo_cap(tset, &traj.states[n], &s[n], caps[n], (0.0, 0.0));
         (caps, end)
+    }
+
+    /// A pass over `lyapunov` with the builder's tolerance.
+    fn pass<'f>(&self, lyapunov: &'f Lyapunov, knots: &'f [usize], caps: &'f [f64]) -> Pass<'f> {
+        Pass {
+            lyapunov,
+            knots,
+            caps,
+            rel_tol: self.settings.rho_tol,
+            stats: SdpStats::default(),
+        }
+    }
+
+    /// TVLQR along `traj` and the funnel's Lyapunov function and law from it at `knots`
+    /// ([`crate::proof::lyapunov_data`]): (S and K at every grid point, the [`Lyapunov`]).
+    fn lyapunov_of(&self, traj: &Trajectory, knots: &[usize]) -> Option<(Tvlqr, Lyapunov)> {
+        let (q, r, _) = self.weights();
+        let qf = self.terminal_weight(traj.states[traj.len()][2]);
+        let riccati = Tvlqr::solve(&self.robot, traj, &q, &r, &qf);
+        let (s, k) = crate::proof::lyapunov_data(traj, knots, &riccati.s, self.settings.r);
+        let lyap = Lyapunov::new(&self.robot, traj, &s, &k)?;
+        Some((Tvlqr { s, k }, lyap))
     }
 
     fn verify_max(
@@ -925,20 +998,13 @@ impl<'a> FunnelBuilder<'a> {
         sdps: &mut SdpStats,
     ) -> Result<Built, AttemptError> {
         let traj = p.candidate.trajectory(&self.robot, self.settings.dt);
-        let (q, r, _) = self.weights();
-        let qf = self.terminal_weight(traj.states[traj.len()][2]);
-        let lqr = Tvlqr::solve(&self.robot, &traj, &q, &r, &qf);
+        let knots = self.knots_of(&traj);
+        let (lqr, lyap) = self
+            .lyapunov_of(&traj, &knots)
+            .ok_or_else(|| AttemptError::Other("a singular cost-to-go S".into()))?;
         let set = self.map.allowed(allowed);
         let tset = self.map.allowed(&RegionSet::from_indices([target]));
-        let mut cert = Certifier {
-            dynamics: &self.robot,
-            traj: &traj,
-            lqr: &lqr,
-            q: &q,
-            r: &r,
-            stats: SdpStats::default(),
-        };
-        let (caps, end) = self.caps(&cert, &set, &tset);
+        let (caps, end) = self.caps(&lyap, &traj, &lqr.s, &set, &tset);
         let n = traj.len();
         let mut end = end.min(self.settings.outlet_level);
         if let Some(g) = goal {
@@ -949,16 +1015,27 @@ impl<'a> FunnelBuilder<'a> {
                 "the outlet does not fit in the target (or the goal)".into(),
             ));
         }
-        let knots = self.knots_of(&traj);
-        let res = certify_backward(&mut cert, &knots, &caps, end, self.settings.rho_tol);
-        sdps.count += cert.stats.count;
-        sdps.time += cert.stats.time;
-        let rho = res.map_err(|e| {
+        let mut pass = self.pass(&lyap, &knots, &caps);
+        let res = pass.backward(end);
+        sdps.count += pass.stats.count;
+        sdps.time += pass.stats.time;
+        let cert = res.map_err(|e| {
             AttemptError::Other(format!("knot {} (t = {:.2} s): {}", e.knot, e.t, e.reason))
         })?;
-        let slices = slices_of(&traj, &lqr, &knots, &rho);
+        let slices = slices_of(&traj, &lqr, &knots, &cert.rho);
         self.window_covers(&p.window, &traj, &lqr, &slices)?;
-        let funnel = self.assemble(traj, lqr, slices, p, target, allowed, &set, &tset, true);
+        let funnel = self.assemble(
+            traj,
+            lqr,
+            slices,
+            cert.certificates,
+            p,
+            target,
+            allowed,
+            &set,
+            &tset,
+            true,
+        );
         Ok(Built { funnel })
     }
 
@@ -1006,6 +1083,7 @@ impl<'a> FunnelBuilder<'a> {
         traj: Trajectory,
         lqr: Tvlqr,
         slices: Vec<Slice>,
+        certificates: Vec<IntervalCertificate>,
         p: &Planned,
         target: RegionIdx,
         allowed: &RegionSet,
@@ -1027,6 +1105,7 @@ impl<'a> FunnelBuilder<'a> {
             allowed: allowed.iter().collect(),
             inlet_contract: Some(p.contract.clone()),
             branches: Vec::new(),
+            certificates,
         };
         if with_mc {
             f.mc = monte_carlo(
@@ -1080,7 +1159,6 @@ impl<'a> FunnelBuilder<'a> {
         };
         let start = Start::Outlet(outlet.clone());
         let cands = self.candidates_for(&start, goal, target, &all)?;
-        let (q, r, _) = self.weights();
         let set = self.map.allowed(&all);
         let tset = self.map.allowed(&RegionSet::from_indices([target]));
         let mut best: Option<(f64, Funnel)> = None;
@@ -1090,22 +1168,17 @@ impl<'a> FunnelBuilder<'a> {
         for p in cands.iter().take(2 * self.settings.max_attempts) {
             attempts += 1;
             let traj = p.candidate.trajectory(&self.robot, self.settings.dt);
-            let qf = self.terminal_weight(traj.states[traj.len()][2]);
-            let lqr = Tvlqr::solve(&self.robot, &traj, &q, &r, &qf);
-            let mut cert = Certifier {
-                dynamics: &self.robot,
-                traj: &traj,
-                lqr: &lqr,
-                q: &q,
-                r: &r,
-                stats: SdpStats::default(),
+            let knots = self.knots_of(&traj);
+            let Some((lqr, frame)) = self.lyapunov_of(&traj, &knots) else {
+                reason = "a singular cost-to-go S".into();
+                continue;
             };
             // The smallest start level that covers the outlet over the whole entry window.
             let v = self.robot.v;
             let rho0 = (0..=p.window.steps(v, traj.dt).min(traj.len()))
                 .map(|i| p.window.need(&lqr.s[i], v, traj.dt))
                 .fold(0.0, f64::max);
-            let (caps, mut end) = self.caps(&cert, &set, &tset);
+            let (caps, mut end) = self.caps(&frame, &traj, &lqr.s, &set, &tset);
             if let Some(g) = goal {
                 let n = traj.len();
                 end = end.min(Self::fit_level(&traj.states[n], &lqr.s[n], g));
@@ -1114,33 +1187,33 @@ impl<'a> FunnelBuilder<'a> {
                 reason = format!("the outlet needs ρ(0) = {rho0:.4} > room {:.4}", caps[0]);
                 continue;
             }
-            let knots = self.knots_of(&traj);
+            let mut pass = self.pass(&frame, &knots, &[]);
             // The forward pass may shrink ρ inside the window: start higher until it covers.
             let mut start = rho0;
-            let mut certified = None;
+            let mut certified: Option<(Certified, Vec<Slice>)> = None;
             for _ in 0..4 {
-                let res = certify_forward(&mut cert, &knots, start, self.settings.rho_tol);
-                let rho = match res {
+                let cert = match pass.forward(start) {
                     Ok(r) => r,
                     Err(e) => {
                         reason = e.reason;
                         break;
                     }
                 };
-                let slices = slices_of(&traj, &lqr, &knots, &rho);
+                let slices = slices_of(&traj, &lqr, &knots, &cert.rho);
                 let (_, need, have) = self.window_shortfall(&p.window, &traj, &lqr, &slices);
                 if need <= have {
-                    certified = Some((rho, slices));
+                    certified = Some((cert, slices));
                     break;
                 }
                 reason = format!("the entry window needs ρ ≥ {need:.4}, certified {have:.4}");
                 start *= 1.02 * need / have;
             }
-            sdps.count += cert.stats.count;
-            sdps.time += cert.stats.time;
-            let Some((rho, slices)) = certified else {
+            sdps.count += pass.stats.count;
+            sdps.time += pass.stats.time;
+            let Some((cert, slices)) = certified else {
                 continue;
             };
+            let rho = cert.rho;
             let n = traj.len();
             if let Some(i) = (0..=n).find(|&i| rho_interp(&slices, i) > caps[i]) {
                 reason = format!(
@@ -1153,7 +1226,18 @@ impl<'a> FunnelBuilder<'a> {
                 reason = "the outlet does not fit in the target".into();
                 continue;
             }
-            let f = self.assemble(traj, lqr, slices, p, target, &all, &set, &tset, false);
+            let f = self.assemble(
+                traj,
+                lqr,
+                slices,
+                cert.certificates,
+                p,
+                target,
+                &all,
+                &set,
+                &tset,
+                false,
+            );
             let vol = f.volume_sum();
             if best.as_ref().is_none_or(|b| vol < b.0) {
                 best = Some((vol, f));

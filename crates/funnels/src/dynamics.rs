@@ -64,20 +64,54 @@ pub trait Dynamics: Sync {
     }
 }
 
+/// Bounds on additive disturbances of the unicycle: x' = v cos θ + w_x, y' = v sin θ + w_y,
+/// θ' = ω + w_ω with ‖(w_x, w_y)‖ ≤ `velocity` (m/s; a disc, so the bound is the same in every
+/// frame: a box |w_x|, |w_y| ≤ d lies in the disc of radius √2·d) and |w_ω| ≤ `turn_rate`
+/// (rad/s). Certificates hold for every disturbance within these bounds ([`crate::proof`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Disturbance {
+    /// Bound on the norm of the planar velocity disturbance (m/s).
+    pub velocity: f64,
+    /// Bound on the turn-rate disturbance (rad/s).
+    pub turn_rate: f64,
+}
+
+impl Disturbance {
+    /// No disturbance.
+    pub fn is_zero(&self) -> bool {
+        self.velocity == 0.0 && self.turn_rate == 0.0
+    }
+}
+
 /// The kinematic unicycle of the paper (Sec. V): x' = v cos θ, y' = v sin θ, θ' = ω with
-/// constant forward speed v and |ω| ≤ ω_max. State (x, y, θ), θ wrapped to (−π, π].
+/// constant forward speed v and |ω| ≤ ω_max, and bounded additive disturbances. State
+/// (x, y, θ), θ wrapped to (−π, π].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Unicycle {
     /// Forward speed (m/s).
     pub v: f64,
     /// Turn-rate bound (rad/s).
     pub omega_max: f64,
+    /// Disturbance bounds the funnels are proved robust to.
+    #[serde(default)]
+    pub disturbance: Disturbance,
 }
 
 impl Unicycle {
-    /// A unicycle with speed `v` and turn-rate bound `omega_max`.
+    /// A unicycle with speed `v` and turn-rate bound `omega_max`, without disturbance.
     pub fn new(v: f64, omega_max: f64) -> Self {
-        Unicycle { v, omega_max }
+        Unicycle {
+            v,
+            omega_max,
+            disturbance: Disturbance::default(),
+        }
+    }
+    /// The same robot with disturbance bounds.
+    pub fn with_disturbance(self, disturbance: Disturbance) -> Self {
+        Unicycle {
+            disturbance,
+            ..self
+        }
     }
     /// Minimum turning radius v / ω_max.
     pub fn min_radius(&self) -> f64 {

@@ -27,16 +27,19 @@ pub mod cache;
 pub mod dynamics;
 pub mod entry;
 pub mod funnel;
+pub mod pass;
 pub mod plan;
 pub mod poly;
+pub mod proof;
 pub mod sos;
 pub mod trajectory;
 pub mod tree;
 pub mod tube;
+pub mod verify;
 
 pub use builder::{
     Funnel, FunnelBuilder, FunnelFailure, MinimalFunnel, RegionIdx, Settings, Start,
 };
-pub use dynamics::{wrap_angle, Dynamics, LinearSystem, Unicycle};
+pub use dynamics::{wrap_angle, Disturbance, Dynamics, LinearSystem, Unicycle};
 pub use funnel::{Ellipsoid, McReport, Slice};
 pub use tube::Tube;

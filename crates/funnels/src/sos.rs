@@ -11,7 +11,7 @@
 //! mᵀQm ≥ min(λ_min, 0)·(d+1) (since ‖m(z)‖² ≤ d+1 there) and |r(z)| ≤ Σ|r_α| (|z_i| ≤ 1),
 //! so p ≥ γ − max(−λ_min, 0)(d+1) − Σ|r_α| =: γ_valid, which is what is returned.
 
-use crate::poly::{monomials_up_to, Monomial, Poly};
+use crate::poly::{monomials_up_to, Monomial, Poly, Quartic3, Q3_LEN};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, PSDTriangleConeT,
@@ -45,6 +45,25 @@ pub struct SosBound {
 /// assert!((b.gamma - 1.0).abs() < 1e-5);
 /// ```
 pub fn sphere_lower_bound(p: &Poly, cap: f64) -> SosBound {
+    sphere_certificate(p, cap).bound
+}
+
+/// The certificate of an SOS program on the sphere: the solver's γ, the Gram matrix Q in the
+/// monomial basis `monomials_up_to(n, half)` and the multiplier λ's coefficients in the basis
+/// `monomials_up_to(n, 2·half − 2)`, so that p − γ + λ(zᵀz − 1) − mᵀQm is a small residual
+/// anyone can recompute ([`crate::proof`] re-checks funnels from these numbers).
+#[derive(Debug, Clone)]
+pub struct SphereCertificate {
+    /// The bound (validated) and solver figures.
+    pub bound: SosBound,
+    /// Gram matrix (nb × nb), empty when the solver failed.
+    pub gram: DMatrix<f64>,
+    /// Multiplier coefficients.
+    pub multiplier: Vec<f64>,
+}
+
+/// [`sphere_lower_bound`] with the certificate's numbers.
+pub fn sphere_certificate(p: &Poly, cap: f64) -> SphereCertificate {
     let n = p.nvars();
     let half = p.degree().div_ceil(2).max(1);
     let basis = monomials_up_to(n, half);
@@ -124,9 +143,14 @@ pub fn sphere_lower_bound(p: &Poly, cap: f64) -> SosBound {
         gram_size: nb,
         solve_time: 0.0,
     };
+    let failed = |bound: SosBound| SphereCertificate {
+        bound,
+        gram: DMatrix::zeros(0, 0),
+        multiplier: Vec::new(),
+    };
     let mut solver = match DefaultSolver::new(&pm, &q, &a, &b, &cones, settings) {
         Ok(s) => s,
-        Err(_) => return fail,
+        Err(_) => return failed(fail),
     };
     solver.solve();
     let sol = &solver.solution;
@@ -134,10 +158,10 @@ pub fn sphere_lower_bound(p: &Poly, cap: f64) -> SosBound {
         sol.status,
         SolverStatus::Solved | SolverStatus::AlmostSolved
     ) {
-        return SosBound {
+        return failed(SosBound {
             solve_time: sol.solve_time,
             ..fail
-        };
+        });
     }
     let x = &sol.x;
     let gamma = x[ig];
@@ -174,12 +198,136 @@ pub fn sphere_lower_bound(p: &Poly, cap: f64) -> SosBound {
     let res: f64 = r.terms().map(|(_, c)| c.abs()).sum();
     let lmin = qm.symmetric_eigenvalues().min();
     let valid = gamma - (-lmin).max(0.0) * (half as f64 + 1.0) - res;
-    SosBound {
-        gamma: valid,
-        raw_gamma: gamma,
-        gram_size: nb,
-        solve_time: sol.solve_time,
+    SphereCertificate {
+        bound: SosBound {
+            gamma: valid,
+            raw_gamma: gamma,
+            gram_size: nb,
+            solve_time: sol.solve_time,
+        },
+        gram: qm,
+        multiplier: x[nq..nq + nl].to_vec(),
     }
+}
+
+/// The certificate of [`shared_multiplier_bound`].
+#[derive(Debug, Clone)]
+pub struct SharedCertificate {
+    /// The solver's γ.
+    pub gamma: f64,
+    /// One Gram matrix (10 × 10, basis `monomials_up_to(3, 2)`) per polynomial.
+    pub grams: Vec<DMatrix<f64>>,
+    /// The shared multiplier's coefficients (basis `monomials_up_to(3, 2)`).
+    pub multiplier: Vec<f64>,
+    /// Solve time (s).
+    pub solve_time: f64,
+}
+
+/// The largest γ such that, for every a, p_a − γ + λ·c_a = m(z)ᵀQ_a m(z) with Q_a ⪰ 0 and one
+/// multiplier λ of degree ≤ 2 shared by all (p_a quartic, c_a quadratic, in three variables;
+/// m the monomials of degree ≤ 2). So p_a ≥ γ on {c_a = 0}; and because λ is shared, every
+/// convex combination Σ w_a p_a ≥ γ on {Σ w_a c_a = 0} (what [`crate::proof`] uses for a whole
+/// knot interval). The numbers are returned unvalidated; callers recompute the residuals.
+/// None when the solver fails.
+pub fn shared_multiplier_bound(
+    ps: &[Quartic3],
+    cs: &[Quartic3],
+    cap: f64,
+) -> Option<SharedCertificate> {
+    let na = ps.len();
+    let basis = monomials_up_to(3, 2);
+    let nb = basis.len();
+    let nq = nb * (nb + 1) / 2;
+    let nl = nb; // λ in the same basis (degree ≤ 2)
+    let ne = Q3_LEN;
+    let nx = na * nq + nl + 1;
+    let ig = nx - 1;
+    let il = na * nq;
+    let qidx = |i: usize, j: usize| j * (j + 1) / 2 + i;
+    let idx = |m: &[u8]| Quartic3::index_of(m).expect("degree ≤ 4");
+    let (mut ri, mut ci, mut vv) = (Vec::new(), Vec::new(), Vec::new());
+    let mut b = vec![0.0; na * ne + na * nq + 1];
+    for a in 0..na {
+        let row0 = a * ne;
+        for j in 0..nb {
+            for i in 0..=j {
+                let m: Monomial = basis[i].iter().zip(&basis[j]).map(|(x, y)| x + y).collect();
+                ri.push(row0 + idx(&m));
+                ci.push(a * nq + qidx(i, j));
+                vv.push(if i == j { 1.0 } else { 2.0 });
+            }
+        }
+        // −[λ c_a]_α
+        for (k, beta) in basis.iter().enumerate() {
+            for (mu, &c) in Quartic3::monomials().iter().zip(&cs[a].0) {
+                if c == 0.0 {
+                    continue;
+                }
+                let m: Monomial = beta.iter().zip(mu).map(|(x, y)| x + y).collect();
+                if let Some(r) = Quartic3::index_of(&m) {
+                    ri.push(row0 + r);
+                    ci.push(il + k);
+                    vv.push(-c);
+                }
+            }
+        }
+        ri.push(row0);
+        ci.push(ig);
+        vv.push(1.0);
+        b[row0..row0 + ne].copy_from_slice(&ps[a].0);
+    }
+    let s2 = std::f64::consts::SQRT_2;
+    for a in 0..na {
+        let row0 = na * ne + a * nq;
+        for j in 0..nb {
+            for i in 0..=j {
+                ri.push(row0 + qidx(i, j));
+                ci.push(a * nq + qidx(i, j));
+                vv.push(if i == j { -1.0 } else { -s2 });
+            }
+        }
+    }
+    ri.push(na * ne + na * nq);
+    ci.push(ig);
+    vv.push(1.0);
+    b[na * ne + na * nq] = cap;
+    let am = CscMatrix::new_from_triplets(na * ne + na * nq + 1, nx, ri, ci, vv);
+    let pm = CscMatrix::<f64>::zeros((nx, nx));
+    let mut q = vec![0.0; nx];
+    q[ig] = -1.0;
+    let mut cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(na * ne)];
+    cones.extend((0..na).map(|_| PSDTriangleConeT(nb)));
+    cones.push(NonnegativeConeT(1));
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .direct_solve_method(std::env::var("FUNNELS_SOLVER").unwrap_or_else(|_| "faer".to_string()))
+        .max_iter(200)
+        .build()
+        .ok()?;
+    let mut solver = DefaultSolver::new(&pm, &q, &am, &b, &cones, settings).ok()?;
+    solver.solve();
+    let sol = &solver.solution;
+    if !matches!(
+        sol.status,
+        SolverStatus::Solved | SolverStatus::AlmostSolved
+    ) {
+        return None;
+    }
+    let x = &sol.x;
+    let grams = (0..na)
+        .map(|a| {
+            DMatrix::from_fn(nb, nb, |i, j| {
+                let (i, j) = (i.min(j), i.max(j));
+                x[a * nq + qidx(i, j)]
+            })
+        })
+        .collect();
+    Some(SharedCertificate {
+        gamma: x[ig],
+        grams,
+        multiplier: x[il..il + nl].to_vec(),
+        solve_time: sol.solve_time,
+    })
 }
 
 #[cfg(test)]

@@ -19,18 +19,26 @@
 use crate::builder::{Funnel, FunnelBuilder};
 use crate::dynamics::Dynamics;
 use crate::entry::EntryWindow;
-use crate::funnel::{certify_forward, Certifier, Ellipsoid, McReport, Rng, SdpStats, UnicycleLoop};
-use crate::trajectory::Tvlqr;
+use crate::funnel::{Ellipsoid, McReport, Rng, SdpStats, UnicycleLoop};
+use crate::pass::Pass;
+use crate::proof::IntervalCertificate;
 use nalgebra::DVector;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// The inner tube of a funnel: ρ_in at the funnel's knots (linear between them), certified
-/// forward from the entry window, and its own Monte Carlo check.
+/// The inner tube of a funnel: ρ_in at its own knots (linear between them), certified
+/// forward from the entry window in continuous time ([`crate::pass`]), and its own Monte Carlo
+/// check.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Tube {
-    /// ρ_in at the funnel's knots (same knot indices as [`Funnel::knots`]).
+    /// Grid indices of the tube's knots (the funnel's).
+    #[serde(default)]
+    pub knots: Vec<usize>,
+    /// ρ_in at the knots.
     pub rho: Vec<f64>,
+    /// One certificate per knot interval ([`crate::proof`]).
+    #[serde(default)]
+    pub certificates: Vec<IntervalCertificate>,
     /// The tube is claimed at grid indices `0..valid_until` (ρ_in below the saturation and
     /// angle caps there).
     pub valid_until: usize,
@@ -45,20 +53,25 @@ impl Tube {
     /// The level of the tube at grid index `i` of `funnel` (None past [`Tube::valid_until`]):
     /// min(ρ(t_i), ρ_in(t_i)).
     pub fn level(&self, funnel: &Funnel, i: usize) -> Option<f64> {
-        if i >= self.valid_until || self.rho.len() != funnel.knots.len() {
+        if i >= self.valid_until || self.rho.len() != self.knots.len() || self.knots.is_empty() {
             return None;
         }
-        let k = funnel.knots.partition_point(|s| s.index <= i);
-        let rin = if k == 0 {
+        let rin = self.rin(i);
+        Some(rin.min(funnel.rho_at(i)))
+    }
+
+    /// ρ_in at grid index `i` (linear between the tube's knots).
+    fn rin(&self, i: usize) -> f64 {
+        let k = self.knots.partition_point(|&j| j <= i);
+        if k == 0 {
             self.rho[0]
-        } else if k >= funnel.knots.len() {
+        } else if k >= self.knots.len() {
             self.rho[self.rho.len() - 1]
         } else {
-            let (a, b) = (&funnel.knots[k - 1], &funnel.knots[k]);
-            let s = (i - a.index) as f64 / (b.index - a.index) as f64;
+            let (a, b) = (self.knots[k - 1], self.knots[k]);
+            let s = (i - a) as f64 / (b - a) as f64;
             self.rho[k - 1] * (1.0 - s) + self.rho[k] * s
-        };
-        Some(rin.min(funnel.rho_at(i)))
+        }
     }
 
     /// The tube's slice at grid index `i`: where a robot that entered `funnel` through its
@@ -95,34 +108,31 @@ impl FunnelBuilder<'_> {
                 "the entry window does not cover the start contract (need/ρ = {c:.3})"
             ));
         }
-        let (q, r, _) = self.weights();
-        let lqr = Tvlqr {
-            s: funnel.s.clone(),
-            k: funnel.gains.clone(),
-        };
-        let mut cert = Certifier {
-            dynamics: robot,
-            traj,
-            lqr: &lqr,
-            q: &q,
-            r: &r,
+        let frame = funnel
+            .lyapunov(robot)
+            .ok_or("inner tube: a singular cost-to-go S")?;
+        let knots: Vec<usize> = funnel.knots.iter().map(|k| k.index).collect();
+        let mut pass = Pass {
+            lyapunov: &frame,
+            knots: &knots,
+            caps: &[],
+            rel_tol: self.settings().rho_tol,
             stats: SdpStats::default(),
         };
-        let knots: Vec<usize> = funnel.knots.iter().map(|k| k.index).collect();
         let want = |i: usize| c * funnel.rho_at(i);
         let mut start = (0..=last).map(want).fold(0.0, f64::max);
         let mut tube = None;
         for _ in 0..4 {
-            let rho = certify_forward(&mut cert, &knots, start, self.settings().rho_tol).map_err(
-                |e| {
-                    format!(
-                        "inner tube: knot {} (t = {:.2} s): {}",
-                        e.knot, e.t, e.reason
-                    )
-                },
-            )?;
+            let cert = pass.forward(start).map_err(|e| {
+                format!(
+                    "inner tube: knot {} (t = {:.2} s): {}",
+                    e.knot, e.t, e.reason
+                )
+            })?;
             let t = Tube {
-                rho,
+                knots: knots.clone(),
+                rho: cert.rho,
+                certificates: cert.certificates,
                 valid_until: traj.len() + 1,
                 sdp_count: 0,
                 mc: McReport::default(),
@@ -139,26 +149,16 @@ impl FunnelBuilder<'_> {
         }
         let mut tube =
             tube.ok_or("inner tube: the forward pass does not cover the entry window")?;
-        tube.sdp_count = cert.stats.count;
+        tube.sdp_count = pass.stats.count;
         // Claimed while ρ_in is below the caps the certificate needs (the funnel's own ρ is).
         let ma = self.settings().max_angle;
-        let rin = |i: usize| {
-            let k = funnel.knots.partition_point(|s| s.index <= i);
-            if k == 0 || k >= funnel.knots.len() {
-                tube.rho[k.min(tube.rho.len() - 1)]
-            } else {
-                let (a, b) = (&funnel.knots[k - 1], &funnel.knots[k]);
-                let s = (i - a.index) as f64 / (b.index - a.index) as f64;
-                tube.rho[k - 1] * (1.0 - s) + tube.rho[k] * s
-            }
-        };
         tube.valid_until = (0..=traj.len())
             .find(|&i| {
                 let ang = funnel.s[i]
                     .clone()
                     .try_inverse()
                     .map_or(0.0, |inv| ma * ma / inv[(2, 2)]);
-                rin(i) > cert.saturation_cap(i).min(ang)
+                tube.rin(i) > frame.saturation_cap(i).min(ang)
             })
             .unwrap_or(traj.len() + 1);
         if tube.valid_until <= last {
@@ -201,32 +201,39 @@ fn tube_monte_carlo(
     let traj = &f.trajectory;
     let closed_loop = UnicycleLoop::new(robot, traj, &f.gains, &f.s);
     let levels: Vec<Option<f64>> = (0..=traj.len()).map(|i| tube.level(f, i)).collect();
-    let one = |k: usize| {
-        let mut rng = Rng::new(seed ^ (k as u64).wrapping_mul(0xD1B5_4A32_D192_ED03));
-        let x = robot.normalize(&DVector::from_vec(contract.from_unit(&rng.in_ball(3))));
-        let mut rep = McReport {
-            samples: 1,
-            ..Default::default()
+    let one =
+        |k: usize| {
+            let mut rng = Rng::new(seed ^ (k as u64).wrapping_mul(0xD1B5_4A32_D192_ED03));
+            let x = robot.normalize(&DVector::from_vec(contract.from_unit(&rng.in_ball(3))));
+            let mut rep = McReport {
+                samples: 1,
+                ..Default::default()
+            };
+            let xs: Vec<f64> = x.iter().copied().collect();
+            let Some(i0) = f.entry_index(&xs) else {
+                rep.escapes = 1;
+                return rep;
+            };
+            let mut esc = false;
+            let w = crate::builder::disturbance(robot, &closed_loop, k, &mut rng);
+            let mut inside = false;
+            let (_, sat) =
+                closed_loop.simulate_disturbed(i0, [x[0], x[1], x[2]], w, |i, x, saturated| {
+                    match levels[i] {
+                        Some(rho) => {
+                            let l = closed_loop.value(i, x) / rho;
+                            rep.max_level = rep.max_level.max(l);
+                            esc |= l > 1.0 + 1e-6 || (saturated && inside);
+                            inside = l <= 1.0;
+                            true
+                        }
+                        None => false,
+                    }
+                });
+            rep.saturated_steps = sat;
+            rep.escapes = esc as usize;
+            rep
         };
-        let xs: Vec<f64> = x.iter().copied().collect();
-        let Some(i0) = f.entry_index(&xs) else {
-            rep.escapes = 1;
-            return rep;
-        };
-        let mut esc = false;
-        let (_, sat) = closed_loop.simulate(i0, [x[0], x[1], x[2]], |i, x| match levels[i] {
-            Some(rho) => {
-                let l = closed_loop.value(i, x) / rho;
-                rep.max_level = rep.max_level.max(l);
-                esc |= l > 1.0 + 1e-6;
-                true
-            }
-            None => false,
-        });
-        rep.saturated_steps = sat;
-        rep.escapes = esc as usize;
-        rep
-    };
     (0..samples)
         .into_par_iter()
         .map(one)

@@ -2,11 +2,10 @@
 //! sampling, Monte Carlo cross-checks, the minimal funnel (5) on a corridor, the cache.
 
 use funnels::cache::{CacheKey, FunnelCache};
-use funnels::funnel::{certify_backward, Certifier, Ellipsoid, Rng, SdpStats};
+use funnels::funnel::{Ellipsoid, Rng};
 use funnels::poly::Poly;
 use funnels::sos::sphere_lower_bound;
-use funnels::trajectory::{Trajectory, Tvlqr};
-use funnels::{FunnelBuilder, FunnelFailure, LinearSystem, Settings, Start, Unicycle};
+use funnels::{FunnelBuilder, FunnelFailure, Settings, Start, Unicycle};
 use nalgebra::{DMatrix, DVector};
 use workspace::{Map, RegionSet};
 
@@ -42,70 +41,6 @@ fn sos_cubic_scalar_known_level() {
             "validated bound must be a lower bound"
         );
     }
-}
-
-/// For a linear system the best rate bound on {x̃ᵀSx̃ = ρ} is c(ρ) = ρ·λ_max(S^{-1/2} M S^{-1/2})
-/// with M = Ṡ + S(A−BK) + (A−BK)ᵀS, and the backward pass's largest level is, in closed form,
-/// ρ_k = ρ_{k+1}·min(1/(1 + hλ_k), 1 − hλ_{k+1}).
-#[test]
-fn sos_linear_system_closed_form() {
-    let sys = LinearSystem {
-        a: DMatrix::from_row_slice(2, 2, &[0.4, 1.0, -0.3, 0.2]),
-        b: DMatrix::from_row_slice(2, 1, &[0.0, 1.0]),
-    };
-    let traj = Trajectory::from_inputs(&sys, &[0.0, 0.0], vec![vec![0.0]; 200], 0.01);
-    let q = DMatrix::identity(2, 2);
-    let r = DMatrix::from_element(1, 1, 3.0);
-    let qf = DMatrix::from_diagonal(&DVector::from_vec(vec![0.3, 4.0]));
-    let lqr = Tvlqr::solve(&sys, &traj, &q, &r, &qf);
-    let lam = |i: usize| {
-        let s = &lqr.s[i];
-        let acl = &sys.a - &sys.b * &lqr.k[i];
-        let sd = lqr.s_dot(&sys, &traj, i, &q, &r);
-        let m = sd + s * &acl + acl.transpose() * s;
-        let t = funnels::funnel::inv_sqrt(s);
-        (&t * m * &t).symmetric_eigenvalues().max()
-    };
-    let mut cert = Certifier {
-        dynamics: &sys,
-        traj: &traj,
-        lqr: &lqr,
-        q: &q,
-        r: &r,
-        stats: SdpStats::default(),
-    };
-    for &i in &[0usize, 100, 200] {
-        for &rho in &[0.1, 1.0, 7.0] {
-            let c = cert.rate_bound(i, rho);
-            let exact = rho * lam(i);
-            assert!(
-                (c - exact).abs() <= 1e-4 * rho.max(1.0),
-                "i {i} ρ {rho}: {c} vs {exact}"
-            );
-            assert!(
-                c >= exact - 1e-9 * rho,
-                "the bound must not be below the true max"
-            );
-        }
-    }
-    let knots = vec![0, 50, 100, 150, 200];
-    let caps = vec![f64::INFINITY; 201];
-    let rho = certify_backward(&mut cert, &knots, &caps, 1.0, 1e-4).unwrap();
-    for k in (0..4).rev() {
-        let h = 0.5;
-        let exact = rho[k + 1] * (1.0 / (1.0 + h * lam(knots[k]))).min(1.0 - h * lam(knots[k + 1]));
-        assert!(
-            rho[k] <= exact * (1.0 + 1e-5),
-            "knot {k}: {} > exact {exact}",
-            rho[k]
-        );
-        assert!(
-            rho[k] >= exact * (1.0 - 2e-3),
-            "knot {k}: {} ≪ exact {exact}",
-            rho[k]
-        );
-    }
-    assert!(cert.stats.count > 0);
 }
 
 fn random_ellipsoid(rng: &mut Rng, spread: f64) -> Ellipsoid {

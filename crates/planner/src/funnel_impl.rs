@@ -214,12 +214,100 @@ impl<'a> FunnelImplementer<'a> {
 
     /// Results of an earlier run with the same map, robot and settings (same
     /// [`FunnelImplementer::fingerprint`]): reused when their contracts are the current ones.
-    pub fn preload(&mut self, memo: Memo) {
+    /// Nothing read is trusted: every funnel is re-proved from its own numbers
+    /// ([`Funnel::prove`]) and its Monte Carlo check is run again (the figures become this
+    /// run's); a funnel that fails either is dropped (and so recomputed when needed), with a
+    /// warning naming it in the returned list. Inner tubes and takeover checks are not taken
+    /// from the file: they are recomputed.
+    pub fn preload(&mut self, mut memo: Memo) -> Vec<String> {
+        let (map, robot) = (self.map, *self.builder.robot());
+        let settings = self.builder.settings().clone();
+        let recheck = |f: &mut Funnel| -> Result<(), String> {
+            f.prove(map, &robot)?;
+            let mc_of = |b: &Funnel| {
+                let mc = b.monte_carlo(map, &robot, settings.mc_samples, settings.seed, 1.0);
+                if mc.passed() {
+                    Ok(mc)
+                } else {
+                    Err(format!("the Monte Carlo check fails: {mc:?}"))
+                }
+            };
+            f.mc = mc_of(f)?;
+            for b in &mut f.branches {
+                b.mc = mc_of(b)?;
+            }
+            Ok(())
+        };
+        let name = |t: &UsedTransition| self.describe(t);
+        let mut warnings = Vec::new();
+        let verdicts: Vec<Result<(), String>> = memo
+            .attempts
+            .par_iter_mut()
+            .map(|a| a.result.as_mut().map_or(Ok(()), |f| recheck(f)))
+            .collect();
+        let mut keep = verdicts.into_iter();
+        memo.attempts.retain(|a| match keep.next() {
+            Some(Err(e)) => {
+                warnings.push(format!(
+                    "the cached funnel of {} is dropped: {e}",
+                    name(&a.transition)
+                ));
+                false
+            }
+            _ => true,
+        });
+        let verdicts: Vec<Result<(), String>> = memo
+            .minimal
+            .par_iter_mut()
+            .map(|m| m.result.as_mut().map_or(Ok(()), |(f, _)| recheck(f)))
+            .collect();
+        let mut keep = verdicts.into_iter();
+        memo.minimal.retain(|m| match keep.next() {
+            Some(Err(e)) => {
+                warnings.push(format!(
+                    "the cached minimal funnel of {} is dropped: {e}",
+                    name(&m.transition)
+                ));
+                false
+            }
+            _ => true,
+        });
+        let verdicts: Vec<Result<(), String>> = memo
+            .bridges
+            .par_iter_mut()
+            .map(|b| b.result.as_mut().map_or(Ok(()), |f| recheck(f)))
+            .collect();
+        let mut keep = verdicts.into_iter();
+        memo.bridges.retain(|b| match keep.next() {
+            Some(Err(e)) => {
+                warnings.push(format!(
+                    "a cached bridge leaving {} is dropped: {e}",
+                    name(&b.switch.from)
+                ));
+                false
+            }
+            _ => true,
+        });
         self.preloaded.attempts.extend(memo.attempts);
         self.preloaded.minimal.extend(memo.minimal);
-        self.preloaded.tubes.extend(memo.tubes);
         self.preloaded.bridges.extend(memo.bridges);
-        self.preloaded.takeovers.extend(memo.takeovers);
+        warnings
+    }
+
+    /// "(π_i, π_j, π_ak)" with region names.
+    fn describe(&self, t: &UsedTransition) -> String {
+        let name = |r: RegionId| {
+            self.to_map
+                .get(r)
+                .and_then(|&m| self.map.regions().get(m))
+                .map_or_else(|| format!("region {r}"), |g| g.name.clone())
+        };
+        format!(
+            "({}, {}, {})",
+            t.pred.map_or_else(|| "·".to_string(), name),
+            name(t.region),
+            name(t.action)
+        )
     }
 
     /// Every attempt and problem (5) of this run, with its contracts: the cache of a later run.

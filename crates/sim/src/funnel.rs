@@ -1,5 +1,6 @@
 //! Verified funnels as atomic controllers of the executor: the saturated TVLQR law
-//! u = sat(u₀(t) − K(t)(x − x₀(t))) integrated with RK4 on the unicycle. A funnel tree
+//! u = sat(u₀(t) − K(t)(x − x₀(t))) (K by the body-frame interpolation of the proof,
+//! [`Funnel::gain_at`]) integrated with RK4 on the unicycle. A funnel tree
 //! (`funnels::tree`) is one controller: on entry it takes the branch whose start contract (or
 //! else entry window) contains the robot's state ([`Funnel::tree_entry`]) and follows it.
 
@@ -69,10 +70,11 @@ impl AtomicController for FunnelController<'_> {
         let tau = (t - i as f64 * traj.dt).clamp(0.0, traj.dt);
         let u0 = traj.input(i);
         let x0 = self.robot.step(&traj.state(i), &u0, tau);
-        let s = tau / traj.dt;
-        let k = &f.gains[i] * (1.0 - s) + &f.gains[(i + 1).min(f.gains.len() - 1)] * s;
+        let k = f.gain_at(i, tau);
         let xv = DVector::from_column_slice(x);
-        let mut u = &u0 - k * self.robot.state_error(&xv, &x0);
+        let e = self.robot.state_error(&xv, &x0);
+        let mut u = u0.clone();
+        u[0] -= k[0] * e[0] + k[1] * e[1] + k[2] * e[2];
         let (lo, hi) = self.robot.input_bounds();
         for j in 0..u.len() {
             u[j] = u[j].clamp(lo[j], hi[j]);

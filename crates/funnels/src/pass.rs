@@ -1,0 +1,212 @@
+//! The passes that choose ρ at the knots of a funnel: backward (the largest funnel into an
+//! outlet) and forward (the smallest funnel out of an inlet, problem (5)). Every knot interval
+//! is proved for all of its times by one SOS program ([`crate::proof::Lyapunov::prove`]).
+
+use crate::funnel::{CertError, SdpStats};
+use crate::proof::{IntervalCertificate, Lyapunov};
+
+/// A certified ρ: ρ at each knot and the certificate of each interval.
+#[derive(Debug, Clone)]
+pub struct Certified {
+    /// ρ at the knots.
+    pub rho: Vec<f64>,
+    /// One certificate per interval.
+    pub certificates: Vec<IntervalCertificate>,
+}
+
+/// What a pass needs.
+pub struct Pass<'a> {
+    /// The funnel's Lyapunov function and law.
+    pub lyapunov: &'a Lyapunov,
+    /// The knots (grid indices).
+    pub knots: &'a [usize],
+    /// Per grid point, the largest ρ geometry and saturation allow (backward pass; empty: none).
+    pub caps: &'a [f64],
+    /// Relative tolerance of the search on ρ.
+    pub rel_tol: f64,
+    /// SDP counters.
+    pub stats: SdpStats,
+}
+
+impl Pass<'_> {
+    fn fail(&self, k: usize, reason: String) -> CertError {
+        CertError {
+            knot: k,
+            t: self.knots[k] as f64 * self.lyapunov.dt(),
+            reason,
+        }
+    }
+
+    fn prove(&mut self, k: usize, rho: [f64; 2]) -> (f64, Option<IntervalCertificate>) {
+        let (i0, i1) = (self.knots[k], self.knots[k + 1]);
+        self.lyapunov.prove(i0, i1, rho, &mut self.stats)
+    }
+
+    /// The largest ρ_k ≤ the caps of interval k for which the interval is proved with ρ_{k+1} = r1.
+    fn largest_left(&mut self, k: usize, r1: f64) -> Option<(f64, IntervalCertificate)> {
+        let (i0, i1) = (self.knots[k], self.knots[k + 1]);
+        let mut up = f64::INFINITY;
+        for (j, &cap) in self.caps.iter().enumerate().take(i1).skip(i0) {
+            let s = (j - i0) as f64 / (i1 - i0) as f64;
+            up = up.min((cap - s * r1) / (1.0 - s));
+        }
+        if !up.is_finite() {
+            up = 4.0 * r1;
+        }
+        if !(up > 1e-12 * r1) {
+            return None;
+        }
+        let (g, c) = self.prove(k, [up, r1]);
+        if g >= 0.0 {
+            return c.map(|c| (up, c));
+        }
+        let (mut hi, mut ghi) = (up, g);
+        let mut lo = up;
+        let mut found = None;
+        for _ in 0..14 {
+            lo *= 0.35;
+            let (g, c) = self.prove(k, [lo, r1]);
+            if g >= 0.0 {
+                found = c.map(|c| (g, c));
+                break;
+            }
+            hi = lo;
+            ghi = g;
+        }
+        let (mut glo, mut cert) = found?;
+        // Illinois regula falsi on γ_valid(ρ_k), keeping a proved lower end.
+        let mut side = 0;
+        for _ in 0..8 {
+            if hi - lo <= self.rel_tol * hi {
+                break;
+            }
+            let mut r = if ghi.is_finite() {
+                (lo * ghi - hi * glo) / (ghi - glo)
+            } else {
+                0.5 * (lo + hi)
+            };
+            if !(r > lo && r < hi) {
+                r = 0.5 * (lo + hi);
+            }
+            let (g, c) = self.prove(k, [r, r1]);
+            match c.filter(|_| g >= 0.0) {
+                Some(c) => {
+                    lo = r;
+                    glo = g;
+                    cert = c;
+                    if side == -1 {
+                        ghi *= 0.5;
+                    }
+                    side = -1;
+                }
+                None => {
+                    hi = r;
+                    ghi = g;
+                    if side == 1 {
+                        glo *= 0.5;
+                    }
+                    side = 1;
+                }
+            }
+        }
+        Some((lo, cert))
+    }
+
+    /// Backward pass from `rho_end` at the last knot: at each knot, from the last to the first,
+    /// the largest ρ_k whose interval is proved (ρ_{k+1} is halved, and interval k+1 proved
+    /// again, when no ρ_k works).
+    pub fn backward(&mut self, rho_end: f64) -> Result<Certified, CertError> {
+        let nk = self.knots.len();
+        let mut rho = vec![0.0; nk];
+        rho[nk - 1] = rho_end;
+        let mut certs: Vec<Option<IntervalCertificate>> = vec![None; nk - 1];
+        for k in (0..nk - 1).rev() {
+            let mut found = self.largest_left(k, rho[k + 1]);
+            let mut trial = rho[k + 1];
+            let mut tries = 0;
+            while found.is_none() && tries < 8 {
+                tries += 1;
+                trial *= 0.5;
+                let next = if k + 2 < nk {
+                    let (g, c) = self.prove(k + 1, [trial, rho[k + 2]]);
+                    c.filter(|_| g >= 0.0).map(Some)
+                } else {
+                    Some(None)
+                };
+                if let Some(next) = next {
+                    if let Some(l) = self.largest_left(k, trial) {
+                        rho[k + 1] = trial;
+                        if let Some(c) = next {
+                            certs[k + 1] = Some(c);
+                        }
+                        found = Some(l);
+                    }
+                }
+            }
+            let (r0, c) = found.ok_or_else(|| {
+                self.fail(
+                    k,
+                    "the decrease condition is not proved on the interval at any level".into(),
+                )
+            })?;
+            rho[k] = r0;
+            certs[k] = Some(c);
+        }
+        Ok(Certified {
+            rho,
+            certificates: certs
+                .into_iter()
+                .map(|c| c.expect("every interval proved"))
+                .collect(),
+        })
+    }
+
+    /// Forward pass from `rho0` at the first knot: at each knot the smallest next level (within
+    /// the tolerance) whose interval is proved.
+    pub fn forward(&mut self, rho0: f64) -> Result<Certified, CertError> {
+        let nk = self.knots.len();
+        let mut rho = vec![rho0];
+        let mut certs = Vec::with_capacity(nk - 1);
+        for k in 0..nk - 1 {
+            let r0 = rho[k];
+            let mut hi = 0.5 * r0;
+            let (mut g, mut c) = self.prove(k, [r0, hi]);
+            let mut steps = 0;
+            while !(g >= 0.0 && c.is_some()) {
+                hi *= 1.3;
+                (g, c) = self.prove(k, [r0, hi]);
+                steps += 1;
+                if steps > 30 {
+                    return Err(self.fail(
+                        k,
+                        "the decrease condition is not proved on the interval at any level".into(),
+                    ));
+                }
+            }
+            let mut cert = c.expect("proved");
+            if steps > 0 {
+                let mut lo = hi / 1.3;
+                for _ in 0..6 {
+                    if hi - lo <= self.rel_tol * hi {
+                        break;
+                    }
+                    let mid = 0.5 * (lo + hi);
+                    let (g, c) = self.prove(k, [r0, mid]);
+                    match c.filter(|_| g >= 0.0) {
+                        Some(c) => {
+                            hi = mid;
+                            cert = c;
+                        }
+                        None => lo = mid,
+                    }
+                }
+            }
+            rho.push(hi);
+            certs.push(cert);
+        }
+        Ok(Certified {
+            rho,
+            certificates: certs,
+        })
+    }
+}
