@@ -101,9 +101,27 @@ struct StoredTakeover {
     mc: McReport,
 }
 
+/// What the library was verified for: enough for `dynabs verify` to re-check it from the
+/// output folder alone.
+#[derive(Serialize, Deserialize, Clone)]
+pub struct StoredMission {
+    /// The map, as TOML.
+    pub map: String,
+    /// The robot (with its disturbance bounds).
+    pub robot: funnels::Unicycle,
+    /// The funnel settings (Monte Carlo samples and seed among them).
+    pub settings: funnels::Settings,
+    /// The abstraction's regions, in its order.
+    pub regions: Vec<String>,
+    /// slugs' initial-state semantics of the spec: "default" or "robotics".
+    pub init: String,
+}
+
 #[derive(Serialize, Deserialize)]
 struct FunnelFile {
     fingerprint: String,
+    #[serde(default)]
+    mission: Option<StoredMission>,
     funnels: Vec<LibraryFunnel>,
     #[serde(default)]
     attempts: Vec<StoredAttempt>,
@@ -149,6 +167,7 @@ impl Naming<'_> {
 /// force) and the memo.
 pub fn to_json(
     fingerprint: &str,
+    mission: StoredMission,
     abs: &ControlledAbstraction,
     library: &BTreeMap<UsedTransition, Funnel>,
     memo: &Memo,
@@ -243,6 +262,7 @@ pub fn to_json(
         .collect();
     serde_json::to_string(&FunnelFile {
         fingerprint: fingerprint.to_string(),
+        mission: Some(mission),
         funnels,
         attempts,
         minimal,
@@ -370,4 +390,40 @@ pub fn load_memo(path: &Path, fingerprint: &str, abs: &ControlledAbstraction) ->
         });
     }
     memo
+}
+
+/// The controller library of a funnel file, by region names, with what it was verified for
+/// (for `dynabs verify`; nothing in it is trusted there).
+pub struct Library {
+    /// The mission record.
+    pub mission: StoredMission,
+    /// (predecessor, region, action) by name, and the funnel.
+    pub funnels: Vec<((Option<String>, String, String), Funnel)>,
+}
+
+/// Reads the library of `path` (Err: unreadable, not a funnel file, or written by a version that
+/// did not record its mission).
+pub fn load_library(path: &Path) -> Result<Library, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let file: FunnelFile = serde_json::from_str(&text)
+        .map_err(|e| format!("{}: not a funnel file of this version: {e}", path.display()))?;
+    let mission = file.mission.ok_or_else(|| {
+        format!(
+            "{}: no mission record (written by an older version)",
+            path.display()
+        )
+    })?;
+    Ok(Library {
+        mission,
+        funnels: file
+            .funnels
+            .into_iter()
+            .map(|l| {
+                (
+                    (l.transition.pred, l.transition.region, l.transition.action),
+                    l.funnel,
+                )
+            })
+            .collect(),
+    })
 }

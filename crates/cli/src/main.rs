@@ -12,6 +12,7 @@ mod output;
 mod run_cmd;
 mod simulate_cmd;
 mod synth_cmd;
+mod verify_cmd;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -50,6 +51,11 @@ enum Command {
     /// verdicts checked against expected.tsv, median times, peak BDD nodes, slugs' times;
     /// writes bench.csv and bench.svg (exit code 4 on a verdict mismatch).
     Bench(bench_cmd::BenchArgs),
+    /// Re-checks the controller library of a `dynabs run` output folder without trusting it:
+    /// the strategy against the adapted spec, a funnel per used transition, every funnel's
+    /// continuous-time proof and Monte Carlo figures, the composition of consecutive funnels
+    /// (exit code 0 when everything holds, 1 with one line per failure, 2 for bad input).
+    Verify(verify_cmd::VerifyArgs),
 }
 
 fn main() -> ExitCode {
@@ -62,6 +68,7 @@ fn main() -> ExitCode {
         Command::Compile(args) => compile_cmd::run(&args),
         Command::Synth(args) => synth_cmd::run(&args),
         Command::Bench(args) => bench_cmd::run(&args),
+        Command::Verify(args) => verify_cmd::run(&args),
     };
     match result {
         Ok(code) => code,

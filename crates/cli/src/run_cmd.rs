@@ -181,8 +181,20 @@ pub fn plan<'m>(
         }
     }
     // The controller library, and the memo that is the cache of the next run.
+    let record = funnel_file::StoredMission {
+        map: mission.map.to_toml_string(),
+        robot: *robot,
+        settings: FunnelSettings::default(),
+        regions: outcome.abstraction.regions().to_vec(),
+        init: match mission.init {
+            gr1::spec::InitSemantics::Default => "default",
+            gr1::spec::InitSemantics::Robotics => "robotics",
+        }
+        .to_string(),
+    };
     let text = funnel_file::to_json(
         &implementer.fingerprint(),
+        record,
         &outcome.abstraction,
         &outcome.controllers,
         implementer.memo(),
@@ -390,6 +402,7 @@ pub fn simulate_outcome(
         controller: &controller,
         bridge: &bridge,
         reaction,
+        disturbance: [robot.disturbance.velocity, robot.disturbance.turn_rate],
     };
     let dt = first.trajectory.dt;
     Ok(Some(simulate(&setup, x0, env, seconds, dt, 5)))

@@ -388,6 +388,37 @@ impl Funnel {
     }
 }
 
+/// The longest self-loop (s) a region start contract is sized for under a disturbance.
+const REGION_LOOP: f64 = 10.0;
+
+/// The smallest level ρ* whose set {ξᵀSξ ≤ ρ*} a straight stationary funnel (cost-to-go S,
+/// its LQR gain) keeps invariant across the track against the robot's disturbance, to first
+/// order: on the cross-track block (e_y, θ̃), V̇ ≤ −λρ + 2√ρ(d_v√S_yy + d_ω√S_θθ) with λ the
+/// smallest decay rate of the closed loop there, so ρ* = (2(d_v√S_yy + d_ω√S_θθ)/λ)²
+/// (0 without disturbance). The along-track error is not corrected; outlets are lengthened for
+/// it instead ([`FunnelBuilder::along_track_weight`]).
+fn robust_floor(robot: &Unicycle, s: &DMatrix<f64>, q: &DMatrix<f64>, r: f64) -> f64 {
+    let d = robot.disturbance;
+    if d.is_zero() {
+        return 0.0;
+    }
+    let s2 = nalgebra::Matrix2::new(s[(1, 1)], s[(1, 2)], s[(2, 1)], s[(2, 2)]);
+    let k = nalgebra::RowVector2::new(s[(2, 1)], s[(2, 2)]) / r;
+    let q2 = nalgebra::Matrix2::new(q[(1, 1)], q[(1, 2)], q[(2, 1)], q[(2, 2)]);
+    // −V̇ = ξᵀ(Q + KᵀRK)ξ on the stationary cross-track block.
+    let m = q2 + k.transpose() * k * r;
+    let e = s2.symmetric_eigen();
+    let inv_sqrt = e.eigenvectors
+        * nalgebra::Matrix2::from_diagonal(&e.eigenvalues.map(|l| 1.0 / l.max(1e-300).sqrt()))
+        * e.eigenvectors.transpose();
+    let lambda = (inv_sqrt * m * inv_sqrt).symmetric_eigenvalues().min();
+    if !(lambda > 0.0) {
+        return f64::INFINITY;
+    }
+    let g = d.velocity * s[(1, 1)].sqrt() + d.turn_rate * s[(2, 2)].sqrt();
+    (2.0 * g / lambda).powi(2)
+}
+
 pub(crate) fn rho_interp(knots: &[Slice], i: usize) -> f64 {
     let k = knots.partition_point(|s| s.index <= i);
     if k == 0 {
@@ -575,6 +606,9 @@ pub struct FunnelBuilder<'a> {
     settings: Settings,
     /// The infinite-horizon TVLQR cost-to-go of straight motion along heading 0.
     s_inf: DMatrix<f64>,
+    /// The outlet level in use: `Settings::outlet_level`, raised to what the disturbance needs
+    /// ([`FunnelBuilder::outlet_level`]).
+    outlet_level: f64,
 }
 
 struct Built {
@@ -607,21 +641,56 @@ impl<'a> FunnelBuilder<'a> {
             s_inf[(j, 0)] = 0.0;
         }
         s_inf[(0, 0)] = settings.qf[0];
+        let outlet_level = settings
+            .outlet_level
+            .max(4.0 * robust_floor(robot, &s_inf, &q, settings.r));
         FunnelBuilder {
             map,
             robot: *robot,
             settings,
             s_inf,
+            outlet_level,
         }
+    }
+
+    /// The level of outlets {x̃ᵀS(T)x̃ ≤ ρ(T)} the backward pass starts from: the settings'
+    /// `outlet_level`, or 4× the smallest level a straight stationary funnel keeps against the
+    /// disturbance across the track when that is larger ([`robust_floor`]).
+    pub fn outlet_level(&self) -> f64 {
+        self.outlet_level
+    }
+
+    /// The along-track entry of the terminal weight of a funnel of `duration` seconds: Q_f's,
+    /// lowered under a disturbance so that the outlet's along-track half-length
+    /// √(ρ(T)/S₁₁) covers the timing error the disturbance can add on the way (its rate is at
+    /// most d_v: with v fixed the along-track error is not corrected), 1.5·d_v·T beyond the
+    /// undisturbed half-length.
+    fn along_track_weight(&self, duration: f64) -> f64 {
+        let a = self.outlet_along_track(duration);
+        self.settings.qf[0].min(self.outlet_level / (a * a))
+    }
+
+    /// The outlet's along-track half-length a_T for a funnel of `duration` (see
+    /// [`FunnelBuilder::along_track_weight`]).
+    fn outlet_along_track(&self, duration: f64) -> f64 {
+        let a0 = (self.outlet_level / self.settings.qf[0]).sqrt();
+        a0 + 1.5 * self.robot.disturbance.velocity * duration
     }
 
     /// The terminal weight at heading θ: the stationary cost-to-go of straight motion, rotated
     /// (so that S(T) matches the S(0) of a successor that starts straight: outlets and inlets
     /// of chained funnels have nearly the same shape).
     pub fn terminal_weight(&self, theta: f64) -> DMatrix<f64> {
+        self.terminal_weight_along(theta, self.settings.qf[0])
+    }
+
+    /// [`FunnelBuilder::terminal_weight`] with the along-track entry `along`.
+    fn terminal_weight_along(&self, theta: f64, along: f64) -> DMatrix<f64> {
         let (c, s) = (theta.cos(), theta.sin());
         let rot = DMatrix::from_row_slice(3, 3, &[c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0]);
-        let m = &rot * &self.s_inf * rot.transpose();
+        let mut b = self.s_inf.clone();
+        b[(0, 0)] = along;
+        let m = &rot * b * rot.transpose();
         (&m + m.transpose()) * 0.5
     }
 
@@ -706,10 +775,12 @@ impl<'a> FunnelBuilder<'a> {
     fn start_contract(&self, start: &Start, pose: [f64; 3]) -> Ellipsoid {
         match start {
             Start::Outlet(e) => e.clone(),
+            // Long enough along the track for a self-loop of up to REGION_LOOP seconds to
+            // return into it under the disturbance.
             Start::Region(_) => Ellipsoid {
                 center: pose.to_vec(),
-                s: self.terminal_weight(pose[2]),
-                rho: 0.25 * self.settings.outlet_level,
+                s: self.terminal_weight_along(pose[2], self.along_track_weight(REGION_LOOP)),
+                rho: 0.25 * self.outlet_level,
                 angles: vec![2],
             },
         }
@@ -982,7 +1053,8 @@ impl<'a> FunnelBuilder<'a> {
     /// ([`crate::proof::lyapunov_data`]): (S and K at every grid point, the [`Lyapunov`]).
     fn lyapunov_of(&self, traj: &Trajectory, knots: &[usize]) -> Option<(Tvlqr, Lyapunov)> {
         let (q, r, _) = self.weights();
-        let qf = self.terminal_weight(traj.states[traj.len()][2]);
+        let along = self.along_track_weight(traj.duration());
+        let qf = self.terminal_weight_along(traj.states[traj.len()][2], along);
         let riccati = Tvlqr::solve(&self.robot, traj, &q, &r, &qf);
         let (s, k) = crate::proof::lyapunov_data(traj, knots, &riccati.s, self.settings.r);
         let lyap = Lyapunov::new(&self.robot, traj, &s, &k)?;
@@ -1006,22 +1078,35 @@ impl<'a> FunnelBuilder<'a> {
         let tset = self.map.allowed(&RegionSet::from_indices([target]));
         let (caps, end) = self.caps(&lyap, &traj, &lqr.s, &set, &tset);
         let n = traj.len();
-        let mut end = end.min(self.settings.outlet_level);
+        let mut room = end;
         if let Some(g) = goal {
-            end = end.min(Self::fit_level(&traj.states[n], &lqr.s[n], g));
+            room = room.min(Self::fit_level(&traj.states[n], &lqr.s[n], g));
         }
-        if end <= 0.0 {
+        if room <= 0.0 {
             return Err(AttemptError::Other(
                 "the outlet does not fit in the target (or the goal)".into(),
             ));
         }
+        // The smallest outlet the backward pass proves a funnel into: the outlet level, then
+        // up to 8× it while the target (and the goal) leave room.
+        let mut end = room.min(self.outlet_level);
         let mut pass = self.pass(&lyap, &knots, &caps);
-        let res = pass.backward(end);
+        let cert = loop {
+            match pass.backward(end) {
+                Ok(c) => break c,
+                Err(e) if end >= room || end >= 8.0 * self.outlet_level => {
+                    sdps.count += pass.stats.count;
+                    sdps.time += pass.stats.time;
+                    return Err(AttemptError::Other(format!(
+                        "knot {} (t = {:.2} s): {}",
+                        e.knot, e.t, e.reason
+                    )));
+                }
+                Err(_) => end = (2.0 * end).min(room),
+            }
+        };
         sdps.count += pass.stats.count;
         sdps.time += pass.stats.time;
-        let cert = res.map_err(|e| {
-            AttemptError::Other(format!("knot {} (t = {:.2} s): {}", e.knot, e.t, e.reason))
-        })?;
         let slices = slices_of(&traj, &lqr, &knots, &cert.rho);
         self.window_covers(&p.window, &traj, &lqr, &slices)?;
         let funnel = self.assemble(

@@ -34,7 +34,7 @@
 use crate::dynamics::{Disturbance, Unicycle};
 use crate::funnel::SdpStats;
 use crate::poly::{monomials_up_to, Quartic3};
-use crate::sos::shared_multiplier_bound;
+use crate::sos::{shared_multiplier_bound, AmGm};
 use crate::trajectory::Trajectory;
 use nalgebra::{DMatrix, Matrix2, Matrix3, RowVector3};
 use serde::{Deserialize, Serialize};
@@ -48,6 +48,10 @@ pub struct IntervalCertificate {
     pub grams: Vec<Vec<f64>>,
     /// The shared multiplier λ (basis `monomials_up_to(3, 2)`).
     pub multiplier: Vec<f64>,
+    /// (μ, ν) of the disturbance's AM–GM terms at each end (e_x, e_y, θ̃ components with a
+    /// non-zero bound, in that order).
+    #[serde(default)]
+    pub amgm: Vec<Vec<(f64, f64)>>,
 }
 
 /// The rotation R̂(θ) about the z axis (x̃ = R̂ ξ).
@@ -134,7 +138,7 @@ pub struct Lyapunov {
 /// Bounds over an interval that do not depend on the certificate.
 #[derive(Debug, Clone, Copy)]
 pub struct Constants {
-    /// δ̄: Taylor remainders plus the worst disturbance, a bound on their share of V̇.
+    /// δ̄: the Taylor remainders' share of V̇ (a bound).
     pub delta: f64,
     /// max |K ξ| over the interval's slices.
     pub input: f64,
@@ -201,14 +205,18 @@ impl Lyapunov {
     }
 
     /// δ̄ and the input bound over the interval [i0, i1] with end levels ρ: the slices lie in the
-    /// union of the end slices E_a = {ξᵀS_aξ ≤ ρ_a}, so |(S(s)ξ)_j| ≤ max_{a,b} √(ρ_a(S_bS_a⁻¹S_b)_jj),
-    /// ‖(S(s)ξ)_xy‖ ≤ max_{a,b} √(ρ_a λ_max of the xy block), |θ̃| ≤ max_a √(ρ_a(S_a⁻¹)₃₃) and
-    /// |Kξ| ≤ max_a √(ρ_a K S_a⁻¹ Kᵀ). δ̄ = 2(g₁·vθ̃⁴/24 + g₂·v|θ̃|⁵/120) + 2d_v g_xy + 2d_ω g₃
-    /// (Lagrange remainders of cos and sin; the worst disturbance).
+    /// union of the end slices E_a = {ξᵀS_aξ ≤ ρ_a}, so |(S(s)ξ)_j| ≤ g_j =
+    /// max_{a,b} √(ρ_a(S_bS_a⁻¹S_b)_jj), |θ̃| ≤ max_a √(ρ_a(S_a⁻¹)₃₃) and
+    /// |Kξ| ≤ max_a √(ρ_a K S_a⁻¹ Kᵀ). δ̄ = 2(g₁·vθ̃⁴/24 + g₂·v|θ̃|⁵/120) (Lagrange remainders of
+    /// cos and sin). The disturbance is not in δ̄: its share
+    /// 2ξᵀS(s)w = (1−s)·2ξᵀS_kw + s·2ξᵀS_{k+1}w is bounded at each end, component by
+    /// component of w (the velocity disc lies in the box |w_x|, |w_y| ≤ d_v in the body frame),
+    /// by 2|a_j|d_j ≤ μ_j a_j² + ν_j d_j² with μ_jν_j ≥ 1 chosen by the SOS program
+    /// ([`crate::sos::AmGm`]): a quadratic form that is small where V̇ decreases weakly.
     pub fn constants(&self, i0: usize, i1: usize, rho: [f64; 2]) -> Constants {
         let ends = [i0, i1];
         let k = self.k[i0];
-        let (mut g, mut gxy, mut th, mut input) = ([0.0f64; 3], 0.0f64, 0.0f64, 0.0f64);
+        let (mut g, mut th, mut input) = ([0.0f64; 3], 0.0f64, 0.0f64);
         for (ai, &a) in ends.iter().enumerate() {
             let ra = rho[ai].max(0.0);
             th = th.max((ra * self.s_inv[a][(2, 2)]).max(0.0).sqrt());
@@ -222,14 +230,10 @@ impl Lyapunov {
                 for (j, gj) in g.iter_mut().enumerate() {
                     *gj = gj.max((ra * m[(j, j)]).max(0.0).sqrt());
                 }
-                let xy = Matrix2::new(m[(0, 0)], m[(0, 1)], m[(1, 0)], m[(1, 1)]);
-                gxy = gxy.max((ra * xy.symmetric_eigenvalues().max()).max(0.0).sqrt());
             }
         }
-        let (v, d) = (self.v, self.disturbance);
-        let delta = 2.0 * (g[0] * v * th.powi(4) / 24.0 + g[1] * v * th.powi(5) / 120.0)
-            + 2.0 * d.velocity * gxy
-            + 2.0 * d.turn_rate * g[2];
+        let v = self.v;
+        let delta = 2.0 * (g[0] * v * th.powi(4) / 24.0 + g[1] * v * th.powi(5) / 120.0);
         Constants { delta, input }
     }
 
@@ -289,13 +293,36 @@ impl Lyapunov {
         p.add(&quadratic_form(&(t.transpose() * sdot * t)))
     }
 
-    /// Π₀, Π₁, C₀, C₁ of the interval [i0, i1] with end levels ρ (module docs), and ζ².
-    fn interval_polys(
+    /// The disturbance's AM–GM terms at both ends of [i0, i1] in the frame T (normalized by
+    /// 1/ρ_k like Π): u = (S_a T z)_j² / ρ_k, c = d_j² / ρ_k.
+    fn amgm(&self, i0: usize, i1: usize, t: &Matrix3<f64>, rho0: f64) -> [Vec<AmGm>; 2] {
+        let d = self.disturbance;
+        let bounds = [d.velocity, d.velocity, d.turn_rate];
+        [i0, i1].map(|g| {
+            let st = self.s[g] * t;
+            (0..3)
+                .filter(|&j| bounds[j] > 0.0)
+                .map(|j| {
+                    let r = st.row(j);
+                    let l = Quartic3::linear([r[0], r[1], r[2]]);
+                    AmGm {
+                        u: l.mul(&l).scale(1.0 / rho0),
+                        c: bounds[j] * bounds[j] / rho0,
+                    }
+                })
+                .collect()
+        })
+    }
+
+    /// Π₀, Π₁, C₀, C₁ of the interval [i0, i1] with end levels ρ (module docs; Π without the
+    /// disturbance's AM–GM terms, which are returned apart), and ζ².
+    #[allow(clippy::type_complexity)]
+    pub fn interval_polys(
         &self,
         i0: usize,
         i1: usize,
         rho: [f64; 2],
-    ) -> Option<([Quartic3; 2], [Quartic3; 2], f64)> {
+    ) -> Option<([Quartic3; 2], [Quartic3; 2], [Vec<AmGm>; 2], f64)> {
         if !(rho[0] > 0.0 && rho[1] > 0.0) {
             return None;
         }
@@ -319,16 +346,24 @@ impl Lyapunov {
             return None;
         }
         let zeta2 = (rho[1] / rho[0]).max(1.0) / lmin.min(1.0);
-        Some(([pi(&sl), pi(&sr)], [c0, c1], zeta2))
+        let amgm = self.amgm(i0, i1, &t, rho[0]);
+        Some(([pi(&sl), pi(&sr)], [c0, c1], amgm, zeta2))
     }
 
     /// γ_valid of the interval [i0, i1] with end levels ρ from a certificate (≥ 0: proved);
     /// −∞ for a malformed certificate.
     pub fn check(&self, i0: usize, i1: usize, rho: [f64; 2], cert: &IntervalCertificate) -> f64 {
-        let Some((pis, cs, zeta2)) = self.interval_polys(i0, i1, rho) else {
+        let Some((pis, cs, amgm, zeta2)) = self.interval_polys(i0, i1, rho) else {
             return f64::NEG_INFINITY;
         };
         let ok = cert.grams.len() == 2
+            && cert.amgm.len() == 2
+            && (0..2).all(|a| cert.amgm[a].len() == amgm[a].len())
+            && cert
+                .amgm
+                .iter()
+                .flatten()
+                .all(|&(m, n)| m > 0.0 && m.is_finite() && n.is_finite())
             && cert.grams.iter().all(|g| g.len() == 100)
             && cert.multiplier.len() == 10
             && cert.gamma.is_finite()
@@ -358,7 +393,14 @@ impl Lyapunov {
                     form.0[Quartic3::index_of(&m).expect("degree 4")] += q[(i, j)];
                 }
             }
-            let r = pis[a]
+            // P_a = Π_a − Σ(μu + νc), with ν raised to 1/μ where the solver left μν < 1.
+            let mut p = pis[a];
+            for (t, &(mu, nu)) in amgm[a].iter().zip(&cert.amgm[a]) {
+                p = p
+                    .add(&t.u.scale(-mu))
+                    .add(&Quartic3::constant(-t.c * nu.max(1.0 / mu)));
+            }
+            let r = p
                 .add(&Quartic3::constant(-cert.gamma))
                 .add(&lam.mul(&cs[a]))
                 .add(&form.scale(-1.0));
@@ -378,10 +420,10 @@ impl Lyapunov {
         rho: [f64; 2],
         stats: &mut SdpStats,
     ) -> (f64, Option<IntervalCertificate>) {
-        let Some((pis, cs, _)) = self.interval_polys(i0, i1, rho) else {
+        let Some((pis, cs, amgm, _)) = self.interval_polys(i0, i1, rho) else {
             return (f64::NEG_INFINITY, None);
         };
-        let sol = shared_multiplier_bound(&pis, &cs, 1e3);
+        let sol = shared_multiplier_bound(&pis, &cs, &amgm, 1e3);
         stats.count += 1;
         stats.gram = 10;
         let Some(sol) = sol else {
@@ -396,6 +438,7 @@ impl Lyapunov {
                 .map(|g| g.transpose().iter().copied().collect())
                 .collect(),
             multiplier: sol.multiplier,
+            amgm: sol.amgm,
         };
         (self.check(i0, i1, rho, &cert), Some(cert))
     }

@@ -219,19 +219,33 @@ pub struct SharedCertificate {
     pub grams: Vec<DMatrix<f64>>,
     /// The shared multiplier's coefficients (basis `monomials_up_to(3, 2)`).
     pub multiplier: Vec<f64>,
+    /// (μ, ν) of every AM–GM term, polynomial by polynomial.
+    pub amgm: Vec<Vec<(f64, f64)>>,
     /// Solve time (s).
     pub solve_time: f64,
 }
 
-/// The largest γ such that, for every a, p_a − γ + λ·c_a = m(z)ᵀQ_a m(z) with Q_a ⪰ 0 and one
-/// multiplier λ of degree ≤ 2 shared by all (p_a quartic, c_a quadratic, in three variables;
-/// m the monomials of degree ≤ 2). So p_a ≥ γ on {c_a = 0}; and because λ is shared, every
-/// convex combination Σ w_a p_a ≥ γ on {Σ w_a c_a = 0} (what [`crate::proof`] uses for a whole
-/// knot interval). The numbers are returned unvalidated; callers recompute the residuals.
-/// None when the solver fails.
+/// An AM–GM term of a polynomial: −(μ·u(z) + ν·c) with μ, ν ≥ 0 and μν ≥ 1 chosen by the
+/// program (a bound 2|a|d ≤ μa² + νd² of a disturbance's share, u = a², c = d²).
+#[derive(Debug, Clone, Copy)]
+pub struct AmGm {
+    /// u(z) (a square of a linear form).
+    pub u: Quartic3,
+    /// c (a squared bound).
+    pub c: f64,
+}
+
+/// The largest γ such that, for every a, P_a − γ + λ·c_a = m(z)ᵀQ_a m(z) with Q_a ⪰ 0 and one
+/// multiplier λ of degree ≤ 2 shared by all, where P_a = p_a − Σ_j (μ_aj u_aj + ν_aj c_aj) with
+/// μ_aj ν_aj ≥ 1 (the AM–GM terms `amgm[a]`, chosen by the program; p_a quartic, c_a quadratic,
+/// in three variables; m the monomials of degree ≤ 2). So P_a ≥ γ on {c_a = 0}; and because λ
+/// is shared, every convex combination Σ w_a P_a ≥ γ on {Σ w_a c_a = 0} (what
+/// [`crate::proof`] uses for a whole knot interval). The numbers are returned unvalidated;
+/// callers recompute the residuals. None when the solver fails.
 pub fn shared_multiplier_bound(
     ps: &[Quartic3],
     cs: &[Quartic3],
+    amgm: &[Vec<AmGm>],
     cap: f64,
 ) -> Option<SharedCertificate> {
     let na = ps.len();
@@ -240,13 +254,17 @@ pub fn shared_multiplier_bound(
     let nq = nb * (nb + 1) / 2;
     let nl = nb; // λ in the same basis (degree ≤ 2)
     let ne = Q3_LEN;
-    let nx = na * nq + nl + 1;
-    let ig = nx - 1;
+    let np: usize = amgm.iter().map(|v| v.len()).sum();
     let il = na * nq;
+    let ip = il + nl;
+    let ig = ip + 2 * np;
+    let nx = ig + 1;
     let qidx = |i: usize, j: usize| j * (j + 1) / 2 + i;
     let idx = |m: &[u8]| Quartic3::index_of(m).expect("degree ≤ 4");
     let (mut ri, mut ci, mut vv) = (Vec::new(), Vec::new(), Vec::new());
-    let mut b = vec![0.0; na * ne + na * nq + 1];
+    let rows = na * ne + na * nq + 3 * np + 1;
+    let mut b = vec![0.0; rows];
+    let mut pair = 0;
     for a in 0..na {
         let row0 = a * ne;
         for j in 0..nb {
@@ -271,6 +289,20 @@ pub fn shared_multiplier_bound(
                 }
             }
         }
+        // + μ u + ν c
+        for t in &amgm[a] {
+            for (r, &u) in t.u.0.iter().enumerate() {
+                if u != 0.0 {
+                    ri.push(row0 + r);
+                    ci.push(ip + 2 * pair);
+                    vv.push(u);
+                }
+            }
+            ri.push(row0);
+            ci.push(ip + 2 * pair + 1);
+            vv.push(t.c);
+            pair += 1;
+        }
         ri.push(row0);
         ci.push(ig);
         vv.push(1.0);
@@ -287,16 +319,28 @@ pub fn shared_multiplier_bound(
             }
         }
     }
-    ri.push(na * ne + na * nq);
+    // [[μ, 1], [1, ν]] ⪰ 0 for every pair
+    for k in 0..np {
+        let row0 = na * ne + na * nq + 3 * k;
+        ri.push(row0);
+        ci.push(ip + 2 * k);
+        vv.push(-1.0);
+        b[row0 + 1] = s2;
+        ri.push(row0 + 2);
+        ci.push(ip + 2 * k + 1);
+        vv.push(-1.0);
+    }
+    ri.push(rows - 1);
     ci.push(ig);
     vv.push(1.0);
-    b[na * ne + na * nq] = cap;
-    let am = CscMatrix::new_from_triplets(na * ne + na * nq + 1, nx, ri, ci, vv);
+    b[rows - 1] = cap;
+    let am = CscMatrix::new_from_triplets(rows, nx, ri, ci, vv);
     let pm = CscMatrix::<f64>::zeros((nx, nx));
     let mut q = vec![0.0; nx];
     q[ig] = -1.0;
     let mut cones: Vec<SupportedConeT<f64>> = vec![ZeroConeT(na * ne)];
     cones.extend((0..na).map(|_| PSDTriangleConeT(nb)));
+    cones.extend((0..np).map(|_| PSDTriangleConeT(2)));
     cones.push(NonnegativeConeT(1));
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
@@ -322,10 +366,23 @@ pub fn shared_multiplier_bound(
             })
         })
         .collect();
+    let mut k = 0;
+    let amgm = amgm
+        .iter()
+        .map(|v| {
+            v.iter()
+                .map(|_| {
+                    k += 1;
+                    (x[ip + 2 * (k - 1)], x[ip + 2 * (k - 1) + 1])
+                })
+                .collect()
+        })
+        .collect();
     Some(SharedCertificate {
         gamma: x[ig],
         grams,
         multiplier: x[il..il + nl].to_vec(),
+        amgm,
         solve_time: sol.solve_time,
     })
 }

@@ -215,35 +215,20 @@ impl<'a> FunnelImplementer<'a> {
     /// Results of an earlier run with the same map, robot and settings (same
     /// [`FunnelImplementer::fingerprint`]): reused when their contracts are the current ones.
     /// Nothing read is trusted: every funnel is re-proved from its own numbers
-    /// ([`Funnel::prove`]) and its Monte Carlo check is run again (the figures become this
-    /// run's); a funnel that fails either is dropped (and so recomputed when needed), with a
-    /// warning naming it in the returned list. Inner tubes and takeover checks are not taken
+    /// ([`Funnel::prove`]) and its Monte Carlo check is run again, which must pass and give the
+    /// stored figures ([`crate::library::check_funnel`]); a funnel that fails is dropped (and so
+    /// recomputed when needed), with a warning naming it in the returned list. Inner tubes and takeover checks are not taken
     /// from the file: they are recomputed.
     pub fn preload(&mut self, mut memo: Memo) -> Vec<String> {
         let (map, robot) = (self.map, *self.builder.robot());
         let settings = self.builder.settings().clone();
-        let recheck = |f: &mut Funnel| -> Result<(), String> {
-            f.prove(map, &robot)?;
-            let mc_of = |b: &Funnel| {
-                let mc = b.monte_carlo(map, &robot, settings.mc_samples, settings.seed, 1.0);
-                if mc.passed() {
-                    Ok(mc)
-                } else {
-                    Err(format!("the Monte Carlo check fails: {mc:?}"))
-                }
-            };
-            f.mc = mc_of(f)?;
-            for b in &mut f.branches {
-                b.mc = mc_of(b)?;
-            }
-            Ok(())
-        };
+        let recheck = |f: &Funnel| crate::library::check_funnel(map, &robot, &settings, f);
         let name = |t: &UsedTransition| self.describe(t);
         let mut warnings = Vec::new();
         let verdicts: Vec<Result<(), String>> = memo
             .attempts
-            .par_iter_mut()
-            .map(|a| a.result.as_mut().map_or(Ok(()), |f| recheck(f)))
+            .par_iter()
+            .map(|a| a.result.as_ref().map_or(Ok(()), recheck))
             .collect();
         let mut keep = verdicts.into_iter();
         memo.attempts.retain(|a| match keep.next() {
@@ -258,8 +243,8 @@ impl<'a> FunnelImplementer<'a> {
         });
         let verdicts: Vec<Result<(), String>> = memo
             .minimal
-            .par_iter_mut()
-            .map(|m| m.result.as_mut().map_or(Ok(()), |(f, _)| recheck(f)))
+            .par_iter()
+            .map(|m| m.result.as_ref().map_or(Ok(()), |(f, _)| recheck(f)))
             .collect();
         let mut keep = verdicts.into_iter();
         memo.minimal.retain(|m| match keep.next() {
@@ -274,8 +259,8 @@ impl<'a> FunnelImplementer<'a> {
         });
         let verdicts: Vec<Result<(), String>> = memo
             .bridges
-            .par_iter_mut()
-            .map(|b| b.result.as_mut().map_or(Ok(()), |f| recheck(f)))
+            .par_iter()
+            .map(|b| b.result.as_ref().map_or(Ok(()), recheck))
             .collect();
         let mut keep = verdicts.into_iter();
         memo.bridges.retain(|b| match keep.next() {

@@ -5,8 +5,10 @@
 //! - [`walk`]: which transitions (predecessor, region, action) a strategy uses — the work list
 //!   of atomCtrl(𝒜);
 //! - [`algorithm`]: the loop itself, generic over how controllers are built;
-//! - [`funnel_impl`]: the controller builder of `dynabs run`: verified funnels.
+//! - [`funnel_impl`]: the controller builder of `dynabs run`: verified funnels;
+//! - [`library`]: re-checking a controller library without trusting it (`dynabs verify`).
 
 pub mod algorithm;
 pub mod funnel_impl;
+pub mod library;
 pub mod walk;

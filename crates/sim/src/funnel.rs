@@ -63,7 +63,7 @@ impl AtomicController for FunnelController<'_> {
         self.active().trajectory.duration()
     }
 
-    fn step(&self, t: f64, x: &[f64], dt: f64) -> Vec<f64> {
+    fn step(&self, t: f64, x: &[f64], dt: f64, w: [f64; 3]) -> Vec<f64> {
         let f = self.active();
         let traj = &f.trajectory;
         let i = self.index(t);
@@ -79,7 +79,12 @@ impl AtomicController for FunnelController<'_> {
         for j in 0..u.len() {
             u[j] = u[j].clamp(lo[j], hi[j]);
         }
-        self.robot.step(&xv, &u, dt).iter().copied().collect()
+        // Exact for inputs held over the step: the turn rate u + w_ω, the drift (w_x, w_y).
+        u[0] += w[2];
+        let mut next: Vec<f64> = self.robot.step(&xv, &u, dt).iter().copied().collect();
+        next[0] += w[0] * dt;
+        next[1] += w[1] * dt;
+        next
     }
 
     fn in_funnel(&self, t: f64, x: &[f64]) -> bool {

@@ -23,8 +23,9 @@ use planner::walk::{RegionId, Switch, UsedTransition};
 pub trait AtomicController {
     /// Duration T of the nominal trajectory.
     fn duration(&self) -> f64;
-    /// The closed-loop state after `dt` from state `x` at controller time `t`.
-    fn step(&self, t: f64, x: &[f64], dt: f64) -> Vec<f64>;
+    /// The closed-loop state after `dt` from state `x` at controller time `t`, under the
+    /// additive disturbance `w` = (w_x, w_y, w_ω) held over the step.
+    fn step(&self, t: f64, x: &[f64], dt: f64, w: [f64; 3]) -> Vec<f64>;
     /// Whether `x` lies in the funnel slice at controller time `t`.
     fn in_funnel(&self, t: f64, x: &[f64]) -> bool;
     /// The controller time to start at for a robot at `x` (a constant-speed robot enters a
@@ -86,6 +87,9 @@ pub struct Setup<'a> {
     pub bridge: &'a BridgeLookup<'a>,
     /// When sensor changes reach the strategy.
     pub reaction: Reaction,
+    /// Bounds (‖(w_x, w_y)‖, |w_ω|) of the disturbance drawn at every step, uniformly in the
+    /// disc and the interval (zero: the exact model).
+    pub disturbance: [f64; 2],
 }
 
 /// Finds, for a switch and a controller time τ of the active controller, the first bridge at a
@@ -192,6 +196,19 @@ impl Rng {
     fn uniform(&mut self) -> f64 {
         (self.next() >> 11) as f64 / (1u64 << 53) as f64
     }
+    /// A disturbance uniform in the disc ‖(w_x, w_y)‖ ≤ bounds[0] and |w_ω| ≤ bounds[1].
+    fn draw(&mut self, bounds: [f64; 2]) -> [f64; 3] {
+        if bounds == [0.0, 0.0] {
+            return [0.0; 3];
+        }
+        let r = bounds[0] * self.uniform().sqrt();
+        let a = 2.0 * std::f64::consts::PI * self.uniform();
+        [
+            r * a.cos(),
+            r * a.sin(),
+            bounds[1] * (2.0 * self.uniform() - 1.0),
+        ]
+    }
 }
 
 struct Active<'a> {
@@ -220,6 +237,8 @@ pub fn simulate<'a>(
         Environment::Random { seed, .. } => Rng(seed.max(1)),
         Environment::Script(_) => Rng(1),
     };
+    // A generator of its own, so the events of a seed do not depend on the disturbance.
+    let mut disturbance = Rng(rng.0 ^ 0x9E37_79B9_7F4A_7C15);
     let region_of_state = |s: &[bool]| layout.completion.iter().position(|&k| s[k]);
     let action_of_state = |s: &[bool]| {
         layout
@@ -541,7 +560,8 @@ pub fn simulate<'a>(
         if let Some(stop) = stop_at.filter(|&s| s > t + 1e-12) {
             h = h.min(stop - t);
         }
-        x = a.controller.step(tau, &x, h);
+        let w = disturbance.draw(setup.disturbance);
+        x = a.controller.step(tau, &x, h, w);
         t += h;
         step_no += 1;
     }

@@ -43,7 +43,7 @@ impl AtomicController for Line {
             d
         }
     }
-    fn step(&self, t: f64, x: &[f64], dt: f64) -> Vec<f64> {
+    fn step(&self, t: f64, x: &[f64], dt: f64, _w: [f64; 3]) -> Vec<f64> {
         // Tracks the nominal exactly, except for an accumulating sideways drift.
         let (p, q) = (self.nominal(t + dt), self.nominal(t));
         vec![p[0], x[1] + (p[1] - q[1]) + self.drift * dt, x[2]]
@@ -115,6 +115,7 @@ fn run_with(drift: f64, env: Environment<'_>) -> sim::run::Run {
         controller: &controller,
         bridge: &sim::run::no_bridges,
         reaction: Reaction::Immediate,
+        disturbance: [0.0, 0.0],
     };
     simulate(&setup, vec![0.5, 0.5, 0.0], env, 30.0, 0.01, 10)
 }

@@ -203,6 +203,7 @@ fn simulate_with(p: &Planned, script: &Script, shift: f64, lookup: &Lookup) -> s
         controller: &controller,
         bridge: &bridge,
         reaction: Reaction::Immediate,
+        disturbance: [0.0, 0.0],
     };
     let x0 = first.trajectory.states[0].clone();
     simulate(

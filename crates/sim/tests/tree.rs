@@ -68,7 +68,7 @@ regions = [
             let (mut t, mut y) = (t0, x.clone());
             let dt = f.trajectory.dt;
             while t + dt <= c.duration() {
-                y = c.step(t, &y, dt);
+                y = c.step(t, &y, dt, [0.0; 3]);
                 t += dt;
                 assert!(c.in_funnel(t, &y), "left branch {b} at t = {t:.2} s");
             }

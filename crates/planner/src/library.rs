@@ -1,0 +1,112 @@
+//! Re-checking a controller library without trusting anything in it (`dynabs verify`): every
+//! funnel's proof from its own numbers ([`funnels::Funnel::prove`]), its Monte Carlo figures
+//! against a fresh run of the same deterministic check, and the sequential composition of
+//! consecutive funnels (Definition 4.1: the outlet of every funnel of π_i → π_j lies in the start
+//! contract of every funnel that leaves π_j after π_i, whose entry window covers it).
+
+use crate::walk::{RegionId, UsedTransition};
+use funnels::{Funnel, Settings, Unicycle};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+use workspace::Map;
+
+/// One failure: the transition and what failed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LibraryFailure {
+    /// The transition whose funnel failed.
+    pub transition: UsedTransition,
+    /// What failed.
+    pub reason: String,
+}
+
+/// Where the funnels of `t` end: the start contract of their successors, keyed by the arrival
+/// (π_i, π_j) (a stay returns into its own start contract).
+pub fn goal_key(t: &UsedTransition) -> (Option<RegionId>, RegionId) {
+    if t.action == t.region {
+        (t.pred, t.region)
+    } else {
+        (Some(t.region), t.action)
+    }
+}
+
+/// Where the funnels of `t` start.
+pub fn start_key(t: &UsedTransition) -> (Option<RegionId>, RegionId) {
+    (t.pred, t.region)
+}
+
+/// Re-checks every funnel of `library` on `map` for `robot` (the Monte Carlo check with
+/// `settings`' sample count and seed, which must reproduce the stored figures exactly) and the
+/// composition of consecutive funnels. Empty when everything holds.
+pub fn check_library(
+    map: &Map,
+    robot: &Unicycle,
+    settings: &Settings,
+    library: &BTreeMap<UsedTransition, Funnel>,
+) -> Vec<LibraryFailure> {
+    let entries: Vec<(&UsedTransition, &Funnel)> = library.iter().collect();
+    let mut failures: Vec<LibraryFailure> = entries
+        .par_iter()
+        .filter_map(|(t, f)| {
+            check_funnel(map, robot, settings, f)
+                .err()
+                .map(|reason| LibraryFailure {
+                    transition: **t,
+                    reason,
+                })
+        })
+        .collect();
+    for (t1, f1) in &entries {
+        for (t2, f2) in &entries {
+            if goal_key(t1) != start_key(t2) {
+                continue;
+            }
+            let Some(contract) = &f2.inlet_contract else {
+                continue;
+            };
+            if let Some(b) = f1
+                .tree()
+                .position(|b| !contract.contains_ellipsoid(&b.outlet()))
+            {
+                failures.push(LibraryFailure {
+                    transition: **t1,
+                    reason: format!(
+                        "{}the outlet is not inside the start contract of the funnel of its successor ({:?}, {}, {})",
+                        if b > 0 { format!("branch {b}: ") } else { String::new() },
+                        t2.pred,
+                        t2.region,
+                        t2.action
+                    ),
+                });
+            }
+        }
+    }
+    failures
+}
+
+/// The proof and the Monte Carlo figures of one funnel (and its tree branches).
+pub fn check_funnel(
+    map: &Map,
+    robot: &Unicycle,
+    settings: &Settings,
+    f: &Funnel,
+) -> Result<(), String> {
+    f.prove(map, robot)?;
+    for (b, branch) in f.tree().enumerate() {
+        let mc = branch.monte_carlo(map, robot, settings.mc_samples, settings.seed, 1.0);
+        let what = if b > 0 {
+            format!("branch {b}: ")
+        } else {
+            String::new()
+        };
+        if !mc.passed() {
+            return Err(format!("{what}the Monte Carlo check fails: {mc:?}"));
+        }
+        if mc != branch.mc {
+            return Err(format!(
+                "{what}the stored Monte Carlo figures ({} samples, {} escapes, max V/ρ {}) are not this check's ({} samples, {} escapes, max V/ρ {})",
+                branch.mc.samples, branch.mc.escapes, branch.mc.max_level, mc.samples, mc.escapes, mc.max_level
+            ));
+        }
+    }
+    Ok(())
+}
