@@ -1044,6 +1044,7 @@ impl<'a> FunnelBuilder<'a> {
             lyapunov,
             knots,
             caps,
+            floor: &[],
             rel_tol: self.settings.rho_tol,
             stats: SdpStats::default(),
         }
@@ -1246,36 +1247,41 @@ impl<'a> FunnelBuilder<'a> {
         let cands = self.candidates_for(&start, goal, target, &all)?;
         let set = self.map.allowed(&all);
         let tset = self.map.allowed(&RegionSet::from_indices([target]));
-        let mut best: Option<(f64, Funnel)> = None;
-        let mut reason = String::new();
-        let mut sdps = SdpStats::default();
-        let mut attempts = 0;
-        for p in cands.iter().take(2 * self.settings.max_attempts) {
-            attempts += 1;
+        // Each candidate on its own (in parallel): its funnel and volume, or why not.
+        let one = |p: &Planned| -> (Result<(f64, Funnel), String>, SdpStats) {
+            let mut sdps = SdpStats::default();
             let traj = p.candidate.trajectory(&self.robot, self.settings.dt);
             let knots = self.knots_of(&traj);
             let Some((lqr, frame)) = self.lyapunov_of(&traj, &knots) else {
-                reason = "a singular cost-to-go S".into();
-                continue;
+                return (Err("a singular cost-to-go S".into()), sdps);
             };
             // The smallest start level that covers the outlet over the whole entry window.
             let v = self.robot.v;
-            let rho0 = (0..=p.window.steps(v, traj.dt).min(traj.len()))
+            let need: Vec<f64> = (0..=p.window.steps(v, traj.dt).min(traj.len()))
                 .map(|i| p.window.need(&lqr.s[i], v, traj.dt))
-                .fold(0.0, f64::max);
+                .collect();
+            let rho0 = need.iter().copied().fold(0.0, f64::max);
             let (caps, mut end) = self.caps(&frame, &traj, &lqr.s, &set, &tset);
             if let Some(g) = goal {
                 let n = traj.len();
                 end = end.min(Self::fit_level(&traj.states[n], &lqr.s[n], g));
             }
             if rho0 > caps[0] {
-                reason = format!("the outlet needs ρ(0) = {rho0:.4} > room {:.4}", caps[0]);
-                continue;
+                let room = caps[0];
+                return (
+                    Err(format!(
+                        "the outlet needs ρ(0) = {rho0:.4} > room {room:.4}"
+                    )),
+                    sdps,
+                );
             }
             let mut pass = self.pass(&frame, &knots, &[]);
-            // The forward pass may shrink ρ inside the window: start higher until it covers.
+            pass.floor = &need;
+            // The forward pass keeps ρ above the window's need; start higher if it still falls
+            // short.
             let mut start = rho0;
             let mut certified: Option<(Certified, Vec<Slice>)> = None;
+            let mut reason = String::new();
             for _ in 0..4 {
                 let cert = match pass.forward(start) {
                     Ok(r) => r,
@@ -1296,20 +1302,19 @@ impl<'a> FunnelBuilder<'a> {
             sdps.count += pass.stats.count;
             sdps.time += pass.stats.time;
             let Some((cert, slices)) = certified else {
-                continue;
+                return (Err(reason), sdps);
             };
             let rho = cert.rho;
             let n = traj.len();
             if let Some(i) = (0..=n).find(|&i| rho_interp(&slices, i) > caps[i]) {
-                reason = format!(
-                    "slice at t = {:.2} s leaves the free workspace",
-                    i as f64 * traj.dt
+                let t = i as f64 * traj.dt;
+                return (
+                    Err(format!("slice at t = {t:.2} s leaves the free workspace")),
+                    sdps,
                 );
-                continue;
             }
             if rho[rho.len() - 1] > end {
-                reason = "the outlet does not fit in the target".into();
-                continue;
+                return (Err("the outlet does not fit in the target".into()), sdps);
             }
             let f = self.assemble(
                 traj,
@@ -1323,9 +1328,24 @@ impl<'a> FunnelBuilder<'a> {
                 &tset,
                 false,
             );
-            let vol = f.volume_sum();
-            if best.as_ref().is_none_or(|b| vol < b.0) {
-                best = Some((vol, f));
+            (Ok((f.volume_sum(), f)), sdps)
+        };
+        let tried: Vec<_> = cands
+            .par_iter()
+            .take(2 * self.settings.max_attempts)
+            .map(one)
+            .collect();
+        let attempts = tried.len();
+        let mut sdps = SdpStats::default();
+        let mut best: Option<(f64, Funnel)> = None;
+        let mut reason = String::new();
+        for (r, st) in tried {
+            sdps.count += st.count;
+            sdps.time += st.time;
+            match r {
+                Ok((vol, f)) if best.as_ref().is_none_or(|b| vol < b.0) => best = Some((vol, f)),
+                Ok(_) => {}
+                Err(e) => reason = e,
             }
         }
         match best {

@@ -51,7 +51,10 @@ struct File {
 /// let dir = std::env::temp_dir().join(format!("funnels-doc-{}", std::process::id()));
 /// let path = dir.join("cache.json");
 /// let mut c = FunnelCache::open(&path, "fp").unwrap();
-/// assert!(c.get(&CacheKey::new(None, "r1", "target1")).is_none());
+/// let map = workspace::Map::from_toml_str(
+///     r#"regions = [{ name = "r1", points = [[0, 0], [1, 0], [1, 1], [0, 1]] }]"#, "m.toml").unwrap();
+/// let robot = funnels::Unicycle::new(0.5, 1.0);
+/// assert!(c.get(&CacheKey::new(None, "r1", "target1"), &map, &robot).is_none());
 /// c.save().unwrap();
 /// assert!(path.exists());
 /// # std::fs::remove_dir_all(&dir).ok();
@@ -85,9 +88,18 @@ impl FunnelCache {
             entries,
         })
     }
-    /// The funnel for a key.
-    pub fn get(&self, key: &CacheKey) -> Option<&Funnel> {
-        self.entries.get(&key.text()).map(|e| &e.1)
+    /// The funnel for a key, re-proved on `map` for `robot` ([`Funnel::prove`]): nothing read
+    /// from the file is trusted; an entry that does not prove is not returned.
+    pub fn get(
+        &self,
+        key: &CacheKey,
+        map: &workspace::Map,
+        robot: &crate::Unicycle,
+    ) -> Option<&Funnel> {
+        self.entries
+            .get(&key.text())
+            .map(|e| &e.1)
+            .filter(|f| f.prove(map, robot).is_ok())
     }
     /// Store a funnel.
     pub fn insert(&mut self, key: CacheKey, funnel: Funnel) {

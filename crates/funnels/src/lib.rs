@@ -1,6 +1,6 @@
 //! Atomic controllers for dynabs (DeCastro, Raman, Kress-Gazit, ICRA 2015, Sec. II-D, IV-A,
 //! IV-B.2): for a transition r_i → r_j a nominal trajectory, TVLQR along it, and a funnel
-//! V(t, x̃) = x̃ᵀS(t)x̃ ≤ ρ(t) certified by SOS programs (clarabel) at time knots, every slice
+//! V(t, x̃) = x̃ᵀS(t)x̃ ≤ ρ(t) certified by SOS programs (clarabel) over whole knot intervals, every slice
 //! inside the allowed regions, the outlet inside the target; a Monte Carlo cross-check of every
 //! funnel; sequential composition (entry windows and exact ellipsoid containment,
 //! Definition 4.1); what reactive composition (Definition 4.2) is built from — inner tubes,
@@ -10,17 +10,25 @@
 //!
 //! Entry point: [`FunnelBuilder`]. The crate knows nothing about GR(1).
 //!
-//! What is proved for a returned funnel (ρ linear between knots t_k):
-//! - at both ends of every knot interval, V̇ ≤ ρ̇ on {V = ρ} for the true unicycle dynamics
-//!   (cubic Taylor form plus a rigorous remainder bound; SOS with an S-procedure multiplier,
-//!   the numerical certificate validated a posteriori, see [`sos`]);
-//! - the TVLQR input never saturates on the funnel at any grid point (so the certificate,
-//!   written for the unsaturated law, applies to the saturated one);
-//! - every grid-point slice's xy-projection is inside the allowed regions minus obstacles,
-//!   the outlet inside the target.
+//! What is proved for a returned funnel, for the unicycle with its disturbance bound
+//! (‖(w_x, w_y)‖ ≤ d_v, |w_ω| ≤ d_ω, [`Disturbance`]) and for **every time t**, not only at
+//! knots ([`proof`]):
+//! - V̇ ≤ ρ̇ on {V = ρ(t)} for every disturbance within the bound, V = ξᵀS_b(t)ξ in the nominal's
+//!   body frame with S_b and ρ linear between knots, the law u = u₀ − K_kξ with one body-frame
+//!   gain per knot interval: one SOS program per interval (a multiplier shared by both ends;
+//!   the condition is affine in the interval's time), the true unicycle dynamics through the
+//!   cubic Taylor forms of sin and cos plus their Lagrange remainders, the disturbance through
+//!   AM–GM terms the program chooses; the certificate is re-validated from its own numbers;
+//! - the input never saturates on any slice of any interval (so the certificate, written for
+//!   the unsaturated law, is the closed loop's);
+//! - every slice, at every time (the slices swept between grid points), lies inside the
+//!   allowed regions minus obstacles; the outlet inside the target;
+//! - the entry window covers the start contract (sequential composition, [`entry`]).
 //!
-//! Not proved: the decrease condition *between* knot ends (checked by the Monte Carlo run at
-//! every grid time), and geometry between grid points (10 ms apart).
+//! [`Funnel::prove`] re-checks all of this from a funnel's stored numbers without an SDP
+//! (about 2 ms a funnel): a funnel read from a file is never trusted without it. Not bounded
+//! rigorously: floating-point rounding (a relative margin of 1e-9 is kept); the Monte Carlo
+//! check is sampled, not a proof.
 
 pub mod builder;
 pub mod cache;
@@ -43,3 +51,4 @@ pub use builder::{
 pub use dynamics::{wrap_angle, Disturbance, Dynamics, LinearSystem, Unicycle};
 pub use funnel::{Ellipsoid, McReport, Slice};
 pub use tube::Tube;
+pub use verify::ProofReport;

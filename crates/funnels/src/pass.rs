@@ -22,6 +22,9 @@ pub struct Pass<'a> {
     pub knots: &'a [usize],
     /// Per grid point, the largest ρ geometry and saturation allow (backward pass; empty: none).
     pub caps: &'a [f64],
+    /// Per grid point, the smallest ρ the forward pass may take (the entry window's need;
+    /// shorter than the grid or empty: none further on).
+    pub floor: &'a [f64],
     /// Relative tolerance of the search on ρ.
     pub rel_tol: f64,
     /// SDP counters.
@@ -42,8 +45,16 @@ impl Pass<'_> {
         self.lyapunov.prove(i0, i1, rho, &mut self.stats)
     }
 
-    /// The largest ρ_k ≤ the caps of interval k for which the interval is proved with ρ_{k+1} = r1.
-    fn largest_left(&mut self, k: usize, r1: f64) -> Option<(f64, IntervalCertificate)> {
+    /// The largest ρ_k ≤ the caps of interval k for which the interval is proved with
+    /// ρ_{k+1} = r1, searched from `guess` (the previous interval's ratio, when there is one):
+    /// up from a proved guess by ×1.25, or down from an unproved one by ×0.6 (or from the caps
+    /// by ×0.35 without a guess), then regula falsi between the last proved and unproved levels.
+    fn largest_left(
+        &mut self,
+        k: usize,
+        r1: f64,
+        guess: Option<f64>,
+    ) -> Option<(f64, IntervalCertificate)> {
         let (i0, i1) = (self.knots[k], self.knots[k + 1]);
         let mut up = f64::INFINITY;
         for (j, &cap) in self.caps.iter().enumerate().take(i1).skip(i0) {
@@ -56,22 +67,44 @@ impl Pass<'_> {
         if !(up > 1e-12 * r1) {
             return None;
         }
-        let (g, c) = self.prove(k, [up, r1]);
-        if g >= 0.0 {
-            return c.map(|c| (up, c));
-        }
-        let (mut hi, mut ghi) = (up, g);
-        let mut lo = up;
+        let start = guess.map_or(up, |g| g.min(up));
+        let (g, c) = self.prove(k, [start, r1]);
         let mut found = None;
-        for _ in 0..14 {
-            lo *= 0.35;
-            let (g, c) = self.prove(k, [lo, r1]);
-            if g >= 0.0 {
-                found = c.map(|c| (g, c));
-                break;
+        let (mut hi, mut ghi, mut lo);
+        if g >= 0.0 {
+            // Proved: climb until a level fails or the caps are reached.
+            let (mut l, mut gl, mut cl) = (start, g, c);
+            loop {
+                if l >= up {
+                    return cl.map(|c| (l, c));
+                }
+                let next = (l * 1.25).min(up);
+                let (g2, c2) = self.prove(k, [next, r1]);
+                if g2 >= 0.0 && c2.is_some() {
+                    (l, gl, cl) = (next, g2, c2);
+                } else {
+                    hi = next;
+                    ghi = g2;
+                    lo = l;
+                    found = cl.map(|c| (gl, c));
+                    break;
+                }
             }
-            hi = lo;
+        } else {
+            hi = start;
             ghi = g;
+            lo = start;
+            let factor = if guess.is_some() { 0.6 } else { 0.35 };
+            for _ in 0..20 {
+                lo *= factor;
+                let (g, c) = self.prove(k, [lo, r1]);
+                if g >= 0.0 {
+                    found = c.map(|c| (g, c));
+                    break;
+                }
+                hi = lo;
+                ghi = g;
+            }
         }
         let (mut glo, mut cert) = found?;
         // Illinois regula falsi on γ_valid(ρ_k), keeping a proved lower end.
@@ -121,7 +154,9 @@ impl Pass<'_> {
         rho[nk - 1] = rho_end;
         let mut certs: Vec<Option<IntervalCertificate>> = vec![None; nk - 1];
         for k in (0..nk - 1).rev() {
-            let mut found = self.largest_left(k, rho[k + 1]);
+            // The previous interval's ratio ρ_{k+1}/ρ_{k+2} as the first guess.
+            let guess = (k + 2 < nk).then(|| rho[k + 1] * rho[k + 1] / rho[k + 2]);
+            let mut found = self.largest_left(k, rho[k + 1], guess);
             let mut trial = rho[k + 1];
             let mut tries = 0;
             while found.is_none() && tries < 8 {
@@ -134,7 +169,7 @@ impl Pass<'_> {
                     Some(None)
                 };
                 if let Some(next) = next {
-                    if let Some(l) = self.largest_left(k, trial) {
+                    if let Some(l) = self.largest_left(k, trial, None) {
                         rho[k + 1] = trial;
                         if let Some(c) = next {
                             certs[k + 1] = Some(c);
@@ -161,35 +196,43 @@ impl Pass<'_> {
         })
     }
 
-    /// Forward pass from `rho0` at the first knot: at each knot the smallest next level (within
-    /// the tolerance) whose interval is proved.
+    /// Forward pass from `rho0` at the first knot: at each knot a next level whose interval is
+    /// proved, searched upward (×1.15) from 0.97 × the previous interval's ratio applied to this
+    /// one (0.95 for the first), then three bisection steps below the first proved level (any
+    /// proved level is sound; one slightly above the smallest costs a little volume).
     pub fn forward(&mut self, rho0: f64) -> Result<Certified, CertError> {
         let nk = self.knots.len();
         let mut rho = vec![rho0];
         let mut certs = Vec::with_capacity(nk - 1);
+        let mut ratio: f64 = 0.95;
         for k in 0..nk - 1 {
             let r0 = rho[k];
-            let mut hi = 0.5 * r0;
-            let (mut g, mut c) = self.prove(k, [r0, hi]);
+            let (i0, i1) = (self.knots[k], self.knots[k + 1]);
+            // ρ linear from r0 must stay above the floor on (i0, i1].
+            let low = (i0 + 1..=i1)
+                .filter_map(|j| self.floor.get(j).map(|&f| (j, f)))
+                .map(|(j, f)| r0 + (f - r0) * (i1 - i0) as f64 / (j - i0) as f64)
+                .fold(0.0, f64::max);
+            let mut hi = (r0 * (0.97 * ratio).clamp(0.3, 3.0)).max(low);
             let mut steps = 0;
-            while !(g >= 0.0 && c.is_some()) {
-                hi *= 1.3;
-                (g, c) = self.prove(k, [r0, hi]);
+            let mut cert = loop {
+                let (g, c) = self.prove(k, [r0, hi]);
+                if let Some(c) = c.filter(|_| g >= 0.0) {
+                    break c;
+                }
+                hi *= 1.15;
                 steps += 1;
-                if steps > 30 {
+                if steps > 40 {
                     return Err(self.fail(
                         k,
                         "the decrease condition is not proved on the interval at any level".into(),
                     ));
                 }
-            }
-            let mut cert = c.expect("proved");
+            };
+            // Bisection below a level found by climbing (the guess itself is kept as it is).
             if steps > 0 {
-                let mut lo = hi / 1.3;
-                for _ in 0..6 {
-                    if hi - lo <= self.rel_tol * hi {
-                        break;
-                    }
+                let mut lo = (hi / 1.15).max(low);
+                for _ in 0..3 {
                     let mid = 0.5 * (lo + hi);
                     let (g, c) = self.prove(k, [r0, mid]);
                     match c.filter(|_| g >= 0.0) {
@@ -201,6 +244,7 @@ impl Pass<'_> {
                     }
                 }
             }
+            ratio = hi / r0;
             rho.push(hi);
             certs.push(cert);
         }

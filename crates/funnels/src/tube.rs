@@ -116,6 +116,7 @@ impl FunnelBuilder<'_> {
             lyapunov: &frame,
             knots: &knots,
             caps: &[],
+            floor: &[],
             rel_tol: self.settings().rho_tol,
             stats: SdpStats::default(),
         };

@@ -290,7 +290,13 @@ fn corridor_funnel_monte_carlo_and_cache() {
     c.insert(key.clone(), f.clone());
     c.save().unwrap();
     let c2 = FunnelCache::open(&path, &b.fingerprint()).unwrap();
-    assert_eq!(c2.get(&key), Some(&f));
+    assert_eq!(c2.get(&key, &map, &robot), Some(&f));
+    // A tampered entry is not returned.
+    let mut bad = f.clone();
+    bad.knots[0].rho *= 20.0;
+    let mut c4 = FunnelCache::open(&path, &b.fingerprint()).unwrap();
+    c4.insert(key.clone(), bad);
+    assert_eq!(c4.get(&key, &map, &robot), None);
     let c3 = FunnelCache::open(&path, "other").unwrap();
     assert!(c3.is_empty());
     std::fs::remove_dir_all(&dir).ok();
