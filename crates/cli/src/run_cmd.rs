@@ -290,6 +290,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
     let report = report_json(
         &outcome,
         &implementer,
+        &robot,
         run.as_ref(),
         why.as_ref(),
         start.elapsed().as_secs_f64(),
@@ -540,6 +541,7 @@ fn funnel_trees(outcome: &Outcome<Funnel>) -> ((usize, usize), (usize, usize)) {
 fn report_json(
     outcome: &Outcome<Funnel>,
     implementer: &FunnelImplementer<'_>,
+    robot: &funnels::Unicycle,
     run: Option<&sim::run::Run>,
     why: Option<&explain::Unrealizability>,
     total: f64,
@@ -557,6 +559,11 @@ fn report_json(
         "bridge_branches": bridge_branches,
     });
     json!({
+        "robot": {
+            "v": robot.v,
+            "omega_max": robot.omega_max,
+            "disturbance": { "velocity": robot.disturbance.velocity, "turn_rate": robot.disturbance.turn_rate },
+        },
         "realizable": outcome.verdict != Verdict::Unrealizable,
         "implementable": outcome.verdict == Verdict::Implementable,
         "realizability_calls": outcome.realizability_calls,
@@ -572,8 +579,10 @@ fn report_json(
         })).collect::<Vec<_>>(),
         "funnels": outcome.controllers.iter().map(|(t, f)| json!({
             "transition": triple(t),
+            // Built (proved by construction) or re-proved in this run; this run's Monte Carlo.
             "verified": f.mc.passed(),
             "proof": "continuous",
+            "proof_intervals": f.tree().map(|b| b.certificates.len()).sum::<usize>(),
             "sdp_count": f.sdp_count,
             "mc_samples": f.mc.samples,
             "mc_escapes": f.mc.escapes,

@@ -134,6 +134,9 @@ pub enum FunnelFailure {
     /// The Monte Carlo check found escapes: a bug in the certificate.
     #[error("Monte Carlo check failed (a bug): {0:?}")]
     MonteCarlo(McReport),
+    /// The independent re-check ([`Funnel::prove`]) of a funnel just built failed: a bug.
+    #[error("the re-check of a funnel just built failed (a bug): {0}")]
+    Proof(String),
 }
 
 /// Why one candidate trajectory gave no funnel.
@@ -389,7 +392,7 @@ impl Funnel {
 }
 
 /// The longest self-loop (s) a region start contract is sized for under a disturbance.
-const REGION_LOOP: f64 = 10.0;
+const REGION_LOOP: f64 = 20.0;
 
 /// The smallest level ρ* whose set {ξᵀSξ ≤ ρ*} a straight stationary funnel (cost-to-go S,
 /// its LQR gain) keeps invariant across the track against the robot's disturbance, to first
@@ -609,6 +612,8 @@ pub struct FunnelBuilder<'a> {
     /// The outlet level in use: `Settings::outlet_level`, raised to what the disturbance needs
     /// ([`FunnelBuilder::outlet_level`]).
     outlet_level: f64,
+    /// The cross-track robust floor ρ* ([`robust_floor`]; 0 without disturbance).
+    floor: f64,
 }
 
 struct Built {
@@ -641,15 +646,15 @@ impl<'a> FunnelBuilder<'a> {
             s_inf[(j, 0)] = 0.0;
         }
         s_inf[(0, 0)] = settings.qf[0];
-        let outlet_level = settings
-            .outlet_level
-            .max(4.0 * robust_floor(robot, &s_inf, &q, settings.r));
+        let floor = robust_floor(robot, &s_inf, &q, settings.r);
+        let outlet_level = settings.outlet_level.max(4.0 * floor);
         FunnelBuilder {
             map,
             robot: *robot,
             settings,
             s_inf,
             outlet_level,
+            floor,
         }
     }
 
@@ -780,7 +785,7 @@ impl<'a> FunnelBuilder<'a> {
             Start::Region(_) => Ellipsoid {
                 center: pose.to_vec(),
                 s: self.terminal_weight_along(pose[2], self.along_track_weight(REGION_LOOP)),
-                rho: 0.25 * self.outlet_level,
+                rho: (0.25 * self.outlet_level).max(2.0 * self.floor),
                 angles: vec![2],
             },
         }
@@ -920,6 +925,9 @@ impl<'a> FunnelBuilder<'a> {
                     if !b.funnel.mc.passed() {
                         return Err(FunnelFailure::MonteCarlo(b.funnel.mc));
                     }
+                    b.funnel
+                        .prove(self.map, &self.robot)
+                        .map_err(FunnelFailure::Proof)?;
                     b.funnel.build_time = t0.elapsed().as_secs_f64();
                     return Ok(b.funnel);
                 }
@@ -1088,14 +1096,14 @@ impl<'a> FunnelBuilder<'a> {
                 "the outlet does not fit in the target (or the goal)".into(),
             ));
         }
-        // The smallest outlet the backward pass proves a funnel into: the outlet level, then
-        // up to 8× it while the target (and the goal) leave room.
+        // The outlet the backward pass proves a funnel into: the outlet level, else (once) 8×
+        // it or what the target (and the goal) leave room for.
         let mut end = room.min(self.outlet_level);
         let mut pass = self.pass(&lyap, &knots, &caps);
         let cert = loop {
             match pass.backward(end) {
                 Ok(c) => break c,
-                Err(e) if end >= room || end >= 8.0 * self.outlet_level => {
+                Err(e) if end >= room.min(8.0 * self.outlet_level) => {
                     sdps.count += pass.stats.count;
                     sdps.time += pass.stats.time;
                     return Err(AttemptError::Other(format!(
@@ -1103,7 +1111,7 @@ impl<'a> FunnelBuilder<'a> {
                         e.knot, e.t, e.reason
                     )));
                 }
-                Err(_) => end = (2.0 * end).min(room),
+                Err(_) => end = room.min(8.0 * self.outlet_level),
             }
         };
         sdps.count += pass.stats.count;
@@ -1365,6 +1373,9 @@ impl<'a> FunnelBuilder<'a> {
                 if !funnel.mc.passed() {
                     return Err(FunnelFailure::MonteCarlo(funnel.mc));
                 }
+                funnel
+                    .prove(self.map, &self.robot)
+                    .map_err(FunnelFailure::Proof)?;
                 funnel.sdp_count = sdps.count;
                 funnel.sdp_time = sdps.time;
                 funnel.build_time = t0.elapsed().as_secs_f64();
