@@ -225,54 +225,39 @@ impl<'a> FunnelImplementer<'a> {
         let recheck = |f: &Funnel| crate::library::check_funnel(map, &robot, &settings, f);
         let name = |t: &UsedTransition| self.describe(t);
         let mut warnings = Vec::new();
-        let verdicts: Vec<Result<(), String>> = memo
-            .attempts
-            .par_iter()
-            .map(|a| a.result.as_ref().map_or(Ok(()), recheck))
-            .collect();
-        let mut keep = verdicts.into_iter();
-        memo.attempts.retain(|a| match keep.next() {
-            Some(Err(e)) => {
-                warnings.push(format!(
-                    "the cached funnel of {} is dropped: {e}",
-                    name(&a.transition)
-                ));
-                false
-            }
-            _ => true,
-        });
-        let verdicts: Vec<Result<(), String>> = memo
-            .minimal
-            .par_iter()
-            .map(|m| m.result.as_ref().map_or(Ok(()), |(f, _)| recheck(f)))
-            .collect();
-        let mut keep = verdicts.into_iter();
-        memo.minimal.retain(|m| match keep.next() {
-            Some(Err(e)) => {
-                warnings.push(format!(
-                    "the cached minimal funnel of {} is dropped: {e}",
-                    name(&m.transition)
-                ));
-                false
-            }
-            _ => true,
-        });
-        let verdicts: Vec<Result<(), String>> = memo
-            .bridges
-            .par_iter()
-            .map(|b| b.result.as_ref().map_or(Ok(()), recheck))
-            .collect();
-        let mut keep = verdicts.into_iter();
-        memo.bridges.retain(|b| match keep.next() {
-            Some(Err(e)) => {
-                warnings.push(format!(
-                    "a cached bridge leaving {} is dropped: {e}",
-                    name(&b.switch.from)
-                ));
-                false
-            }
-            _ => true,
-        });
+        keep_proved(
+            &mut memo.attempts,
+            &mut warnings,
+            |a| {
+                let f = a.result.as_ref().ok()?;
+                Some((f, format!("the cached funnel of {}", name(&a.transition))))
+            },
+            &recheck,
+        );
+        keep_proved(
+            &mut memo.minimal,
+            &mut warnings,
+            |m| {
+                let (f, _) = m.result.as_ref()?;
+                Some((
+                    f,
+                    format!("the cached minimal funnel of {}", name(&m.transition)),
+                ))
+            },
+            &recheck,
+        );
+        keep_proved(
+            &mut memo.bridges,
+            &mut warnings,
+            |b| {
+                let f = b.result.as_ref().ok()?;
+                Some((
+                    f,
+                    format!("a cached bridge leaving {}", name(&b.switch.from)),
+                ))
+            },
+            &recheck,
+        );
         self.preloaded.attempts.extend(memo.attempts);
         self.preloaded.minimal.extend(memo.minimal);
         self.preloaded.bridges.extend(memo.bridges);
@@ -842,4 +827,29 @@ impl FunnelImplementer<'_> {
             .collect();
         Some((minimal.funnel, touched))
     }
+}
+
+/// Keeps the items whose funnel (if any) passes `recheck` (in parallel); for each dropped one, a
+/// warning "<what> is dropped: <why>".
+fn keep_proved<T: Sync>(
+    items: &mut Vec<T>,
+    warnings: &mut Vec<String>,
+    funnel: impl Fn(&T) -> Option<(&Funnel, String)> + Sync,
+    recheck: &(impl Fn(&Funnel) -> Result<(), String> + Sync),
+) {
+    let verdicts: Vec<Option<String>> = items
+        .par_iter()
+        .map(|t| {
+            let (f, what) = funnel(t)?;
+            recheck(f).err().map(|e| format!("{what} is dropped: {e}"))
+        })
+        .collect();
+    let mut verdicts = verdicts.into_iter();
+    items.retain(|_| match verdicts.next().flatten() {
+        Some(w) => {
+            warnings.push(w);
+            false
+        }
+        None => true,
+    });
 }
