@@ -392,13 +392,16 @@ pub fn load_memo(path: &Path, fingerprint: &str, abs: &ControlledAbstraction) ->
     memo
 }
 
+/// A transition by region names: (predecessor, region, action).
+pub type NamedTransition = (Option<String>, String, String);
+
 /// The controller library of a funnel file, by region names, with what it was verified for
 /// (for `dynabs verify`; nothing in it is trusted there).
 pub struct Library {
     /// The mission record.
     pub mission: StoredMission,
     /// (predecessor, region, action) by name, and the funnel.
-    pub funnels: Vec<((Option<String>, String, String), Funnel)>,
+    pub funnels: Vec<(NamedTransition, Funnel)>,
 }
 
 /// Reads the library of `path` (Err: unreadable, not a funnel file, or written by a version that

@@ -415,7 +415,7 @@ fn robust_floor(robot: &Unicycle, s: &DMatrix<f64>, q: &DMatrix<f64>, r: f64) ->
         * nalgebra::Matrix2::from_diagonal(&e.eigenvalues.map(|l| 1.0 / l.max(1e-300).sqrt()))
         * e.eigenvectors.transpose();
     let lambda = (inv_sqrt * m * inv_sqrt).symmetric_eigenvalues().min();
-    if !(lambda > 0.0) {
+    if lambda.is_nan() || lambda <= 0.0 {
         return f64::INFINITY;
     }
     let g = d.velocity * s[(1, 1)].sqrt() + d.turn_rate * s[(2, 2)].sqrt();

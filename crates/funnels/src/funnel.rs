@@ -313,6 +313,7 @@ impl UnicycleLoop {
         let mut x0 = Vec::with_capacity(traj.len());
         let mut k = Vec::with_capacity(traj.len());
         let mut u0 = Vec::with_capacity(traj.len());
+        #[allow(clippy::needless_range_loop)] // i indexes the trajectory and the gains alike
         for i in 0..traj.len() {
             let (xa, u) = (traj.state(i), traj.input(i));
             let mid = robot.step(&xa, &u, dt / 2.0);

@@ -64,7 +64,7 @@ impl Pass<'_> {
         if !up.is_finite() {
             up = 4.0 * r1;
         }
-        if !(up > 1e-12 * r1) {
+        if up.is_nan() || up <= 1e-12 * r1 {
             return None;
         }
         let start = guess.map_or(up, |g| g.min(up));

@@ -342,7 +342,7 @@ impl Lyapunov {
         let c0 = quadratic_form(&Matrix3::identity()).add(&Quartic3::constant(-1.0));
         let c1 = quadratic_form(&m1).add(&Quartic3::constant(-rho[1] / rho[0]));
         let lmin = m1.symmetric_eigenvalues().min();
-        if !(lmin > 0.0) {
+        if lmin.is_nan() || lmin <= 0.0 {
             return None;
         }
         let zeta2 = (rho[1] / rho[0]).max(1.0) / lmin.min(1.0);
@@ -481,7 +481,7 @@ pub fn swept_level(s: &DMatrix<f64>, rho: f64, v_dt: f64, turn_dt: f64) -> Optio
     let xy = Matrix2::new(inv[(0, 0)], inv[(0, 1)], inv[(1, 0)], inv[(1, 1)]);
     let e = xy.symmetric_eigenvalues();
     let (lmin, lmax) = (e.min(), e.max());
-    if !(lmin > 0.0) || !(rho > 0.0) {
+    if lmin.is_nan() || lmin <= 0.0 || rho.is_nan() || rho <= 0.0 {
         return None;
     }
     let big = (rho * lmax).sqrt();

@@ -107,7 +107,8 @@ impl Funnel {
                 ));
             }
             let rho = [w[0].rho, w[1].rho];
-            if !(lyap.check(i0, i1, rho, cert) >= 0.0) {
+            let margin = lyap.check(i0, i1, rho, cert);
+            if margin.is_nan() || margin < 0.0 {
                 return Err(format!(
                     "the decrease condition is not proved on the interval at {}",
                     at(i0)
