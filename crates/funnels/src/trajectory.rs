@@ -153,20 +153,6 @@ impl Tvlqr {
             .collect();
         Tvlqr { s, k }
     }
-
-    /// Ṡ(t_i) = −F(S(t_i)) from the Riccati equation.
-    pub fn s_dot<D: Dynamics + ?Sized>(
-        &self,
-        dynamics: &D,
-        traj: &Trajectory,
-        i: usize,
-        q: &DMatrix<f64>,
-        r: &DMatrix<f64>,
-    ) -> DMatrix<f64> {
-        let rinv = r.clone().try_inverse().expect("R must be invertible");
-        let (a, b) = dynamics.jacobians(&traj.state(i), &traj.input(i));
-        -riccati_rhs(&self.s[i], &a, &b, q, &rinv)
-    }
 }
 
 #[cfg(test)]
