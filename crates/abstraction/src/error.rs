@@ -16,6 +16,8 @@ pub struct MissionError {
     pub col: u32,
     /// The cause.
     pub message: String,
+    /// An input exceeded a size limit the user can raise (exit code 3, not 2).
+    pub limit: bool,
 }
 
 impl MissionError {
@@ -26,6 +28,15 @@ impl MissionError {
             line,
             col,
             message: message.into(),
+            limit: false,
+        }
+    }
+
+    /// The error of an input file that cannot be read (`files::read`).
+    pub fn unreadable(file: &str, e: &files::ReadError) -> Self {
+        MissionError {
+            limit: matches!(e, files::ReadError::TooLarge { .. }),
+            ..MissionError::new(file, 0, 0, e.to_string())
         }
     }
 }
@@ -44,6 +55,9 @@ impl std::error::Error for MissionError {}
 
 impl From<gr1::ParseError> for MissionError {
     fn from(e: gr1::ParseError) -> Self {
-        MissionError::new(e.file, e.loc.line, e.loc.col, e.message)
+        MissionError {
+            limit: e.limit,
+            ..MissionError::new(e.file, e.loc.line, e.loc.col, e.message)
+        }
     }
 }

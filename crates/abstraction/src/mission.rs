@@ -127,14 +127,34 @@ fn line_col(text: &str, byte: usize) -> (u32, u32) {
     (line, col)
 }
 
+/// `dir/name`, when it is a readable file inside the mission folder `dir` (after following
+/// `..` and symbolic links): a mission names its own files, and an error message never shows
+/// a line of a file elsewhere (`spec = "../../etc/shadow"`).
+fn inside(dir: &Path, name: &str, key: &str) -> Result<PathBuf, String> {
+    let path = dir.join(name);
+    files::check(&path).map_err(|e| format!("the {key} file `{}` {e}", path.display()))?;
+    let (Ok(root), Ok(real)) = (dir.canonicalize(), path.canonicalize()) else {
+        return Err(format!(
+            "the {key} file `{}` cannot be resolved",
+            path.display()
+        ));
+    };
+    if !real.starts_with(&root) {
+        return Err(format!(
+            "the {key} file `{name}` is outside the mission folder {}: copy it into the folder",
+            dir.display()
+        ));
+    }
+    Ok(path)
+}
+
 impl Mission {
     /// Loads `dir/mission.toml`, the map and the spec it names.
     pub fn load(dir: impl AsRef<Path>) -> Result<Mission, MissionError> {
         let dir = dir.as_ref().to_path_buf();
         let toml_path = dir.join("mission.toml");
         let file = toml_path.display().to_string();
-        let bytes = std::fs::read(&toml_path)
-            .map_err(|e| MissionError::new(&file, 0, 0, format!("cannot read the file: {e}")))?;
+        let bytes = files::read(&toml_path).map_err(|e| MissionError::unreadable(&file, &e))?;
         let text = gr1::error::decode_utf8(&file, &bytes)?;
         let at = |span: std::ops::Range<usize>, msg: String| {
             let (l, c) = line_col(&text, span.start);
@@ -209,18 +229,18 @@ impl Mission {
                 }
             },
         };
-        let map_file = dir.join(mf.map.get_ref());
-        if !map_file.is_file() {
-            return Err(at(
-                mf.map.span(),
-                format!("map file `{}` not found", map_file.display()),
-            ));
-        }
-        let map = workspace::Map::from_file(&map_file).map_err(|e| {
-            MissionError::new(&e.file, e.line.unwrap_or(0) as u32, 0, e.kind.to_string())
+        let map_file = inside(&dir, mf.map.get_ref(), "map").map_err(|m| at(mf.map.span(), m))?;
+        let map = workspace::Map::from_file(&map_file).map_err(|e| MissionError {
+            limit: matches!(e.kind, workspace::MapErrorKind::InputLimit(_)),
+            ..MissionError::new(&e.file, e.line.unwrap_or(0) as u32, 0, e.kind.to_string())
         })?;
         let regions: Vec<String> = match &mf.regions {
             None => map.region_names().iter().map(|s| s.to_string()).collect(),
+            Some(r) if r.get_ref().is_empty() => return Err(at(
+                r.span(),
+                "`regions` must name at least one region of the map (or be left out: all of them)"
+                    .into(),
+            )),
             Some(r) => r.get_ref().clone(),
         };
         let abstraction = ControlledAbstraction::from_map_regions(&map, &regions).map_err(|e| {
@@ -243,13 +263,12 @@ impl Mission {
                 ),
             ));
         }
-        let spec_file = dir.join(mf.spec.get_ref());
+        let spec_file =
+            inside(&dir, mf.spec.get_ref(), "spec").map_err(|m| at(mf.spec.span(), m))?;
         let spec_name = spec_file.display().to_string();
-        let spec_bytes = std::fs::read(&spec_file).map_err(|e| {
-            at(
-                mf.spec.span(),
-                format!("cannot read the spec file `{spec_name}`: {e}"),
-            )
+        let spec_bytes = files::read(&spec_file).map_err(|e| MissionError {
+            limit: matches!(e, files::ReadError::TooLarge { .. }),
+            ..at(mf.spec.span(), format!("the spec file `{spec_name}` {e}"))
         })?;
         let spec_text = gr1::error::decode_utf8(&spec_name, &spec_bytes)?;
         let spec = MissionSpec::parse(&spec_name, &spec_text, &abstraction)?;

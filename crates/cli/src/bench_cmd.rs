@@ -11,7 +11,6 @@
 //! differs from `expected.tsv` is printed loudly and makes the command fail (exit code 4).
 
 use crate::exit::{CliError, REALIZABLE, UNREALIZABLE};
-use crate::output::write_atomic;
 use clap::Args;
 use std::fmt::Write as _;
 use std::io::Read;
@@ -33,10 +32,10 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',', value_name = "PATTERN")]
     pub only: Vec<String>,
     /// Runs per instance (the median is reported).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = crate::args::positive_count)]
     pub runs: usize,
     /// Seconds per run; an instance that times out is not run again.
-    #[arg(long, value_name = "SECONDS", default_value_t = 60.0)]
+    #[arg(long, value_name = "SECONDS", default_value_t = 60.0, value_parser = crate::args::positive_seconds)]
     pub timeout: f64,
     /// Where `bench.csv` and `bench.svg` go.
     #[arg(long, value_name = "DIR", default_value = "bench")]
@@ -79,15 +78,7 @@ const GRACE: Duration = Duration::from_secs(5);
 
 /// Runs `dynabs bench`.
 pub fn run(args: &BenchArgs) -> Result<ExitCode, CliError> {
-    if args.runs == 0 {
-        return Err(CliError::BadInput("--runs must be at least 1".into()));
-    }
-    if !(args.timeout.is_finite() && args.timeout > 0.0) {
-        return Err(CliError::BadInput(format!(
-            "--timeout must be a positive number of seconds, got {}",
-            args.timeout
-        )));
-    }
+    let out = crate::output::OutDir::open(&args.out, &[], &["bench.csv", "bench.svg"])?;
     let instances = read_instances(&args.corpus, &args.families, &args.only)?;
     if instances.is_empty() {
         return Err(CliError::BadInput(format!(
@@ -160,8 +151,6 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, CliError> {
             ratio,
         });
     }
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| CliError::BadInput(format!("{}: cannot create: {e}", args.out.display())))?;
     let mut csv = String::from(
         "family,file,semantics,n,expected,verdict,runs,unfinished,median_s,min_s,max_s,peak_nodes,slugs_s,ratio\n",
     );
@@ -189,10 +178,9 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, CliError> {
             csv_num(*ratio),
         );
     }
-    let csv_path = args.out.join("bench.csv");
-    write_atomic(&csv_path, csv.as_bytes())?;
-    let svg_path = args.out.join("bench.svg");
-    write_atomic(&svg_path, plot(&rows, args.timeout).as_bytes())?;
+    let (csv_path, svg_path) = (out.path("bench.csv"), out.path("bench.svg"));
+    out.write("bench.csv", csv.as_bytes())?;
+    out.write("bench.svg", plot(&rows, args.timeout).as_bytes())?;
     println!("wrote {} and {}", csv_path.display(), svg_path.display());
     if !mismatches.is_empty() {
         return Err(CliError::Internal(format!(
@@ -211,8 +199,7 @@ fn read_instances(
     only: &[String],
 ) -> Result<Vec<Instance>, CliError> {
     let path = corpus.join("expected.tsv");
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| CliError::BadInput(format!("{}: cannot read: {e}", path.display())))?;
+    let text = crate::exit::read_text(&path)?;
     let mut out = Vec::new();
     for (k, line) in text.lines().enumerate().skip(1) {
         if line.trim().is_empty() {

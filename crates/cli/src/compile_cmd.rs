@@ -1,7 +1,8 @@
 //! `dynabs compile MISSION_DIR -o OUT`: the mission and its abstraction as one GR(1) spec.
 
 use crate::exit::CliError;
-use crate::output::write_atomic;
+use crate::output::{check_output, write_atomic};
+use crate::run_cmd::mission_inputs;
 use abstraction::Mission;
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
@@ -31,10 +32,13 @@ pub struct CompileArgs {
 
 /// Runs `dynabs compile`.
 pub fn run(args: &CompileArgs) -> Result<ExitCode, CliError> {
-    let mission = Mission::load(&args.mission).map_err(|e| CliError::BadInput(e.to_string()))?;
-    let spec = mission
-        .encode(&mission.abstraction)
-        .map_err(|e| CliError::BadInput(e.to_string()))?;
+    let mission = Mission::load(&args.mission)?;
+    let inputs = mission_inputs(&mission);
+    check_output(
+        &args.out,
+        &inputs.iter().map(|p| p.as_path()).collect::<Vec<_>>(),
+    )?;
+    let spec = mission.encode(&mission.abstraction)?;
     let text = match args.format {
         SpecFormat::Slugsin => gr1::write::slugsin(&spec),
         SpecFormat::Structured => gr1::write::structured(&spec),

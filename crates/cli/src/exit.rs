@@ -49,8 +49,30 @@ impl fmt::Display for CliError {
 
 impl From<gr1::ParseError> for CliError {
     fn from(e: gr1::ParseError) -> Self {
-        CliError::BadInput(e.to_string())
+        if e.limit {
+            CliError::Limit(e.to_string())
+        } else {
+            CliError::BadInput(e.to_string())
+        }
     }
+}
+
+impl From<abstraction::MissionError> for CliError {
+    fn from(e: abstraction::MissionError) -> Self {
+        if e.limit {
+            CliError::Limit(e.to_string())
+        } else {
+            CliError::BadInput(e.to_string())
+        }
+    }
+}
+
+/// Reads an input file as UTF-8 text, within `--max-input-mb`; errors name the file (and
+/// the line and column of a byte that is not UTF-8).
+pub fn read_text(path: &std::path::Path) -> Result<String, CliError> {
+    let name = path.display().to_string();
+    let bytes = files::read(path).map_err(|e| gr1::ParseError::unreadable(&name, &e))?;
+    Ok(gr1::error::decode_utf8(&name, &bytes)?)
 }
 
 impl From<gr1::symbolic::SynthError> for CliError {

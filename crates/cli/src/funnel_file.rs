@@ -8,13 +8,11 @@
 
 use abstraction::ControlledAbstraction;
 use funnels::{Ellipsoid, Funnel, McReport, Tube};
-use planner::funnel_impl::{
-    Attempt, BridgeAttempt, Memo, MinimalAttempt, TakeoverAttempt, TubeAttempt,
-};
+use planner::funnel_impl::{Attempt, BridgeAttempt, Memo, MinimalAttempt, Record};
 use planner::walk::{RegionId, Switch, UsedTransition};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// A transition by region names.
 #[derive(Serialize, Deserialize, Clone, PartialEq, Eq, PartialOrd, Ord)]
@@ -151,6 +149,98 @@ impl Naming<'_> {
     fn ids(&self, names: &[String]) -> Option<Vec<RegionId>> {
         names.iter().map(|n| self.0.region_id(n)).collect()
     }
+    fn store_attempt(&self, a: &Attempt, in_library: bool) -> StoredAttempt {
+        let (funnel, failure) = match &a.result {
+            Ok(_) if in_library => (None, None),
+            Ok(f) => (Some(f.clone()), None),
+            Err(e) => (None, Some(e.clone())),
+        };
+        StoredAttempt {
+            transition: self.transition(&a.transition),
+            allowed: self.regions(&a.allowed),
+            start: a.start.clone(),
+            goal: a.goal.clone(),
+            funnel,
+            failure,
+        }
+    }
+
+    fn store_minimal(&self, m: &MinimalAttempt) -> StoredMinimal {
+        StoredMinimal {
+            transition: self.transition(&m.transition),
+            start: m.start.clone(),
+            goal: m.goal.clone(),
+            funnel: m.result.as_ref().map(|r| r.0.clone()),
+            touched: m
+                .result
+                .as_ref()
+                .map(|r| self.regions(&r.1))
+                .unwrap_or_default(),
+        }
+    }
+
+    fn store_bridge(&self, b: &BridgeAttempt) -> StoredBridge {
+        StoredBridge {
+            transition: self.transition(&b.switch.from),
+            to: self.0.name(b.switch.to).to_string(),
+            index: b.index,
+            start: b.start.clone(),
+            goal: b.goal.clone(),
+            allowed: self.regions(&b.allowed),
+            funnel: b.result.as_ref().ok().cloned(),
+            failure: b.result.as_ref().err().cloned(),
+        }
+    }
+
+    /// The attempt of a stored one; `library` supplies a funnel stored once, in the library.
+    fn attempt(&self, a: &StoredAttempt, library: &LibraryIndex<'_>) -> Option<Attempt> {
+        let (t, allowed) = (self.used(&a.transition)?, self.ids(&a.allowed)?);
+        let result = match (&a.funnel, &a.failure) {
+            (_, Some(e)) => Err(e.clone()),
+            (Some(f), None) => Ok(f.clone()),
+            (None, None) => Ok((*library.get(&(a.transition.clone(), a.allowed.clone()))?).clone()),
+        };
+        Some(Attempt {
+            transition: t,
+            allowed,
+            start: a.start.clone(),
+            goal: a.goal.clone(),
+            result,
+        })
+    }
+
+    fn minimal(&self, m: &StoredMinimal) -> Option<MinimalAttempt> {
+        let result = match &m.funnel {
+            Some(f) => Some((f.clone(), self.ids(&m.touched)?)),
+            None => None,
+        };
+        Some(MinimalAttempt {
+            transition: self.used(&m.transition)?,
+            start: m.start.clone(),
+            goal: m.goal.clone(),
+            result,
+        })
+    }
+
+    fn bridge(&self, b: &StoredBridge) -> Option<BridgeAttempt> {
+        let result = match (&b.funnel, &b.failure) {
+            (Some(f), None) => Ok(f.clone()),
+            (None, Some(e)) => Err(e.clone()),
+            _ => return None,
+        };
+        Some(BridgeAttempt {
+            switch: Switch {
+                from: self.used(&b.transition)?,
+                to: self.0.region_id(&b.to)?,
+            },
+            index: b.index,
+            start: b.start.clone(),
+            goal: b.goal.clone(),
+            allowed: self.ids(&b.allowed)?,
+            result,
+        })
+    }
+
     fn used(&self, n: &Names) -> Option<UsedTransition> {
         Some(UsedTransition {
             pred: match &n.pred {
@@ -192,36 +282,12 @@ pub fn to_json(
     let attempts = memo
         .attempts
         .iter()
-        .map(|a| {
-            let (funnel, failure) = match &a.result {
-                Ok(f) if in_library(a, f) => (None, None),
-                Ok(f) => (Some(f.clone()), None),
-                Err(e) => (None, Some(e.clone())),
-            };
-            StoredAttempt {
-                transition: naming.transition(&a.transition),
-                allowed: naming.regions(&a.allowed),
-                start: a.start.clone(),
-                goal: a.goal.clone(),
-                funnel,
-                failure,
-            }
-        })
+        .map(|a| naming.store_attempt(a, matches!(&a.result, Ok(f) if in_library(a, f))))
         .collect();
     let minimal = memo
         .minimal
         .iter()
-        .map(|m| StoredMinimal {
-            transition: naming.transition(&m.transition),
-            start: m.start.clone(),
-            goal: m.goal.clone(),
-            funnel: m.result.as_ref().map(|r| r.0.clone()),
-            touched: m
-                .result
-                .as_ref()
-                .map(|r| naming.regions(&r.1))
-                .unwrap_or_default(),
-        })
+        .map(|m| naming.store_minimal(m))
         .collect();
     let tubes = memo
         .tubes
@@ -237,16 +303,7 @@ pub fn to_json(
     let bridges = memo
         .bridges
         .iter()
-        .map(|b| StoredBridge {
-            transition: naming.transition(&b.switch.from),
-            to: abs.name(b.switch.to).to_string(),
-            index: b.index,
-            start: b.start.clone(),
-            goal: b.goal.clone(),
-            allowed: naming.regions(&b.allowed),
-            funnel: b.result.as_ref().ok().cloned(),
-            failure: b.result.as_ref().err().cloned(),
-        })
+        .map(|b| naming.store_bridge(b))
         .collect();
     let takeovers = memo
         .takeovers
@@ -273,123 +330,217 @@ pub fn to_json(
     .expect("funnels serialize")
 }
 
-/// The memo stored in `path` for this fingerprint and abstraction (empty, with a note on
-/// stderr, when the file is missing, of another version, or for another map, robot or
-/// settings). Entries naming regions the abstraction does not have are skipped.
-pub fn load_memo(path: &Path, fingerprint: &str, abs: &ControlledAbstraction) -> Memo {
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return Memo::default();
+/// Library funnels by (transition, invariant) names: attempts that built them refer to them.
+type LibraryIndex<'f> = BTreeMap<(Names, Vec<String>), &'f Funnel>;
+
+/// The memo of `funnels.json` at `path` and of the journal beside it (see [`Journal`]) for
+/// this fingerprint and abstraction, and the warnings to show: a file that cannot be read or
+/// is not a funnel file of this version, one for another map, robot or settings, a torn
+/// journal line. Entries naming regions the abstraction does not have are skipped. Nothing
+/// here is trusted: `FunnelImplementer::preload` re-validates every funnel.
+pub fn load_memo(
+    path: &Path,
+    fingerprint: &str,
+    abs: &ControlledAbstraction,
+) -> (Memo, Vec<String>) {
+    let naming = Naming(abs);
+    let mut memo = Memo::default();
+    let mut warnings = Vec::new();
+    if let Some(file) = read_funnel_file(path, fingerprint, &mut warnings) {
+        let library: LibraryIndex<'_> = file
+            .funnels
+            .iter()
+            .map(|l| ((l.transition.clone(), l.allowed.clone()), &l.funnel))
+            .collect();
+        memo.attempts = file
+            .attempts
+            .iter()
+            .filter_map(|a| naming.attempt(a, &library))
+            .collect();
+        memo.minimal = file
+            .minimal
+            .iter()
+            .filter_map(|m| naming.minimal(m))
+            .collect();
+        memo.bridges = file
+            .bridges
+            .iter()
+            .filter_map(|b| naming.bridge(b))
+            .collect();
+    }
+    Journal::replay(
+        &journal_path(path),
+        fingerprint,
+        &naming,
+        &mut memo,
+        &mut warnings,
+    );
+    (memo, warnings)
+}
+
+/// The funnel file at `path` if it can be used; why not in `warnings` (nothing when absent).
+fn read_funnel_file(
+    path: &Path,
+    fingerprint: &str,
+    warnings: &mut Vec<String>,
+) -> Option<FunnelFile> {
+    let bytes = match files::read(path) {
+        Ok(b) => b,
+        Err(files::ReadError::NotFound) => return None,
+        Err(e) => {
+            warnings.push(format!("{}: {e}; recomputing its funnels", path.display()));
+            return None;
+        }
     };
-    let Ok(file) = serde_json::from_str::<FunnelFile>(&text) else {
-        eprintln!(
-            "warning: {} is not a funnel cache of this version; recomputing",
+    let Ok(file) = serde_json::from_slice::<FunnelFile>(&bytes) else {
+        warnings.push(format!(
+            "{} is not a funnel cache of this version; recomputing",
             path.display()
-        );
-        return Memo::default();
+        ));
+        return None;
     };
     if file.fingerprint != fingerprint {
-        eprintln!(
-            "note: {} was computed for another map, robot or settings; recomputing",
+        warnings.push(format!(
+            "{} was computed for another map, robot or settings; recomputing",
             path.display()
-        );
-        return Memo::default();
+        ));
+        return None;
     }
-    let naming = Naming(abs);
-    let library: BTreeMap<(Names, Vec<String>), &Funnel> = file
-        .funnels
-        .iter()
-        .map(|l| ((l.transition.clone(), l.allowed.clone()), &l.funnel))
-        .collect();
-    let mut memo = Memo::default();
-    for a in &file.attempts {
-        let (Some(t), Some(allowed)) = (naming.used(&a.transition), naming.ids(&a.allowed)) else {
-            continue;
+    Some(file)
+}
+
+/// The journal beside a funnel file: `funnels.json` → `funnels.journal`.
+pub fn journal_path(funnel_file: &Path) -> PathBuf {
+    funnel_file.with_extension("journal")
+}
+
+/// One line of the journal.
+#[derive(Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum JournalLine {
+    /// The first line: what the entries were computed for.
+    Fingerprint(String),
+    Attempt(StoredAttempt),
+    Minimal(StoredMinimal),
+    Bridge(StoredBridge),
+}
+
+/// The incremental funnel cache of a run in progress: every funnel attempt, problem (5) and
+/// bridge computed is appended as one JSON line (and synced) as soon as it exists, so a run
+/// killed after minutes of funnels loses none of them. An interrupt never tears a line
+/// (`output::interrupt`); a line torn by SIGKILL is skipped with a warning by the next run,
+/// which replays the rest and re-validates it like any cached funnel. The journal is removed
+/// once the run has written `funnels.json`, which then holds everything.
+pub struct Journal<'a> {
+    naming: Naming<'a>,
+    file: std::sync::Mutex<Option<std::fs::File>>,
+    path: PathBuf,
+}
+
+impl<'a> Journal<'a> {
+    /// Starts (or continues, when its fingerprint is the same) the journal at `path`.
+    pub fn open(path: &Path, fingerprint: &str, abs: &'a ControlledAbstraction) -> Journal<'a> {
+        let header = serde_json::to_string(&JournalLine::Fingerprint(fingerprint.into()))
+            .expect("a string serializes");
+        let same = std::fs::read(path)
+            .ok()
+            .and_then(|b| {
+                b.split(|&c| c == b'\n')
+                    .next()
+                    .map(|l| l == header.as_bytes())
+            })
+            .unwrap_or(false);
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(same)
+            .write(true)
+            .truncate(!same)
+            .open(path);
+        let journal = Journal {
+            naming: Naming(abs),
+            file: std::sync::Mutex::new(file.ok()),
+            path: path.to_path_buf(),
         };
-        let result = match (&a.funnel, &a.failure) {
-            (_, Some(e)) => Err(e.clone()),
-            (Some(f), None) => Ok(f.clone()),
-            (None, None) => match library.get(&(a.transition.clone(), a.allowed.clone())) {
-                Some(f) => Ok((*f).clone()),
-                None => continue,
-            },
-        };
-        memo.attempts.push(Attempt {
-            transition: t,
-            allowed,
-            start: a.start.clone(),
-            goal: a.goal.clone(),
-            result,
-        });
+        if !same {
+            journal.append_line(&header);
+        }
+        journal
     }
-    for m in &file.minimal {
-        let Some(t) = naming.used(&m.transition) else {
-            continue;
+
+    /// Appends `r` (called from worker threads; a failing disk only loses the cache).
+    pub fn record(&self, r: Record<'_>) {
+        let line = match r {
+            Record::Attempt(a) => JournalLine::Attempt(self.naming.store_attempt(a, false)),
+            Record::Minimal(m) => JournalLine::Minimal(self.naming.store_minimal(m)),
+            Record::Bridge(b) => JournalLine::Bridge(self.naming.store_bridge(b)),
         };
-        let result = match &m.funnel {
-            Some(f) => match naming.ids(&m.touched) {
-                Some(touched) => Some((f.clone(), touched)),
-                None => continue,
-            },
-            None => None,
-        };
-        memo.minimal.push(MinimalAttempt {
-            transition: t,
-            start: m.start.clone(),
-            goal: m.goal.clone(),
-            result,
-        });
+        self.append_line(&serde_json::to_string(&line).expect("entries serialize"));
     }
-    for a in &file.tubes {
-        let Some(t) = naming.used(&a.transition) else {
-            continue;
+
+    fn append_line(&self, line: &str) {
+        use std::io::Write;
+        let mut guard = self.file.lock().unwrap_or_else(|e| e.into_inner());
+        let Some(f) = guard.as_mut() else {
+            return;
         };
-        let result = match (&a.tube, &a.failure) {
-            (Some(tube), None) => Ok(tube.clone()),
-            (None, Some(e)) => Err(e.clone()),
-            _ => continue,
-        };
-        memo.tubes.push(TubeAttempt {
-            transition: t,
-            start: a.start.clone(),
-            goal: a.goal.clone(),
-            result,
-        });
+        crate::output::interrupt::begin();
+        let ok = f
+            .write_all(format!("{line}\n").as_bytes())
+            .and_then(|()| f.sync_data());
+        crate::output::interrupt::end();
+        if let Err(e) = ok {
+            eprintln!(
+                "warning: {}: cannot append to the funnel journal ({e}); a killed run will recompute",
+                self.path.display()
+            );
+            *guard = None;
+        }
     }
-    for b in &file.bridges {
-        let (Some(from), Some(to), Some(allowed)) = (
-            naming.used(&b.transition),
-            abs.region_id(&b.to),
-            naming.ids(&b.allowed),
-        ) else {
-            continue;
-        };
-        let result = match (&b.funnel, &b.failure) {
-            (Some(f), None) => Ok(f.clone()),
-            (None, Some(e)) => Err(e.clone()),
-            _ => continue,
-        };
-        memo.bridges.push(BridgeAttempt {
-            switch: Switch { from, to },
-            index: b.index,
-            start: b.start.clone(),
-            goal: b.goal.clone(),
-            allowed,
-            result,
-        });
+
+    /// Removes the journal (its entries are in the funnel file now).
+    pub fn finish(&self) {
+        *self.file.lock().unwrap_or_else(|e| e.into_inner()) = None;
+        let _ = std::fs::remove_file(&self.path);
     }
-    for a in &file.takeovers {
-        let (Some(from), Some(to)) = (naming.used(&a.transition), abs.region_id(&a.to)) else {
-            continue;
+
+    /// Adds the entries of the journal at `path` to `memo`.
+    fn replay(
+        path: &Path,
+        fingerprint: &str,
+        naming: &Naming<'_>,
+        memo: &mut Memo,
+        warnings: &mut Vec<String>,
+    ) {
+        let bytes = match files::read(path) {
+            Ok(b) => b,
+            Err(files::ReadError::NotFound) => return,
+            Err(e) => {
+                warnings.push(format!("{}: {e}", path.display()));
+                return;
+            }
         };
-        memo.takeovers.push(TakeoverAttempt {
-            switch: Switch { from, to },
-            index: a.index,
-            start: a.start.clone(),
-            goal: a.goal.clone(),
-            mc: a.mc.clone(),
-        });
+        let mut lines = bytes.split(|&c| c == b'\n').enumerate();
+        match lines
+            .next()
+            .map(|(_, l)| serde_json::from_slice::<JournalLine>(l))
+        {
+            Some(Ok(JournalLine::Fingerprint(f))) if f == fingerprint => {}
+            _ => return,
+        }
+        let library = LibraryIndex::new();
+        for (n, line) in lines.filter(|(_, l)| !l.is_empty()) {
+            match serde_json::from_slice::<JournalLine>(line) {
+                Ok(JournalLine::Attempt(a)) => memo.attempts.extend(naming.attempt(&a, &library)),
+                Ok(JournalLine::Minimal(m)) => memo.minimal.extend(naming.minimal(&m)),
+                Ok(JournalLine::Bridge(b)) => memo.bridges.extend(naming.bridge(&b)),
+                Ok(JournalLine::Fingerprint(_)) | Err(_) => warnings.push(format!(
+                    "{}:{}: not a journal entry (torn by a kill?); skipped",
+                    path.display(),
+                    n + 1
+                )),
+            }
+        }
     }
-    memo
 }
 
 /// A transition by region names: (predecessor, region, action).
@@ -407,8 +558,8 @@ pub struct Library {
 /// Reads the library of `path` (Err: unreadable, not a funnel file, or written by a version that
 /// did not record its mission).
 pub fn load_library(path: &Path) -> Result<Library, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let file: FunnelFile = serde_json::from_str(&text)
+    let bytes = files::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let file: FunnelFile = serde_json::from_slice(&bytes)
         .map_err(|e| format!("{}: not a funnel file of this version: {e}", path.display()))?;
     let mission = file.mission.ok_or_else(|| {
         format!(

@@ -5,7 +5,8 @@
 //! regions. Writes an SVG of the funnels' xy-projections over the map.
 
 use crate::exit::CliError;
-use crate::output::write_atomic;
+use crate::output::{check_output, write_atomic};
+use crate::run_cmd::mission_inputs;
 use crate::run_cmd::{draw_funnel, robot_of};
 use abstraction::Mission;
 use clap::Args;
@@ -61,7 +62,7 @@ fn summary(name: &str, f: &Funnel) -> String {
 
 /// Runs `dynabs funnels`.
 pub fn run(args: &FunnelsArgs) -> Result<ExitCode, CliError> {
-    let mission = Mission::load(&args.mission).map_err(|e| CliError::BadInput(e.to_string()))?;
+    let mission = Mission::load(&args.mission)?;
     let map = &mission.map;
     let (from, to) = args.transition.split_once(':').ok_or_else(|| {
         CliError::BadInput(format!(
@@ -78,8 +79,23 @@ pub fn run(args: &FunnelsArgs) -> Result<ExitCode, CliError> {
         ),
         None => RegionSet::from_indices([from, to]),
     };
-    let builder = FunnelBuilder::new(map, &robot_of(&mission), Settings::default());
     let name = |r: usize| map.regions()[r].name.clone();
+    let svg = args.svg.clone().unwrap_or_else(|| {
+        args.mission
+            .join("out")
+            .join(format!("funnel-{}-{}.svg", name(from), name(to)))
+    });
+    if let Some(dir) = svg.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| {
+            CliError::BadInput(format!("{}: cannot create the folder: {e}", dir.display()))
+        })?;
+    }
+    let inputs = mission_inputs(&mission);
+    check_output(
+        &svg,
+        &inputs.iter().map(|p| p.as_path()).collect::<Vec<_>>(),
+    )?;
+    let builder = FunnelBuilder::new(map, &robot_of(&mission), Settings::default());
     let mut canvas = Canvas::new(map, 800.0);
     canvas.map(map);
     for r in allowed.iter() {
@@ -131,16 +147,6 @@ pub fn run(args: &FunnelsArgs) -> Result<ExitCode, CliError> {
             1
         }
     };
-    let svg = args.svg.clone().unwrap_or_else(|| {
-        args.mission
-            .join("out")
-            .join(format!("funnel-{}-{}.svg", name(from), name(to)))
-    });
-    if let Some(dir) = svg.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| {
-            CliError::BadInput(format!("{}: cannot create the folder: {e}", dir.display()))
-        })?;
-    }
     write_atomic(&svg, canvas.finish().as_bytes())?;
     println!("picture: {}", svg.display());
     Ok(ExitCode::from(code))

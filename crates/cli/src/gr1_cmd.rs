@@ -1,13 +1,13 @@
 //! `dynabs gr1 SPEC`: the slugs-compatible synthesis front end.
 
-use crate::exit::{CliError, LIMIT, REALIZABLE, UNREALIZABLE};
-use crate::output::write_atomic;
+use crate::args;
+use crate::exit::{CliError, REALIZABLE, UNREALIZABLE};
+use crate::output::{check_output, write_atomic};
 use clap::{Args, ValueEnum};
 use gr1::symbolic::{Options, Solver};
 use gr1::InitSemantics;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// Layouts of `--strategy`.
@@ -42,16 +42,10 @@ pub struct Gr1Args {
     /// checker (exit code 4 if it fails: that would be a bug).
     #[arg(long)]
     pub check: bool,
-    /// Give up after this many seconds (exit code 3).
-    #[arg(long, value_name = "SECONDS")]
-    pub timeout: Option<f64>,
-    /// Upper bound on live BDD nodes (exit code 3 when reached).
-    #[arg(long, value_name = "N", default_value_t = 1 << 26)]
-    pub max_nodes: usize,
-    /// Upper bound on the states of the explicit strategy or counter-strategy (exit code 3
-    /// when exceeded: the verdict is printed, no strategy file is written).
-    #[arg(long, value_name = "N")]
-    pub max_strategy_states: Option<usize>,
+    /// Time, node and strategy-size limits (`--max-strategy-states` also bounds `--check`
+    /// and `--why`; when exceeded the verdict is printed and no strategy file is written).
+    #[command(flatten)]
+    pub limits: args::Limits,
     /// Keep the static variable order: no dynamic reordering (sifting) during synthesis.
     #[arg(long)]
     pub no_reorder: bool,
@@ -105,56 +99,26 @@ fn why(counter: &gr1::strategy::CounterStrategy) -> String {
 /// itself (it checks its deadline between BDD operations; one operation cannot be cancelled).
 const WATCHDOG_GRACE: Duration = Duration::from_secs(2);
 
-/// Ends the process with the limit exit code at `at`, unless output has begun: a single long
-/// BDD operation must not outlive `--timeout`.
-fn watchdog(at: Instant, seconds: f64) {
-    std::thread::spawn(move || {
-        std::thread::sleep(at.saturating_duration_since(Instant::now()));
-        if !WRITING.load(Ordering::SeqCst) {
-            eprintln!("error: the time limit of {seconds} s was reached (inside a BDD operation)");
-            std::process::exit(LIMIT.into());
-        }
-    });
-}
-
-/// Set before the first output file is written: from then on the watchdog lets the process
-/// finish (no half-written output).
-static WRITING: AtomicBool = AtomicBool::new(false);
-
-fn write_output(path: &std::path::Path, text: &[u8]) -> Result<(), CliError> {
-    WRITING.store(true, Ordering::SeqCst);
-    write_atomic(path, text)
-}
-
 /// Runs `dynabs gr1`.
 pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
     let start = Instant::now();
+    for out in [&args.strategy, &args.counterstrategy]
+        .into_iter()
+        .flatten()
+    {
+        check_output(out, &[&args.spec])?;
+    }
     let spec = gr1::parse::parse_file(&args.spec)?;
     let semantics = if args.robotics_init {
         InitSemantics::Robotics
     } else {
         InitSemantics::Default
     };
-    let deadline = match args.timeout {
-        Some(t) if t.is_finite() && t > 0.0 => Some(start + Duration::from_secs_f64(t)),
-        Some(t) => {
-            return Err(CliError::BadInput(format!(
-                "--timeout must be a positive number of seconds, got {t}"
-            )))
-        }
-        None => None,
-    };
-    if let (Some(deadline), Some(t)) = (deadline, args.timeout) {
-        watchdog(deadline + WATCHDOG_GRACE, t);
-    }
+    args.limits.watch(WATCHDOG_GRACE);
     let options = Options {
-        semantics,
-        max_nodes: args.max_nodes,
-        max_strategy_states: args.max_strategy_states.unwrap_or(usize::MAX),
         reorder: !args.no_reorder,
-        deadline,
         exact_winning_region: false,
-        ..Options::default()
+        ..args.limits.options(semantics)
     };
     let solver = Solver::new(&spec, &options)?;
     let realizable = solver.realizable();
@@ -189,7 +153,7 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
                 StrategyFormat::Text => strategy.to_text(),
                 StrategyFormat::Dot => viz::dot::strategy_dot(&strategy, &|_, _| None),
             };
-            write_output(path, text.as_bytes())?;
+            write_atomic(path, text.as_bytes())?;
             eprintln!(
                 "strategy: {} states written to {}",
                 strategy.nodes.len(),
@@ -220,7 +184,7 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
             );
         }
         if let Some(path) = &args.counterstrategy {
-            write_output(path, counter.to_json().as_bytes())?;
+            write_atomic(path, counter.to_json().as_bytes())?;
             eprintln!(
                 "counter-strategy: {} states written to {}",
                 counter.nodes.len(),

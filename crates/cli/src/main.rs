@@ -1,6 +1,7 @@
 //! `dynabs`: mission in, verified controller out. A thin binary: argument parsing, exit codes
 //! and files; every algorithm lives in a library crate.
 
+mod args;
 mod bench_cmd;
 mod compile_cmd;
 mod exit;
@@ -23,6 +24,10 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// The largest input file read (spec, map, mission, event script, controller library), in
+    /// MiB (exit code 3 beyond it).
+    #[arg(long, global = true, value_name = "MIB", default_value_t = files::DEFAULT_MAX_BYTES >> 20, value_parser = args::megabytes)]
+    max_input_mb: u64,
 }
 
 #[derive(Subcommand)]
@@ -60,6 +65,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    files::set_max_bytes(cli.max_input_mb << 20);
     let result = match cli.command {
         Command::Gr1(args) => gr1_cmd::run(&args),
         Command::Run(args) => run_cmd::run(&args),

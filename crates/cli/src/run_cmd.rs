@@ -1,10 +1,11 @@
 //! `dynabs run MISSION_DIR`: Algorithm 1 end to end — adaptive synthesis, verified funnels,
 //! a simulated closed-loop run, the report and the pictures.
 
+use crate::args::Limits;
 use crate::exit::CliError;
 use crate::explain;
 use crate::funnel_file;
-use crate::output::write_atomic;
+use crate::output::OutDir;
 use abstraction::{ControlledAbstraction, Mission};
 use clap::Args;
 use funnels::{Funnel, FunnelBuilder, Settings as FunnelSettings};
@@ -13,7 +14,7 @@ use planner::funnel_impl::FunnelImplementer;
 use planner::walk::{RegionId, Switch, UsedTransition};
 use serde_json::json;
 use sim::funnel::FunnelController;
-use sim::run::{simulate, AtomicController, Environment, Layout, Reaction, Setup};
+use sim::run::{simulate_into, AtomicController, Environment, Layout, Reaction, Setup};
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -33,8 +34,41 @@ pub struct RunArgs {
     #[arg(long)]
     pub no_cache: bool,
     /// Seconds of closed-loop simulation for run.svg.
-    #[arg(long, default_value_t = 120.0)]
+    #[arg(long, default_value_t = 120.0, value_parser = crate::args::seconds)]
     pub sim_time: f64,
+    /// Time, node and strategy-size limits.
+    #[command(flatten)]
+    pub limits: Limits,
+}
+
+/// Every file `dynabs run` writes into its output folder.
+pub const RUN_OUTPUTS: &[&str] = &[
+    "funnels.json",
+    "funnels.journal",
+    "abstraction.slugsin",
+    "strategy.json",
+    "strategy.dot",
+    "counterstrategy.json",
+    "map.svg",
+    "funnels.svg",
+    "run.svg",
+    "report.json",
+];
+
+/// The files a mission is read from: no output may replace one of them.
+pub fn mission_inputs(mission: &Mission) -> [PathBuf; 3] {
+    [
+        mission.dir.join("mission.toml"),
+        mission.map_file.clone(),
+        mission.spec_file.clone(),
+    ]
+}
+
+/// Opens (creates and locks) the output folder of a command on `mission` that writes `names`.
+pub fn open_out(mission: &Mission, out: &Path, names: &[&str]) -> Result<OutDir, CliError> {
+    let inputs = mission_inputs(mission);
+    let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+    OutDir::open(out, &inputs, names)
 }
 
 fn propositions(
@@ -76,20 +110,16 @@ fn propositions(
     Ok((props, layout))
 }
 
-/// Loads a mission and runs Algorithm 1 on it, reusing the funnels cached in `out` unless
-/// `no_cache`; writes the controller library back to the cache.
+/// Runs Algorithm 1 on a mission, reusing the funnels cached in `out` unless `no_cache`
+/// (re-validated, see `FunnelImplementer::preload`), saving each new one at once in the
+/// journal, and writing the controller library back to the cache at the end.
 pub fn plan<'m>(
     mission: &'m Mission,
     robot: &funnels::Unicycle,
-    out: &Path,
+    out: &OutDir,
     no_cache: bool,
+    limits: &Limits,
 ) -> Result<(Outcome<Funnel>, FunnelImplementer<'m>), CliError> {
-    std::fs::create_dir_all(out).map_err(|e| {
-        CliError::BadInput(format!(
-            "{}: cannot create the output folder: {e}",
-            out.display()
-        ))
-    })?;
     let builder = FunnelBuilder::new(&mission.map, robot, FunnelSettings::default());
     let mut implementer =
         FunnelImplementer::new(builder, &mission.map, mission.abstraction.regions())
@@ -97,16 +127,17 @@ pub fn plan<'m>(
     if std::io::stderr().is_terminal() {
         implementer.on_progress(progress_bar);
     }
-    let cache_path = out.join("funnels.json");
+    let cache_path = out.path("funnels.json");
+    let fingerprint = implementer.fingerprint();
     if !no_cache {
-        let memo = funnel_file::load_memo(
-            &cache_path,
-            &implementer.fingerprint(),
-            &mission.abstraction,
-        );
+        let (memo, warnings) =
+            funnel_file::load_memo(&cache_path, &fingerprint, &mission.abstraction);
+        for w in warnings {
+            eprintln!("warning: {w}");
+        }
         if !memo.attempts.is_empty() || !memo.minimal.is_empty() {
             eprintln!(
-                "cache: {} funnel attempts and {} minimal funnels from {}",
+                "cache: {} funnel attempts and {} minimal funnels from {} (re-validating)",
                 memo.attempts.len(),
                 memo.minimal.len(),
                 cache_path.display()
@@ -116,21 +147,29 @@ pub fn plan<'m>(
             eprintln!("warning: {}: {w}; recomputing", cache_path.display());
         }
     }
+    let journal = std::sync::Arc::new(funnel_file::Journal::open(
+        &funnel_file::journal_path(&cache_path),
+        &fingerprint,
+        &mission.abstraction,
+    ));
+    let recorder = journal.clone();
+    implementer.on_record(move |r| recorder.record(r));
     let encode = |abs: &ControlledAbstraction| -> Result<(gr1::Spec, Propositions), String> {
         let spec = mission.encode(abs).map_err(|e| e.to_string())?;
         let (props, _) = propositions(&spec, abs)?;
         Ok((spec, props))
     };
     let mut settings = Settings::default();
-    settings.synthesis.semantics = mission.init;
+    settings.synthesis = limits.options(mission.init);
     let outcome = algorithm1(mission.abstraction.clone(), &encode, &mut implementer, &settings, &mut |i, it| {
         eprintln!(
-            "iteration {}: synthesis {:.3} s, {} strategy states, {} transitions, funnels computed {} / reused {}, P_fail {}, adaptations {}",
+            "iteration {}: synthesis {:.3} s, {} strategy states, {} transitions, funnels computed {} / from the cache {} / reused {}, P_fail {}, adaptations {}",
             i + 1,
             it.synthesis_time.as_secs_f64(),
             it.strategy_states,
             it.transitions,
             it.funnels_computed,
+            it.funnels_cached,
             it.funnels_reused,
             it.p_fail.len(),
             it.adaptations.len()
@@ -199,16 +238,9 @@ pub fn plan<'m>(
         &outcome.controllers,
         implementer.memo(),
     );
-    write_atomic(&cache_path, text.as_bytes())?;
+    out.write("funnels.json", text.as_bytes())?;
+    journal.finish();
     Ok((outcome, implementer))
-}
-
-/// Removes outputs of an earlier run that this run does not produce (so no stale strategy
-/// or picture is mistaken for this run's).
-fn remove_stale(out: &Path, files: &[&str]) {
-    for f in files {
-        let _ = std::fs::remove_file(out.join(f));
-    }
 }
 
 /// A progress bar on stderr (a terminal): funnels settled out of the batch.
@@ -235,39 +267,31 @@ pub fn robot_of(mission: &Mission) -> funnels::Unicycle {
 /// Runs `dynabs run`.
 pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
     let start = Instant::now();
-    let mission = Mission::load(&args.mission).map_err(|e| CliError::BadInput(e.to_string()))?;
-    if !(args.sim_time.is_finite() && args.sim_time >= 0.0) {
-        return Err(CliError::BadInput(format!(
-            "--sim-time must be ≥ 0 seconds, got {}",
-            args.sim_time
-        )));
-    }
+    let mission = Mission::load(&args.mission)?;
     let out = args.out.clone().unwrap_or_else(|| mission.dir.join("out"));
+    let out = open_out(&mission, &out, RUN_OUTPUTS)?;
+    args.limits.watch(std::time::Duration::from_secs(2));
     let robot = robot_of(&mission);
-    let (outcome, implementer) = plan(&mission, &robot, &out, args.no_cache)?;
+    let (outcome, implementer) = plan(&mission, &robot, &out, args.no_cache, &args.limits)?;
     let abs = &outcome.abstraction;
-    write_atomic(
-        &out.join("abstraction.slugsin"),
+    out.write(
+        "abstraction.slugsin",
         gr1::write::slugsin(&outcome.spec).as_bytes(),
     )?;
     if let Some(strategy) = &outcome.strategy {
-        write_atomic(&out.join("strategy.json"), strategy.to_json().as_bytes())?;
+        out.write("strategy.json", strategy.to_json().as_bytes())?;
         let label = |_: usize, s: &[bool]| Some(abs.state_label(&strategy.variables, s));
-        write_atomic(
-            &out.join("strategy.dot"),
+        out.write(
+            "strategy.dot",
             viz::dot::strategy_dot(strategy, &label).as_bytes(),
         )?;
     } else {
-        remove_stale(&out, &["strategy.json", "strategy.dot"]);
+        out.remove_stale(&["strategy.json", "strategy.dot"]);
     }
-    let options = gr1::symbolic::Options {
-        semantics: mission.init,
-        ..Default::default()
-    };
-    let why = explain::explain(&outcome, abs, &options)?;
+    let why = explain::explain(&outcome, abs, &args.limits.options(mission.init))?;
     match why.as_ref().and_then(|w| w.counter.as_ref()) {
-        Some(c) => write_atomic(&out.join("counterstrategy.json"), c.to_json().as_bytes())?,
-        None => remove_stale(&out, &["counterstrategy.json"]),
+        Some(c) => out.write("counterstrategy.json", c.to_json().as_bytes())?,
+        None => out.remove_stale(&["counterstrategy.json"]),
     }
     let env = Environment::Random {
         seed: 1,
@@ -280,12 +304,13 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         env,
         Reaction::AtCompletion,
         args.sim_time,
+        &mut |_| {},
     )?;
     write_pictures(&mission, &outcome, &implementer, &out)?;
     if let Some(r) = &run {
-        write_atomic(&out.join("run.svg"), run_svg(&mission, r).as_bytes())?;
+        out.write("run.svg", run_svg(&mission, r).as_bytes())?;
     } else {
-        remove_stale(&out, &["run.svg"]);
+        out.remove_stale(&["run.svg"]);
     }
     let report = report_json(
         &outcome,
@@ -295,13 +320,13 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         why.as_ref(),
         start.elapsed().as_secs_f64(),
     );
-    write_atomic(
-        &out.join("report.json"),
+    out.write(
+        "report.json",
         serde_json::to_string_pretty(&report)
             .expect("json")
             .as_bytes(),
     )?;
-    print_summary(&mission, &outcome, run.as_ref(), why.as_ref(), &out);
+    print_summary(&mission, &outcome, run.as_ref(), why.as_ref(), out.dir());
     Ok(ExitCode::from(match outcome.verdict {
         Verdict::Implementable => 0,
         Verdict::Unrealizable | Verdict::Stuck => 1,
@@ -334,6 +359,7 @@ pub fn simulate_outcome(
     env: Environment<'_>,
     reaction: Reaction,
     seconds: f64,
+    sink: &mut dyn FnMut(&sim::run::Sample),
 ) -> Result<Option<sim::run::Run>, CliError> {
     let (Verdict::Implementable, Some(strategy)) = (&outcome.verdict, &outcome.strategy) else {
         return Ok(None);
@@ -404,21 +430,22 @@ pub fn simulate_outcome(
         bridge: &bridge,
         reaction,
         disturbance: [robot.disturbance.velocity, robot.disturbance.turn_rate],
+        region_names: abs.regions(),
     };
     let dt = first.trajectory.dt;
-    Ok(Some(simulate(&setup, x0, env, seconds, dt, 5)))
+    Ok(Some(simulate_into(&setup, x0, env, seconds, dt, 5, sink)))
 }
 
 fn write_pictures(
     mission: &Mission,
     outcome: &Outcome<Funnel>,
     implementer: &FunnelImplementer<'_>,
-    out: &Path,
+    out: &OutDir,
 ) -> Result<(), CliError> {
     let map = &mission.map;
     let mut canvas = Canvas::new(map, 800.0);
     canvas.map(map);
-    write_atomic(&out.join("map.svg"), canvas.finish().as_bytes())?;
+    out.write("map.svg", canvas.finish().as_bytes())?;
     // funnels.svg: every funnel's slices; adapted invariants highlighted (the paper's Fig. 5).
     let abs = &outcome.abstraction;
     let mut canvas = Canvas::new(map, 800.0);
@@ -463,7 +490,7 @@ fn write_pictures(
             outcome.controllers.len()
         ),
     );
-    write_atomic(&out.join("funnels.svg"), canvas.finish().as_bytes())?;
+    out.write("funnels.svg", canvas.finish().as_bytes())?;
     Ok(())
 }
 

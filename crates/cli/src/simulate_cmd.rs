@@ -2,16 +2,19 @@
 //! mission's controller (from `dynabs run`'s funnel cache, computed if missing) on the
 //! continuous unicycle and reports what the runtime monitor saw.
 
-use crate::exit::CliError;
-use crate::output::write_atomic;
-use crate::run_cmd::{plan, robot_of, run_svg, simulate_outcome};
+use crate::args::{self, Limits};
+use crate::exit::{read_text, CliError};
+use crate::run_cmd::{mission_inputs, plan, robot_of, run_svg, simulate_outcome, RUN_OUTPUTS};
 use abstraction::Mission;
 use clap::Args;
-use sim::events::Script;
-use sim::run::{Environment, Reaction};
+use sim::events::{Script, DEFAULT_MAX_EVENTS};
+use sim::run::{Environment, Reaction, Sample};
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+/// The default limit on `--seconds`: one simulated day.
+const DEFAULT_MAX_SECONDS: f64 = 86_400.0;
 
 /// Arguments of `dynabs simulate`.
 #[derive(Args, Debug)]
@@ -23,13 +26,20 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub events: Option<PathBuf>,
     /// Simulated seconds.
-    #[arg(long, default_value_t = 600.0)]
+    #[arg(long, default_value_t = 600.0, value_parser = args::positive_seconds)]
     pub seconds: f64,
+    /// The largest `--seconds` accepted (exit code 3 beyond it). The trajectory is streamed to
+    /// trajectory.csv, so memory does not grow with the simulated time; the run's time does.
+    #[arg(long, value_name = "SECONDS", default_value_t = DEFAULT_MAX_SECONDS, value_parser = args::positive_seconds)]
+    pub max_seconds: f64,
+    /// The most events an event script may have (exit code 3 beyond it).
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_EVENTS, value_parser = args::positive_count)]
+    pub max_events: usize,
     /// Seed of the random events.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Mean time between random sensor changes (s).
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = args::positive_seconds)]
     pub mean_interval: f64,
     /// Output folder (default: MISSION_DIR/out).
     #[arg(long)]
@@ -41,6 +51,9 @@ pub struct SimulateArgs {
     /// switch waits for the completion).
     #[arg(long, value_enum, default_value_t = React::AtCompletion)]
     pub react: React,
+    /// Limits of the synthesis and funnels when the controller is not cached yet.
+    #[command(flatten)]
+    pub limits: Limits,
 }
 
 /// `--react`.
@@ -52,38 +65,58 @@ pub enum React {
     Immediate,
 }
 
+/// The event script at `path`, checked against the mission's sensors.
+fn load_script(path: &Path, mission: &Mission, max_events: usize) -> Result<Script, CliError> {
+    let name = path.display().to_string();
+    let text = read_text(path)?;
+    let checked = Script::parse_limited(&name, &text, max_events)
+        .and_then(|s| s.check_names(&name, &sensor_names(mission)).map(|()| s));
+    checked.map_err(|e| {
+        if e.limit {
+            CliError::Limit(e.to_string())
+        } else {
+            CliError::BadInput(e.to_string())
+        }
+    })
+}
+
+/// The CSV line of a sample.
+fn csv_line(s: &Sample, name: &dyn Fn(usize) -> String) -> String {
+    let region = s.region.map(name).unwrap_or_default();
+    let mut line = format!(
+        "{:.3},{:.4},{:.4},{:.4},{},{}",
+        s.t, s.x[0], s.x[1], s.x[2], s.node, region
+    );
+    for &b in &s.sensors {
+        let _ = write!(line, ",{}", b as u8);
+    }
+    line.push('\n');
+    line
+}
+
 /// Runs `dynabs simulate`.
 pub fn run(args: &SimulateArgs) -> Result<ExitCode, CliError> {
-    let mission = Mission::load(&args.mission).map_err(|e| CliError::BadInput(e.to_string()))?;
-    if !(args.seconds.is_finite() && args.seconds > 0.0) {
-        return Err(CliError::BadInput(format!(
-            "--seconds must be a positive number, got {}",
-            args.seconds
+    if args.seconds > args.max_seconds {
+        return Err(CliError::Limit(format!(
+            "--seconds {} is beyond the limit of {} s (raise --max-seconds)",
+            args.seconds, args.max_seconds
         )));
     }
-    if !(args.mean_interval.is_finite() && args.mean_interval > 0.0) {
-        return Err(CliError::BadInput(format!(
-            "--mean-interval must be a positive number, got {}",
-            args.mean_interval
-        )));
-    }
+    let mission = Mission::load(&args.mission)?;
     let script = match &args.events {
-        Some(path) => {
-            let name = path.display().to_string();
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| CliError::BadInput(format!("{name}: cannot read the file: {e}")))?;
-            let script =
-                Script::parse(&name, &text).map_err(|e| CliError::BadInput(e.to_string()))?;
-            script
-                .check_names(&name, &sensor_names(&mission))
-                .map_err(|e| CliError::BadInput(e.to_string()))?;
-            Some(script)
-        }
+        Some(path) => Some(load_script(path, &mission, args.max_events)?),
         None => None,
     };
     let out = args.out.clone().unwrap_or_else(|| mission.dir.join("out"));
+    let mut inputs: Vec<PathBuf> = mission_inputs(&mission).to_vec();
+    inputs.extend(args.events.clone());
+    let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+    let mut names = RUN_OUTPUTS.to_vec();
+    names.push("trajectory.csv");
+    let out = crate::output::OutDir::open(&out, &inputs, &names)?;
+    args.limits.watch(std::time::Duration::from_secs(2));
     let robot = robot_of(&mission);
-    let (outcome, _) = plan(&mission, &robot, &out, false)?;
+    let (outcome, _) = plan(&mission, &robot, &out, false, &args.limits)?;
     let env = match &script {
         Some(s) => Environment::Script(s),
         None => Environment::Random {
@@ -95,38 +128,58 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode, CliError> {
         React::AtCompletion => Reaction::AtCompletion,
         React::Immediate => Reaction::Immediate,
     };
-    let Some(run) = simulate_outcome(&mission, &outcome, &robot, env, reaction, args.seconds)?
-    else {
+    let abs = &outcome.abstraction;
+    let mut csv = out.stream("trajectory.csv")?;
+    let mut header = String::from("t,x,y,theta,node,region");
+    for name in sensor_names(&mission) {
+        let _ = write!(header, ",{name}");
+    }
+    header.push('\n');
+    csv.write(header.as_bytes())?;
+    let name = |r: usize| abs.name(r).to_string();
+    let mut failed = None;
+    let mut sink = |s: &Sample| {
+        if failed.is_none() {
+            failed = csv.write(csv_line(s, &name).as_bytes()).err();
+        }
+    };
+    let run = simulate_outcome(
+        &mission,
+        &outcome,
+        &robot,
+        env,
+        reaction,
+        args.seconds,
+        &mut sink,
+    )?;
+    if let Some(e) = failed {
+        return Err(e);
+    }
+    let Some(run) = run else {
         return Err(CliError::BadInput(format!(
             "{}: the mission is not implementable ({:?}); run `dynabs run` for the report",
             mission.dir.display(),
             outcome.verdict
         )));
     };
-    let abs = &outcome.abstraction;
-    let mut csv = String::from("t,x,y,theta,node,region");
-    for name in sensor_names(&mission) {
-        let _ = write!(csv, ",{name}");
-    }
-    csv.push('\n');
-    for s in &run.samples {
-        let region = s
-            .region
-            .map(|r| abs.name(r).to_string())
-            .unwrap_or_default();
-        let _ = write!(
-            csv,
-            "{:.3},{:.4},{:.4},{:.4},{},{}",
-            s.t, s.x[0], s.x[1], s.x[2], s.node, region
-        );
-        for &b in &s.sensors {
-            let _ = write!(csv, ",{}", b as u8);
-        }
-        csv.push('\n');
-    }
-    write_atomic(&out.join("trajectory.csv"), csv.as_bytes())?;
-    write_atomic(&out.join("run.svg"), run_svg(&mission, &run).as_bytes())?;
-    let visits: Vec<&str> = run.visits.iter().map(|&r| abs.name(r)).collect();
+    csv.finish()?;
+    out.write("run.svg", run_svg(&mission, &run).as_bytes())?;
+    report(&run, abs, reaction, out.dir());
+    Ok(ExitCode::from(if run.violations.is_empty() {
+        0
+    } else {
+        1
+    }))
+}
+
+/// What the run saw, on stdout.
+fn report(
+    run: &sim::run::Run,
+    abs: &abstraction::ControlledAbstraction,
+    reaction: Reaction,
+    out: &Path,
+) {
+    const SHOWN_VISITS: usize = 200;
     println!(
         "simulated {:.0} s: {} monitor violations",
         run.samples.last().map_or(0.0, |s| s.t),
@@ -138,7 +191,19 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode, CliError> {
             run.switches, run.max_switch_latency, run.deferred
         );
     }
-    println!("regions completed: {}", visits.join(" → "));
+    let visits: Vec<&str> = run
+        .visits
+        .iter()
+        .take(SHOWN_VISITS)
+        .map(|&r| abs.name(r))
+        .collect();
+    let more = run.visits_total.saturating_sub(visits.len());
+    let tail = if more > 0 {
+        format!(" … and {more} more")
+    } else {
+        String::new()
+    };
+    println!("regions completed: {}{tail}", visits.join(" → "));
     for v in run.violations.iter().take(20) {
         println!("  {:.2} s {:?}: {}", v.t, v.kind, v.message);
     }
@@ -147,11 +212,6 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode, CliError> {
         out.join("trajectory.csv").display(),
         out.join("run.svg").display()
     );
-    Ok(ExitCode::from(if run.violations.is_empty() {
-        0
-    } else {
-        1
-    }))
 }
 
 /// The Boolean sensor propositions of a mission (integer sensors by their bits).

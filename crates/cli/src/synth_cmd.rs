@@ -1,11 +1,12 @@
 //! `dynabs synth MISSION_DIR`: the high-level synthesis alone, on the initial abstraction (the
 //! topology graph): verdict, strategy (JSON + DOT with region names), independent check.
 
+use crate::args::Limits;
 use crate::exit::{CliError, REALIZABLE, UNREALIZABLE};
-use crate::output::write_atomic;
+use crate::run_cmd::open_out;
 use abstraction::Mission;
 use clap::Args;
-use gr1::symbolic::{Options, Solver};
+use gr1::symbolic::Solver;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -18,29 +19,32 @@ pub struct SynthArgs {
     /// when unrealizable); default MISSION_DIR/out/synth.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Time, node and strategy-size limits.
+    #[command(flatten)]
+    pub limits: Limits,
 }
+
+/// Every file `dynabs synth` writes.
+const OUTPUTS: &[&str] = &[
+    "spec.slugsin",
+    "strategy.json",
+    "strategy.dot",
+    "counterstrategy.json",
+];
 
 /// Runs `dynabs synth`.
 pub fn run(args: &SynthArgs) -> Result<ExitCode, CliError> {
-    let mission = Mission::load(&args.mission).map_err(|e| CliError::BadInput(e.to_string()))?;
+    let mission = Mission::load(&args.mission)?;
     let abs = &mission.abstraction;
-    let spec = mission
-        .encode(abs)
-        .map_err(|e| CliError::BadInput(e.to_string()))?;
+    let spec = mission.encode(abs)?;
     let out = args
         .out
         .clone()
         .unwrap_or_else(|| mission.dir.join("out").join("synth"));
-    std::fs::create_dir_all(&out)
-        .map_err(|e| CliError::BadInput(format!("{}: cannot create: {e}", out.display())))?;
-    write_atomic(
-        &out.join("spec.slugsin"),
-        gr1::write::slugsin(&spec).as_bytes(),
-    )?;
-    let options = Options {
-        semantics: mission.init,
-        ..Options::default()
-    };
+    let out = open_out(&mission, &out, OUTPUTS)?;
+    args.limits.watch(std::time::Duration::from_secs(2));
+    out.write("spec.slugsin", gr1::write::slugsin(&spec).as_bytes())?;
+    let options = args.limits.options(mission.init);
     let solver = Solver::new(&spec, &options)?;
     let realizable = solver.realizable();
     println!(
@@ -56,16 +60,17 @@ pub fn run(args: &SynthArgs) -> Result<ExitCode, CliError> {
         let report = gr1::check::check_strategy(&spec, &strategy, mission.init).map_err(|e| {
             CliError::Internal(format!("the strategy fails the explicit-state check: {e}"))
         })?;
-        write_atomic(&out.join("strategy.json"), strategy.to_json().as_bytes())?;
+        out.write("strategy.json", strategy.to_json().as_bytes())?;
         let label = |_: usize, s: &[bool]| Some(abs.state_label(&strategy.variables, s));
         let dot = viz::dot::strategy_dot(&strategy, &label);
-        write_atomic(&out.join("strategy.dot"), dot.as_bytes())?;
+        out.write("strategy.dot", dot.as_bytes())?;
+        out.remove_stale(&["counterstrategy.json"]);
         eprintln!(
             "strategy: {} states ({} reachable, {} transitions, checked) written to {}",
             strategy.nodes.len(),
             report.reachable_nodes,
             report.edges,
-            out.display()
+            out.dir().display()
         );
     } else {
         let counter = solver.counter_strategy(&spec)?.expect("unrealizable");
@@ -74,14 +79,12 @@ pub fn run(args: &SynthArgs) -> Result<ExitCode, CliError> {
                 "the counter-strategy fails the explicit-state check: {e}"
             ))
         })?;
-        write_atomic(
-            &out.join("counterstrategy.json"),
-            counter.to_json().as_bytes(),
-        )?;
+        out.write("counterstrategy.json", counter.to_json().as_bytes())?;
+        out.remove_stale(&["strategy.json", "strategy.dot"]);
         eprintln!(
             "counter-strategy: {} states (checked) written to {}",
             counter.nodes.len(),
-            out.display()
+            out.dir().display()
         );
     }
     Ok(ExitCode::from(if realizable {

@@ -23,6 +23,17 @@ pub struct VerifyArgs {
 
 /// Runs `dynabs verify`.
 pub fn run(args: &VerifyArgs) -> Result<ExitCode, CliError> {
+    if !args.out.is_dir() {
+        return Err(CliError::BadInput(format!(
+            "{}: not an output folder of `dynabs run` ({})",
+            args.out.display(),
+            files::check(&args.out)
+                .err()
+                .map_or("not a folder".into(), |e| e.to_string())
+        )));
+    }
+    // Wait for a run that is writing this folder: never read half of one run and half of another.
+    let _lock = crate::output::OutDir::open(&args.out, &[], &[])?;
     let lib = load_library(&args.out.join("funnels.json")).map_err(CliError::BadInput)?;
     let m = &lib.mission;
     let file = args.out.join("funnels.json").display().to_string();
@@ -100,8 +111,7 @@ fn check_strategy(
 ) -> Result<Vec<String>, CliError> {
     let spec = gr1::parse::parse_file(&args.out.join("abstraction.slugsin"))?;
     let path = args.out.join("strategy.json");
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?;
+    let text = crate::exit::read_text(&path)?;
     let strategy = Strategy::from_json(&text)
         .map_err(|e| CliError::BadInput(format!("{}: {e}", path.display())))?;
     let semantics = match m.init.as_str() {

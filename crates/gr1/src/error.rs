@@ -12,6 +12,8 @@ pub struct ParseError {
     pub loc: SourceLoc,
     /// What the problem is.
     pub message: String,
+    /// The input exceeded a size limit the user can raise (exit code 3, not 2).
+    pub limit: bool,
 }
 
 impl ParseError {
@@ -21,17 +23,25 @@ impl ParseError {
             file: file.to_string(),
             loc,
             message: message.into(),
+            limit: false,
+        }
+    }
+
+    /// The error of an input file that cannot be read (`files::read`), at line 0.
+    pub fn unreadable(file: &str, e: &files::ReadError) -> Self {
+        ParseError {
+            limit: matches!(e, files::ReadError::TooLarge { .. }),
+            ..ParseError::new(file, SourceLoc { line: 0, col: 0 }, e.to_string())
         }
     }
 }
 
 impl fmt::Display for ParseError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "{}:{}:{}: {}",
-            self.file, self.loc.line, self.loc.col, self.message
-        )
+        match (self.loc.line, self.loc.col) {
+            (0, _) => write!(f, "{}: {}", self.file, self.message),
+            (line, col) => write!(f, "{}:{line}:{col}: {}", self.file, self.message),
+        }
     }
 }
 

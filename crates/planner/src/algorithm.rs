@@ -46,6 +46,11 @@ pub trait Implementer {
     ) -> Vec<Result<Self::Controller, String>> {
         jobs.iter().map(|(t, a)| self.implement(t, a)).collect()
     }
+    /// How many results so far were recalled from an earlier run's cache rather than built
+    /// (so the progress report does not call them computed).
+    fn recalled(&self) -> usize {
+        0
+    }
     /// Problem (5): the smallest controller for `t` that ignores the invariant and stays in the
     /// free workspace; `Some((controller, regions it touches))` gives Π̂_inv by (6), `None`
     /// means infeasible.
@@ -98,10 +103,12 @@ pub struct Iteration {
     pub strategy_states: usize,
     /// Transitions the strategy uses.
     pub transitions: usize,
-    /// Controllers built in this iteration.
+    /// Controllers built in this iteration (successful or not; not counting cached ones).
     pub funnels_computed: usize,
     /// Controllers taken from earlier iterations.
     pub funnels_reused: usize,
+    /// Controllers taken from an earlier run's cache (re-validated), not built.
+    pub funnels_cached: usize,
     /// P_fail: the transitions that could not be implemented.
     pub p_fail: Vec<UsedTransition>,
     /// What was changed in the abstraction.
@@ -230,10 +237,14 @@ pub fn run<I: Implementer>(
                         None => jobs.push(key),
                     }
                 }
-                for (key, result) in jobs.iter().zip(implementer.implement_all(&jobs)) {
+                let recalled = implementer.recalled();
+                let results = implementer.implement_all(&jobs);
+                let cached = implementer.recalled() - recalled;
+                it.funnels_cached = cached;
+                it.funnels_computed = jobs.len().saturating_sub(cached);
+                for (key, result) in jobs.iter().zip(results) {
                     match result {
                         Ok(c) => {
-                            it.funnels_computed += 1;
                             controllers.insert(key.0, c.clone());
                             library.insert(key.clone(), c);
                         }

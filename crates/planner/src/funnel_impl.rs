@@ -147,6 +147,8 @@ pub struct FunnelImplementer<'a> {
     pub cache_hits: usize,
     /// Called with (settled, total) as the funnels of a batch are settled.
     progress: Option<Progress<'a>>,
+    /// Called with every result computed in this run, as soon as it exists.
+    on_record: Option<OnRecord<'a>>,
     /// Time between bridge times along a funnel (s): the latency of a mid-flight switch.
     pub bridge_spacing: f64,
     /// At most this many bridges per switch (the first ones along the funnel).
@@ -158,6 +160,20 @@ pub struct FunnelImplementer<'a> {
 
 /// A progress callback: (funnels settled, funnels in the batch).
 pub type Progress<'a> = Box<dyn Fn(usize, usize) + Send + Sync + 'a>;
+
+/// A result computed in this run (not recalled from a preloaded memo), as soon as it exists.
+#[derive(Clone, Copy, Debug)]
+pub enum Record<'r> {
+    /// A funnel attempt (from a worker thread, as the funnel is proved or fails).
+    Attempt(&'r Attempt),
+    /// A problem (5).
+    Minimal(&'r MinimalAttempt),
+    /// A bridge.
+    Bridge(&'r BridgeAttempt),
+}
+
+/// A callback per new result (the incremental cache of a run, so a killed run resumes).
+pub type OnRecord<'a> = Box<dyn Fn(Record<'_>) + Send + Sync + 'a>;
 
 /// Approximate equality of contracts (a JSON round trip may move the last bit).
 fn same_contract(a: Option<&Ellipsoid>, b: Option<&Ellipsoid>) -> bool {
@@ -200,6 +216,7 @@ impl<'a> FunnelImplementer<'a> {
             memo: Memo::default(),
             cache_hits: 0,
             progress: None,
+            on_record: None,
             bridge_spacing: 2.0,
             max_bridges: 6,
             takeovers: true,
@@ -210,6 +227,18 @@ impl<'a> FunnelImplementer<'a> {
     /// threads, as each one finishes).
     pub fn on_progress(&mut self, f: impl Fn(usize, usize) + Send + Sync + 'a) {
         self.progress = Some(Box::new(f));
+    }
+
+    /// Hands every result computed from now on to `f` as soon as it exists — from worker
+    /// threads for funnels built in parallel — for example to save it at once.
+    pub fn on_record(&mut self, f: impl Fn(Record<'_>) + Send + Sync + 'a) {
+        self.on_record = Some(Box::new(f));
+    }
+
+    fn emit(&self, r: Record<'_>) {
+        if let Some(f) = &self.on_record {
+            f(r);
+        }
     }
 
     /// Results of an earlier run with the same map, robot and settings (same
@@ -400,6 +429,10 @@ impl<'a> FunnelImplementer<'a> {
 impl Implementer for FunnelImplementer<'_> {
     type Controller = Funnel;
 
+    fn recalled(&self) -> usize {
+        self.cache_hits
+    }
+
     fn implement(&mut self, t: &UsedTransition, allowed: &[RegionId]) -> Result<Funnel, String> {
         self.implement_all(&[(*t, allowed.to_vec())])
             .pop()
@@ -457,6 +490,13 @@ impl Implementer for FunnelImplementer<'_> {
                             &self.to_map_set(allowed),
                         )
                         .map_err(|e| e.to_string());
+                    self.emit(Record::Attempt(&Attempt {
+                        transition: *t,
+                        allowed: allowed.clone(),
+                        start: start.clone(),
+                        goal: goal.clone(),
+                        result: r.clone(),
+                    }));
                     tick(1);
                     r
                 })
@@ -548,22 +588,26 @@ impl Implementer for FunnelImplementer<'_> {
                 && same_contract(m.start.as_ref(), start.as_ref())
                 && same_contract(m.goal.as_ref(), goal.as_ref())
         });
-        let result = match remembered {
+        let (result, recalled) = match remembered {
             Some(m) => {
                 self.cache_hits += 1;
-                m.result.clone()
+                (m.result.clone(), true)
             }
-            None => self.solve_minimal(t, &start, &goal),
+            None => (self.solve_minimal(t, &start, &goal), false),
         };
         if let Some((f, _)) = &result {
             self.record(t, f);
         }
-        self.memo.minimal.push(MinimalAttempt {
+        let attempt = MinimalAttempt {
             transition: *t,
             start,
             goal,
             result: result.clone(),
-        });
+        };
+        if !recalled {
+            self.emit(Record::Minimal(&attempt));
+        }
+        self.memo.minimal.push(attempt);
         result
     }
 }
@@ -753,7 +797,8 @@ impl FunnelImplementer<'_> {
         let results: Vec<Result<Funnel, String>> = jobs
             .par_iter()
             .zip(recalled)
-            .map(|((s, _, start, goal, allowed), r)| {
+            .map(|((s, i, start, goal, allowed), r)| {
+                let recalled = r.is_some();
                 // A single funnel, not a tree: a bridge that cannot be built leaves its slot to
                 // the next bridge time (or the switch waits for the completion), and trees
                 // for bridges took the inspection task's bridges from 59.9 s to 82.2 s without
@@ -768,6 +813,16 @@ impl FunnelImplementer<'_> {
                         )
                         .map_err(|e| e.to_string())
                 });
+                if !recalled {
+                    self.emit(Record::Bridge(&BridgeAttempt {
+                        switch: *s,
+                        index: *i,
+                        start: start.clone(),
+                        goal: goal.clone(),
+                        allowed: allowed.clone(),
+                        result: r.clone(),
+                    }));
+                }
                 let done = settled.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 if let Some(p) = &progress {
                     p(done, total);

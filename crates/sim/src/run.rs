@@ -90,6 +90,34 @@ pub struct Setup<'a> {
     /// Bounds (‖(w_x, w_y)‖, |w_ω|) of the disturbance drawn at every step, uniformly in the
     /// disc and the interval (zero: the exact model).
     pub disturbance: [f64; 2],
+    /// Region names by id, for the monitor's messages.
+    pub region_names: &'a [String],
+}
+
+impl Setup<'_> {
+    /// A region's name (`no region` outside every region).
+    fn name(&self, r: Option<RegionId>) -> String {
+        match r {
+            Some(r) => self
+                .region_names
+                .get(r)
+                .cloned()
+                .unwrap_or_else(|| format!("region {r}")),
+            None => "no region".into(),
+        }
+    }
+
+    /// A transition as `(pred, region → action)` with names.
+    fn describe(&self, t: &UsedTransition) -> String {
+        let pred = t
+            .pred
+            .map_or_else(|| "·".to_string(), |p| self.name(Some(p)));
+        format!(
+            "({pred}, {} → {})",
+            self.name(Some(t.region)),
+            self.name(Some(t.action))
+        )
+    }
 }
 
 /// Finds, for a switch and a controller time τ of the active controller, the first bridge at a
@@ -166,15 +194,27 @@ pub struct Violation {
     pub message: String,
 }
 
+/// At most this many samples stay in [`Run::samples`] (thinned evenly beyond it): memory does
+/// not grow with the simulated time; [`simulate_into`] streams every sample.
+pub const MAX_KEPT_SAMPLES: usize = 20_000;
+
+/// At most this many region completions stay in [`Run::visits`] (the first ones).
+pub const MAX_KEPT_VISITS: usize = 100_000;
+
 /// A simulated execution.
 #[derive(Clone, Debug, Default)]
 pub struct Run {
-    /// Recorded states.
+    /// Recorded states: every recorded one up to [`MAX_KEPT_SAMPLES`], evenly thinned
+    /// beyond (every 2nd, 4th, … one, the same stride over the whole run).
     pub samples: Vec<Sample>,
+    /// Every `sample_stride`-th recorded state is in `samples`.
+    pub sample_stride: usize,
     /// What the monitor found (at most one per kind and transition, to keep reports short).
     pub violations: Vec<Violation>,
-    /// Regions completed, in order.
+    /// Regions completed, in order (the first [`MAX_KEPT_VISITS`]).
     pub visits: Vec<RegionId>,
+    /// How many regions were completed in all.
+    pub visits_total: usize,
     /// Mid-flight switches taken through a bridge.
     pub switches: usize,
     /// Mid-flight switches deferred to the active controller's completion (no bridge ahead).
@@ -219,8 +259,36 @@ struct Active<'a> {
     bridge: bool,
 }
 
+impl Run {
+    /// Keeps `sample` when it falls on the stride, halving the kept ones when full.
+    fn keep(&mut self, sample: Sample, recorded: usize) {
+        if !recorded.is_multiple_of(self.sample_stride) {
+            return;
+        }
+        if self.samples.len() == MAX_KEPT_SAMPLES {
+            let mut k = 0;
+            self.samples.retain(|_| {
+                k += 1;
+                k % 2 == 1
+            });
+            self.sample_stride *= 2;
+            if !recorded.is_multiple_of(self.sample_stride) {
+                return;
+            }
+        }
+        self.samples.push(sample);
+    }
+
+    fn visit(&mut self, r: RegionId) {
+        self.visits_total += 1;
+        if self.visits.len() < MAX_KEPT_VISITS {
+            self.visits.push(r);
+        }
+    }
+}
+
 /// Simulates from the continuous state `x0` for `t_end` seconds with step `dt`, recording a
-/// sample every `record_every` steps.
+/// sample every `record_every` steps (see [`simulate_into`]).
 pub fn simulate<'a>(
     setup: &Setup<'a>,
     x0: Vec<f64>,
@@ -229,7 +297,25 @@ pub fn simulate<'a>(
     dt: f64,
     record_every: usize,
 ) -> Run {
-    let mut run = Run::default();
+    simulate_into(setup, x0, env, t_end, dt, record_every, &mut |_| {})
+}
+
+/// [`simulate`], handing every recorded sample to `sink` as it is taken (to stream a
+/// trajectory file: memory stays bounded however long the run).
+pub fn simulate_into<'a>(
+    setup: &Setup<'a>,
+    x0: Vec<f64>,
+    env: Environment<'_>,
+    t_end: f64,
+    dt: f64,
+    record_every: usize,
+    sink: &mut dyn FnMut(&Sample),
+) -> Run {
+    let mut run = Run {
+        sample_stride: 1,
+        ..Run::default()
+    };
+    let mut recorded = 0usize;
     let strategy = setup.strategy;
     let layout = &setup.layout;
     let ni = layout.num_inputs;
@@ -260,7 +346,10 @@ pub fn simulate<'a>(
             &mut run,
             0.0,
             ViolationKind::NoStrategyMove,
-            format!("no initial strategy state for the start region {start_region:?}"),
+            format!(
+                "no initial strategy state for the start region {}",
+                setup.name(start_region)
+            ),
         );
         return run;
     };
@@ -310,11 +399,11 @@ pub fn simulate<'a>(
         match (setup.controller)(&key) {
             Some(c) => {
                 let entry = c.entry(x);
-                if entry.is_none() {
+                if entry.is_none() && run.violations.len() < 1000 {
                     run.violations.push(Violation {
                         t,
                         kind: ViolationKind::NotInInlet,
-                        message: format!("switched to {key:?} outside its inlet"),
+                        message: format!("switched to {} outside its inlet", setup.describe(&key)),
                     });
                 }
                 *active = Some(Active {
@@ -329,7 +418,7 @@ pub fn simulate<'a>(
                 run.violations.push(Violation {
                     t,
                     kind: ViolationKind::NoController,
-                    message: format!("no controller for {key:?}"),
+                    message: format!("no controller for {}", setup.describe(&key)),
                 });
                 false
             }
@@ -338,7 +427,7 @@ pub fn simulate<'a>(
     if !activate(node, pred, t, &x, &mut active, &mut run) {
         return run;
     }
-    run.visits.push(start_region.expect("checked"));
+    run.visit(start_region.expect("checked"));
     while t < t_end {
         let a = active.as_ref().expect("a controller is active");
         let tau = t - a.started;
@@ -351,7 +440,7 @@ pub fn simulate<'a>(
                     &mut run,
                     t,
                     ViolationKind::MissedTarget,
-                    format!("{:?} ended in {here:?}", a.key),
+                    format!("{} ended in {}", setup.describe(&a.key), setup.name(here)),
                 );
             }
             completed = Some(a.key.action);
@@ -483,7 +572,7 @@ pub fn simulate<'a>(
                 if new_region != old_region {
                     pred = old_region;
                     if let Some(r) = new_region {
-                        run.visits.push(r);
+                        run.visit(r);
                     }
                 }
                 node = m;
@@ -511,7 +600,7 @@ pub fn simulate<'a>(
                             &mut run,
                             t,
                             ViolationKind::NotInInlet,
-                            format!("bridge to {key:?} taken outside its inlet"),
+                            format!("bridge to {} taken outside its inlet", setup.describe(&key)),
                         );
                     }
                     active = Some(Active {
@@ -531,20 +620,26 @@ pub fn simulate<'a>(
         let a = active.as_ref().expect("a controller is active");
         let tau = t - a.started;
         if step_no.is_multiple_of(record_every.max(1)) {
-            run.samples.push(Sample {
+            let sample = Sample {
                 t,
                 x: x.clone(),
                 node,
                 sensors: sensors.clone(),
                 region: (setup.region_at)(&x),
-            });
+            };
+            sink(&sample);
+            run.keep(sample, recorded);
+            recorded += 1;
         }
         if !a.controller.in_funnel(tau, &x) {
             violation(
                 &mut run,
                 t,
                 ViolationKind::LeftFunnel,
-                format!("left the funnel of {:?} at τ = {tau:.2} s", a.key),
+                format!(
+                    "left the funnel of {} at τ = {tau:.2} s",
+                    setup.describe(&a.key)
+                ),
             );
         }
         match (setup.region_at)(&x) {
@@ -553,7 +648,7 @@ pub fn simulate<'a>(
                 &mut run,
                 t,
                 ViolationKind::OutsideInvariant,
-                format!("in region {other:?} during {:?}", a.key),
+                format!("in {} during {}", setup.name(other), setup.describe(&a.key)),
             ),
         }
         let mut h = dt.min((a.controller.duration() - tau).max(1e-9));

@@ -116,6 +116,7 @@ fn run_with(drift: f64, env: Environment<'_>) -> sim::run::Run {
         bridge: &sim::run::no_bridges,
         reaction: Reaction::Immediate,
         disturbance: [0.0, 0.0],
+        region_names: &[],
     };
     simulate(&setup, vec![0.5, 0.5, 0.0], env, 30.0, 0.01, 10)
 }

@@ -204,6 +204,7 @@ fn simulate_with(p: &Planned, script: &Script, shift: f64, lookup: &Lookup) -> s
         bridge: &bridge,
         reaction: Reaction::Immediate,
         disturbance: [0.0, 0.0],
+        region_names: &[],
     };
     let x0 = first.trajectory.states[0].clone();
     simulate(

@@ -6,9 +6,12 @@ use std::fmt;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum MapErrorKind {
-    /// The file could not be read.
-    #[error("cannot read the file: {0}")]
+    /// The file could not be read (the message says why: not found, a directory, …).
+    #[error("{0}")]
     Io(String),
+    /// The file is larger than the input size limit (`files::max_bytes`).
+    #[error("{0}")]
+    InputLimit(String),
     /// The file is not UTF-8 text: the first bad byte and its column (in characters) on the
     /// error's line.
     #[error("the file is not UTF-8 text (byte 0x{byte:02x} at column {col})")]

@@ -237,8 +237,13 @@ impl Map {
     pub fn from_file(path: impl AsRef<Path>) -> Result<Map, MapError> {
         let path = path.as_ref();
         let file = path.display().to_string();
-        let bytes = std::fs::read(path)
-            .map_err(|e| MapError::new(&file, None, MapErrorKind::Io(e.to_string())))?;
+        let bytes = files::read(path).map_err(|e| {
+            let kind = match e {
+                files::ReadError::TooLarge { .. } => MapErrorKind::InputLimit(e.to_string()),
+                _ => MapErrorKind::Io(e.to_string()),
+            };
+            MapError::new(&file, None, kind)
+        })?;
         let text = decode_utf8(&file, bytes)?;
         match path.extension().and_then(|e| e.to_str()) {
             Some("regions") | Some("json") => parse_ltlmop(&text, &file, None)?.build(&file),

@@ -35,13 +35,7 @@ impl Format {
 /// Reads and parses a specification file; the format follows from the extension.
 pub fn parse_file(path: &Path) -> Result<Spec, ParseError> {
     let name = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| {
-        ParseError::new(
-            &name,
-            SourceLoc { line: 0, col: 0 },
-            format!("cannot read the file: {e}"),
-        )
-    })?;
+    let bytes = files::read(path).map_err(|e| ParseError::unreadable(&name, &e))?;
     let text = decode_utf8(&name, &bytes)?;
     parse_text(&name, &text, Format::from_path(path))
 }

@@ -40,7 +40,7 @@ pub enum SynthError {
     #[error("the BDD node limit was reached (raise --max-nodes)")]
     NodeLimit,
     /// The time limit passed.
-    #[error("the time limit was reached")]
+    #[error("the time limit was reached (raise --timeout)")]
     Timeout,
     /// An explicit strategy would have more states than [`Options::max_strategy_states`].
     #[error("the explicit strategy has more than {0} states (raise --max-strategy-states)")]
