@@ -581,3 +581,96 @@ pub fn load_library(path: &Path) -> Result<Library, String> {
             .collect(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn abstraction() -> ControlledAbstraction {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/three-regions");
+        let map = workspace::Map::from_file(dir.join("map.toml")).unwrap();
+        ControlledAbstraction::from_map_regions(&map, &["r1", "r2", "r3"]).unwrap()
+    }
+
+    fn failed(abs: &ControlledAbstraction, why: &str) -> Attempt {
+        let id = |n: &str| abs.region_id(n).unwrap();
+        Attempt {
+            transition: UsedTransition {
+                pred: Some(id("r1")),
+                region: id("r2"),
+                action: id("r2"),
+            },
+            allowed: vec![id("r2")],
+            start: None,
+            goal: None,
+            result: Err(why.into()),
+        }
+    }
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("dynabs-journal-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn a_killed_run_leaves_a_journal_the_next_run_replays() {
+        let (abs, dir) = (abstraction(), scratch("replay"));
+        let cache = dir.join("funnels.json");
+        let journal = Journal::open(&journal_path(&cache), "fp", &abs);
+        journal.record(Record::Attempt(&failed(&abs, "first")));
+        journal.record(Record::Attempt(&failed(&abs, "second")));
+        drop(journal); // killed: no funnels.json, no finish
+                       // A line torn by the kill.
+        let path = journal_path(&cache);
+        let mut text = std::fs::read_to_string(&path).unwrap();
+        text.push_str("{\"attempt\":{\"pred\":\"r1\",\"reg");
+        std::fs::write(&path, text).unwrap();
+        let (memo, warnings) = load_memo(&cache, "fp", &abs);
+        assert_eq!(
+            memo.attempts,
+            [failed(&abs, "first"), failed(&abs, "second")]
+        );
+        assert_eq!(warnings.len(), 1, "{warnings:?}");
+        assert!(
+            warnings[0].contains("funnels.journal:4: not a journal entry"),
+            "{warnings:?}"
+        );
+        // Another fingerprint: the journal is not used, and a new one starts over it.
+        assert!(load_memo(&cache, "other", &abs).0.attempts.is_empty());
+        let journal = Journal::open(&path, "other", &abs);
+        journal.record(Record::Attempt(&failed(&abs, "third")));
+        assert_eq!(
+            load_memo(&cache, "other", &abs).0.attempts,
+            [failed(&abs, "third")]
+        );
+        // Finished: the journal is gone (its entries are in funnels.json by then).
+        journal.finish();
+        assert!(!path.exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn an_unreadable_cache_is_dropped_with_a_warning() {
+        let (abs, dir) = (abstraction(), scratch("garbage"));
+        let cache = dir.join("funnels.json");
+        assert_eq!(
+            load_memo(&cache, "fp", &abs).1,
+            Vec::<String>::new(),
+            "absent: silent"
+        );
+        let garbage: Vec<u8> = (0..4096u32)
+            .map(|k| (k.wrapping_mul(2654435761) >> 13) as u8)
+            .collect();
+        std::fs::write(&cache, garbage).unwrap();
+        let (memo, warnings) = load_memo(&cache, "fp", &abs);
+        assert!(memo.attempts.is_empty());
+        assert_eq!(warnings.len(), 1);
+        assert!(
+            warnings[0].contains("not a funnel cache of this version"),
+            "{warnings:?}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

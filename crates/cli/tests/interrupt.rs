@@ -1,7 +1,8 @@
-//! SIGINT in the middle of `dynabs run`: every file of the output folder is then absent or
-//! complete (JSON parses, SVGs end with `</svg>`, …), never truncated, and no temporary file is
-//! left behind — in a fresh folder and over the complete outputs of an earlier run, whose
-//! funnel cache must stay readable.
+//! Killing `dynabs run`. SIGKILL once the first funnel is proved: the funnel journal keeps it
+//! (every line complete but a possibly torn last one) and the next run reuses it. SIGINT in
+//! the middle of a run over the complete outputs of an earlier one: every file of the output
+//! folder is then absent or complete (JSON parses, SVGs end with `</svg>`, …), never
+//! truncated, no temporary file is left behind, and the funnel cache stays readable.
 
 #![cfg(unix)]
 
@@ -10,14 +11,16 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 const SIGINT: i32 = 2;
+const SIGKILL: i32 = 9;
 
 extern "C" {
     fn kill(pid: i32, sig: i32) -> i32;
 }
 
 /// The files `dynabs run` writes on three-regions.
-const OUTPUTS: [&str; 8] = [
+const OUTPUTS: [&str; 9] = [
     "funnels.json",
+    "funnels.journal",
     "abstraction.slugsin",
     "strategy.json",
     "strategy.dot",
@@ -48,6 +51,7 @@ fn entries(out: &Path) -> Vec<(String, std::time::SystemTime)> {
         return Vec::new();
     };
     rd.flatten()
+        .filter(|e| e.file_name() != ".dynabs.lock")
         .filter_map(|e| {
             let t = e.metadata().ok()?.modified().ok()?;
             Some((e.file_name().to_string_lossy().into_owned(), t))
@@ -105,6 +109,9 @@ fn check_complete(out: &Path) -> Vec<String> {
             Some("svg") => text.trim_end().ends_with("</svg>"),
             Some("dot") => text.trim_end().ends_with('}'),
             Some("slugsin") => gr1::parse::slugsin::parse_str(&name, &text).is_ok(),
+            Some("journal") => text
+                .lines()
+                .all(|l| serde_json::from_str::<serde_json::Value>(l).is_ok()),
             _ => false,
         };
         assert!(ok, "{name} is truncated ({} bytes)", text.len());
@@ -124,34 +131,72 @@ fn check_cache(out: &Path) {
     );
 }
 
+/// Waits until the journal in `out` holds a proved funnel, then SIGKILLs the run.
+fn kill_after_first_funnel(out: &Path) {
+    let mut child = start_run(out);
+    let deadline = Instant::now() + Duration::from_secs(300);
+    let journal = out.join("funnels.journal");
+    while !std::fs::read_to_string(&journal).is_ok_and(|t| t.contains("\"funnel\":{")) {
+        assert!(
+            child.try_wait().expect("wait").is_none(),
+            "the run ended first"
+        );
+        assert!(Instant::now() < deadline, "no funnel after 300 s");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // SAFETY: kill(2) on our own child, which has not been waited for yet.
+    assert_eq!(
+        unsafe { kill(child.id() as i32, SIGKILL) },
+        0,
+        "kill failed"
+    );
+    child.wait().expect("wait");
+}
+
 #[test]
-fn sigint_leaves_previous_or_complete_files_only() {
+fn killed_runs_keep_their_funnels_and_never_leave_torn_files() {
     let out = std::env::temp_dir().join(format!("dynabs-interrupt-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
 
-    // 1. A fresh folder, interrupted as the first file is written (the funnel cache).
-    let status = interrupt_when_writing(&out, &[]);
-    let present = check_complete(&out);
-    eprintln!("fresh folder: {status}, left {present:?}");
+    // 1. A fresh folder, SIGKILL once a funnel is proved: the journal keeps it.
+    kill_after_first_funnel(&out);
+    let text = std::fs::read_to_string(out.join("funnels.journal")).expect("the journal");
+    let complete = text
+        .lines()
+        .filter(|l| serde_json::from_str::<serde_json::Value>(l).is_ok());
+    assert!(complete.count() >= 2, "a header and a funnel");
 
-    // 2. Completed by a second run (reusing the cache if it was written).
+    // 2. Completed by a second run, which reuses that funnel (re-validated).
     let done = start_run(&out).wait_with_output().expect("wait");
-    assert_eq!(
-        done.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&done.stderr)
+    let log = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(0), "{log}");
+    let first = log
+        .lines()
+        .find(|l| l.starts_with("iteration 1:"))
+        .expect("iteration 1");
+    assert!(
+        !first.contains("from the cache 0 "),
+        "the journal's funnel was not reused: {log}"
     );
     let mut all: Vec<String> = OUTPUTS.iter().map(|s| s.to_string()).collect();
+    all.retain(|f| f != "funnels.journal");
     all.sort();
-    assert_eq!(check_complete(&out), all);
+    assert_eq!(
+        check_complete(&out),
+        all,
+        "the journal is removed at the end"
+    );
 
     // 3. Over those complete outputs: interrupted as it writes again, every file is still
     //    there and complete (the previous version or the new one), the cache readable.
     let before = entries(&out);
     let status = interrupt_when_writing(&out, &before);
     eprintln!("complete folder: {status}");
-    assert_eq!(check_complete(&out), all, "{status}");
+    let present = check_complete(&out);
+    assert!(
+        all.iter().all(|f| present.contains(f)),
+        "{status}: {present:?}"
+    );
     check_cache(&out);
 
     std::fs::remove_dir_all(&out).unwrap();

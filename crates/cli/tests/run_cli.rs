@@ -6,6 +6,11 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn run(out: &std::path::Path) -> serde_json::Value {
+    run_logged(out).0
+}
+
+/// The report and the progress log on stderr.
+fn run_logged(out: &std::path::Path) -> (serde_json::Value, String) {
     let mission = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/three-regions");
     let status = Command::new(env!("CARGO_BIN_EXE_dynabs"))
         .args([
@@ -25,7 +30,11 @@ fn run(out: &std::path::Path) -> serde_json::Value {
         "{}",
         String::from_utf8_lossy(&status.stderr)
     );
-    serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap()
+    let report = std::fs::read_to_string(out.join("report.json")).unwrap();
+    (
+        serde_json::from_str(&report).unwrap(),
+        String::from_utf8_lossy(&status.stderr).into_owned(),
+    )
 }
 
 #[test]
@@ -71,9 +80,17 @@ fn three_regions_is_adapted_until_implementable() {
     ] {
         assert!(out.join(file).exists(), "{file} missing");
     }
-    let again = run(&out);
+    let (again, log) = run_logged(&out);
     assert_eq!(again["implementable"], true);
     assert!(again["funnels_from_cache"].as_u64().unwrap() > 0, "{again}");
+    // Everything came from the cache: nothing is reported as computed.
+    for line in log.lines().filter(|l| l.starts_with("iteration ")) {
+        assert!(line.contains("funnels computed 0 "), "{line}");
+    }
+    assert!(
+        !out.join("funnels.journal").exists(),
+        "the journal outlived the run"
+    );
     let _ = std::fs::remove_dir_all(&out);
 }
 

@@ -95,29 +95,36 @@ pub struct Setup<'a> {
 }
 
 impl Setup<'_> {
-    /// A region's name (`no region` outside every region).
     fn name(&self, r: Option<RegionId>) -> String {
-        match r {
-            Some(r) => self
-                .region_names
-                .get(r)
-                .cloned()
-                .unwrap_or_else(|| format!("region {r}")),
-            None => "no region".into(),
-        }
+        region_name(self.region_names, r)
     }
 
-    /// A transition as `(pred, region → action)` with names.
     fn describe(&self, t: &UsedTransition) -> String {
-        let pred = t
-            .pred
-            .map_or_else(|| "·".to_string(), |p| self.name(Some(p)));
-        format!(
-            "({pred}, {} → {})",
-            self.name(Some(t.region)),
-            self.name(Some(t.action))
-        )
+        describe(self.region_names, t)
     }
+}
+
+/// A region's name (`no region` outside every region) for the monitor's messages.
+fn region_name(names: &[String], r: Option<RegionId>) -> String {
+    match r {
+        Some(r) => names
+            .get(r)
+            .cloned()
+            .unwrap_or_else(|| format!("region {r}")),
+        None => "no region".into(),
+    }
+}
+
+/// A transition as `(pred, region → action)` with region names.
+fn describe(names: &[String], t: &UsedTransition) -> String {
+    let pred = t
+        .pred
+        .map_or_else(|| "·".to_string(), |p| region_name(names, Some(p)));
+    format!(
+        "({pred}, {} → {})",
+        region_name(names, Some(t.region)),
+        region_name(names, Some(t.action))
+    )
 }
 
 /// Finds, for a switch and a controller time τ of the active controller, the first bridge at a
@@ -703,4 +710,27 @@ fn sys_allows(spec: &Spec, _strategy: &Strategy, pre: &[bool], post: &[bool]) ->
     spec.sys_trans
         .iter()
         .all(|c| eval(&spec.exprs, c.root, |v, p| value(&order, pre, post, v, p)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn violations_name_regions() {
+        let names = ["r1".to_string(), "target1".to_string()];
+        let t = UsedTransition {
+            pred: None,
+            region: 0,
+            action: 1,
+        };
+        assert_eq!(describe(&names, &t), "(·, r1 → target1)");
+        assert_eq!(region_name(&names, None), "no region");
+        let back = UsedTransition {
+            pred: Some(0),
+            region: 1,
+            action: 0,
+        };
+        assert_eq!(describe(&names, &back), "(r1, target1 → r1)");
+    }
 }
