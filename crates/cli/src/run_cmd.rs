@@ -36,6 +36,9 @@ pub struct RunArgs {
     /// Seconds of closed-loop simulation for run.svg.
     #[arg(long, default_value_t = 120.0, value_parser = crate::args::seconds)]
     pub sim_time: f64,
+    /// The largest `--sim-time` accepted (exit code 3 beyond it).
+    #[arg(long, value_name = "SECONDS", default_value_t = crate::simulate_cmd::DEFAULT_MAX_SECONDS, value_parser = crate::args::positive_seconds)]
+    pub max_seconds: f64,
     /// Time, node and strategy-size limits.
     #[command(flatten)]
     pub limits: Limits,
@@ -267,6 +270,7 @@ pub fn robot_of(mission: &Mission) -> funnels::Unicycle {
 /// Runs `dynabs run`.
 pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
     let start = Instant::now();
+    crate::simulate_cmd::check_seconds("--sim-time", args.sim_time, args.max_seconds)?;
     let mission = Mission::load(&args.mission)?;
     let out = args.out.clone().unwrap_or_else(|| mission.dir.join("out"));
     let out = open_out(&mission, &out, RUN_OUTPUTS)?;

@@ -13,8 +13,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-/// The default limit on `--seconds`: one simulated day.
-const DEFAULT_MAX_SECONDS: f64 = 86_400.0;
+/// The default limit on simulated seconds: one simulated day.
+pub const DEFAULT_MAX_SECONDS: f64 = 86_400.0;
 
 /// Arguments of `dynabs simulate`.
 #[derive(Args, Debug)]
@@ -65,6 +65,16 @@ pub enum React {
     Immediate,
 }
 
+/// Refuses a simulated time beyond `--max-seconds` (before any work).
+pub fn check_seconds(flag: &str, seconds: f64, max: f64) -> Result<(), CliError> {
+    if seconds > max {
+        return Err(CliError::Limit(format!(
+            "{flag} {seconds} is beyond the limit of {max} s (raise --max-seconds)"
+        )));
+    }
+    Ok(())
+}
+
 /// The event script at `path`, checked against the mission's sensors.
 fn load_script(path: &Path, mission: &Mission, max_events: usize) -> Result<Script, CliError> {
     let name = path.display().to_string();
@@ -96,12 +106,7 @@ fn csv_line(s: &Sample, name: &dyn Fn(usize) -> String) -> String {
 
 /// Runs `dynabs simulate`.
 pub fn run(args: &SimulateArgs) -> Result<ExitCode, CliError> {
-    if args.seconds > args.max_seconds {
-        return Err(CliError::Limit(format!(
-            "--seconds {} is beyond the limit of {} s (raise --max-seconds)",
-            args.seconds, args.max_seconds
-        )));
-    }
+    check_seconds("--seconds", args.seconds, args.max_seconds)?;
     let mission = Mission::load(&args.mission)?;
     let script = match &args.events {
         Some(path) => Some(load_script(path, &mission, args.max_events)?),

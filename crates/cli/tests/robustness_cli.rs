@@ -212,6 +212,9 @@ fn runs_are_bounded_by_default() {
     let o = dynabs(&["simulate", s(&m), "--seconds", "1e6"]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     assert!(stderr(&o).contains("--max-seconds"), "{}", stderr(&o));
+    let o = dynabs(&["run", s(&m), "--sim-time", "1e6"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--max-seconds"), "{}", stderr(&o));
     let events: String = (0..11)
         .map(|k| format!("[[event]]\nt = {k}\nset = {{ person = true }}\n"))
         .collect();

@@ -67,13 +67,20 @@ pub struct Script {
     changes: BTreeMap<String, Vec<(f64, bool)>>,
 }
 
-/// 1-based line of a byte offset.
-fn line_of(text: &str, byte: usize) -> usize {
-    text.as_bytes()[..byte.min(text.len())]
-        .iter()
-        .filter(|&&c| c == b'\n')
-        .count()
-        + 1
+/// 1-based lines of byte offsets: the offsets where lines start, searched in O(log n).
+struct Lines(Vec<usize>);
+
+impl Lines {
+    fn of(text: &str) -> Lines {
+        let starts = std::iter::once(0)
+            .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+            .collect();
+        Lines(starts)
+    }
+
+    fn line(&self, byte: usize) -> usize {
+        self.0.partition_point(|&start| start <= byte)
+    }
 }
 
 /// An upper bound on the events of a TOML script, found without parsing it: every event has
@@ -90,6 +97,32 @@ fn events_at_most(text: &str) -> usize {
                     .is_some_and(|&c| c == b'=')
         })
         .count()
+}
+
+/// The events of a script written as `[[event]]` blocks, each parsed on its own (the TOML
+/// parser's tree of a whole 100,000-event script takes 350 MB; block by block, memory is that
+/// of the events), with the byte offset of its block; `None` when the script has another
+/// shape or a block does not parse alone (then the whole text is parsed, and its errors are
+/// the parser's).
+fn by_blocks(text: &str) -> Option<Vec<(usize, RawEvent)>> {
+    // (where the header line starts, where the block's body starts)
+    let mut blocks: Vec<(usize, usize)> = Vec::new();
+    let mut at = 0;
+    for line in text.split_inclusive('\n') {
+        let bare = line.split('#').next().unwrap_or("").trim();
+        if bare == "[[event]]" {
+            blocks.push((at, at + line.len()));
+        } else if bare.starts_with('[') || (blocks.is_empty() && !bare.is_empty()) {
+            return None; // a sub-table such as [event.set], or keys before the first block
+        }
+        at += line.len();
+    }
+    let ends = blocks.iter().skip(1).map(|b| b.0).chain([text.len()]);
+    blocks
+        .iter()
+        .zip(ends)
+        .map(|(&(_, body), end)| Some((body, toml::from_str::<RawEvent>(&text[body..end]).ok()?)))
+        .collect()
 }
 
 impl Script {
@@ -116,22 +149,29 @@ impl Script {
                 )
             });
         }
-        let parsed: File = toml::from_str(text).map_err(|e| {
-            let line = e.span().map_or(1, |s| line_of(text, s.start));
-            error(line, e.message().to_string())
-        })?;
-        let mut events = Vec::with_capacity(parsed.event.len());
-        for e in parsed.event {
+        let lines = Lines::of(text);
+        let raw = match by_blocks(text) {
+            Some(raw) => raw,
+            None => {
+                let parsed: File = toml::from_str(text).map_err(|e| {
+                    let line = e.span().map_or(1, |s| lines.line(s.start));
+                    error(line, e.message().to_string())
+                })?;
+                parsed.event.into_iter().map(|e| (0, e)).collect()
+            }
+        };
+        let mut events = Vec::with_capacity(raw.len());
+        for (offset, e) in raw {
             let t = *e.t.get_ref();
             if !(t.is_finite() && t >= 0.0) {
                 return Err(error(
-                    line_of(text, e.t.span().start),
+                    lines.line(offset + e.t.span().start),
                     format!("event time {t} must be a finite number ≥ 0"),
                 ));
             }
             events.push(Event {
                 t,
-                line: line_of(text, e.set.span().start),
+                line: lines.line(offset + e.set.span().start),
                 set: e.set.into_inner(),
             });
         }
@@ -195,6 +235,29 @@ mod tests {
         );
         let e = Script::parse("e.toml", "[[event]]\nt = 1.0\nsett = 3\n").unwrap_err();
         assert_eq!(e.line, 3, "{e}");
+    }
+
+    #[test]
+    fn blocks_and_whole_documents_agree() {
+        let blocks = "# a script\n\n[[event]]\nt = 2.0 # late\nset = { a = true, b = false }\n[[event]]\nt = 1.0\nset = { a = false }\n";
+        let whole = "[[event]]\nt = 2.0\n[event.set]\na = true\nb = false\n[[event]]\nt = 1.0\nset = { a = false }\n";
+        let (x, y) = (
+            Script::parse("b.toml", blocks).unwrap(),
+            Script::parse("w.toml", whole).unwrap(),
+        );
+        assert!(by_blocks(blocks).is_some() && by_blocks(whole).is_none());
+        let strip = |s: &Script| {
+            s.events
+                .iter()
+                .map(|e| (e.t, e.set.clone()))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(strip(&x), strip(&y));
+        assert_eq!(x.events.iter().map(|e| e.line).collect::<Vec<_>>(), [8, 5]);
+        // An error inside a block is the parser's, on the right line.
+        let bad = "[[event]]\nt = 1.0\nset = { a = true }\n[[event]]\nt = 2.0\nset = { a = 3 }\n";
+        let e = Script::parse("bad.toml", bad).unwrap_err();
+        assert_eq!(e.line, 6, "{e}");
     }
 
     #[test]
