@@ -80,3 +80,17 @@ impl From<gr1::symbolic::SynthError> for CliError {
         CliError::Limit(e.to_string())
     }
 }
+
+impl From<planner::algorithm::PlanError> for CliError {
+    fn from(e: planner::algorithm::PlanError) -> Self {
+        use planner::algorithm::PlanError;
+        match e {
+            PlanError::Synthesis(e) => e.into(),
+            // A name of the mission that clashes with a proposition an adaptation adds.
+            PlanError::Encode(_) => CliError::BadInput(e.to_string()),
+            // A strategy state without a region, or an adaptation the abstraction rejects:
+            // our bug, not the user's.
+            PlanError::Walk(_) | PlanError::Adapt(_) => CliError::Internal(e.to_string()),
+        }
+    }
+}

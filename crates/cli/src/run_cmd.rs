@@ -162,10 +162,17 @@ pub fn plan<'m>(
         let (props, _) = propositions(&spec, abs)?;
         Ok((spec, props))
     };
-    let mut settings = Settings::default();
-    settings.synthesis = limits.options(mission.init);
-    let outcome = algorithm1(mission.abstraction.clone(), &encode, &mut implementer, &settings, &mut |i, it| {
-        eprintln!(
+    let settings = Settings {
+        synthesis: limits.options(mission.init),
+        ..Settings::default()
+    };
+    let outcome = algorithm1(
+        mission.abstraction.clone(),
+        &encode,
+        &mut implementer,
+        &settings,
+        &mut |i, it| {
+            eprintln!(
             "iteration {}: synthesis {:.3} s, {} strategy states, {} transitions, funnels computed {} / from the cache {} / reused {}, P_fail {}, adaptations {}",
             i + 1,
             it.synthesis_time.as_secs_f64(),
@@ -177,11 +184,11 @@ pub fn plan<'m>(
             it.p_fail.len(),
             it.adaptations.len()
         );
-        for a in &it.adaptations {
-            eprintln!("  adapted: {a}");
-        }
-    })
-    .map_err(|e| CliError::Limit(e.to_string()))?;
+            for a in &it.adaptations {
+                eprintln!("  adapted: {a}");
+            }
+        },
+    )?;
     if !outcome.bridges.is_empty() {
         // A takeover is the new transition's own funnel (no bridge was built).
         let (mut built, mut takeovers, mut sdps, mut missing) = (0, 0, 0, 0);
