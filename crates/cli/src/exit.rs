@@ -15,6 +15,8 @@ pub const BAD_INPUT: u8 = 2;
 pub const LIMIT: u8 = 3;
 /// A verification step failed: a bug, never the user's fault.
 pub const INTERNAL: u8 = 4;
+/// `simulate --start`: the start lies in no inlet of the library (stated, not a violation).
+pub const NOT_COVERED: u8 = 5;
 
 /// Why a subcommand failed.
 #[derive(Debug)]
@@ -25,6 +27,8 @@ pub enum CliError {
     Limit(String),
     /// An independent check of our own result failed.
     Internal(String),
+    /// A start pose outside every inlet (no guarantee holds there; not an error of the tool).
+    Uncovered(String),
 }
 
 impl CliError {
@@ -34,6 +38,7 @@ impl CliError {
             CliError::BadInput(_) => BAD_INPUT,
             CliError::Limit(_) => LIMIT,
             CliError::Internal(_) => INTERNAL,
+            CliError::Uncovered(_) => NOT_COVERED,
         })
     }
 }
@@ -41,7 +46,7 @@ impl CliError {
 impl fmt::Display for CliError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            CliError::BadInput(m) | CliError::Limit(m) => f.write_str(m),
+            CliError::BadInput(m) | CliError::Limit(m) | CliError::Uncovered(m) => f.write_str(m),
             CliError::Internal(m) => write!(f, "internal check failed (please report): {m}"),
         }
     }

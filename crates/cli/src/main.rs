@@ -78,6 +78,10 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(code) => code,
+        Err(e @ exit::CliError::Uncovered(_)) => {
+            println!("{e}");
+            e.exit_code()
+        }
         Err(e) => {
             eprintln!("error: {e}");
             e.exit_code()

@@ -14,7 +14,9 @@ use planner::funnel_impl::FunnelImplementer;
 use planner::walk::{RegionId, Switch, UsedTransition};
 use serde_json::json;
 use sim::funnel::FunnelController;
-use sim::run::{simulate_into, AtomicController, Environment, Layout, Reaction, Setup};
+use sim::run::{
+    covering_initial, simulate_into, AtomicController, Environment, Layout, Reaction, Setup,
+};
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -308,15 +310,13 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         seed: 1,
         mean_interval: 20.0,
     };
-    let run = simulate_outcome(
-        &mission,
-        &outcome,
-        &robot,
+    let request = SimRequest {
         env,
-        Reaction::AtCompletion,
-        args.sim_time,
-        &mut |_| {},
-    )?;
+        reaction: Reaction::AtCompletion,
+        seconds: args.sim_time,
+        start: Start::Nominal,
+    };
+    let run = simulate_outcome(&mission, &outcome, &robot, request, &mut |_| {})?;
     write_pictures(&mission, &outcome, &implementer, &out)?;
     if let Some(r) = &run {
         out.write("run.svg", run_svg(&mission, r).as_bytes())?;
@@ -362,16 +362,81 @@ fn controller_for<'a>(
         .collect()
 }
 
-/// Simulates the closed loop of an implementable outcome from the inlet of an initial funnel.
+/// Where a simulated run starts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Start {
+    /// The nominal start of an initial funnel.
+    Nominal,
+    /// This pose (x, y, θ).
+    Pose([f64; 3]),
+    /// A pose drawn from this seed: (x, y) uniform in the initial region's interior (at least
+    /// two minimum turning radii 2 v / ω_max from its boundary), θ uniform.
+    Random(u64),
+}
+
+/// What to simulate.
+pub struct SimRequest<'e> {
+    /// The sensors' environment.
+    pub env: Environment<'e>,
+    /// When sensor changes reach the strategy.
+    pub reaction: Reaction,
+    /// Simulated seconds.
+    pub seconds: f64,
+    /// Where the robot starts.
+    pub start: Start,
+}
+
+/// A pose for [`Start::Random`]: in the region of the strategy's first initial state.
+fn random_start(
+    mission: &Mission,
+    robot: &funnels::Unicycle,
+    region: Option<RegionId>,
+    abs: &ControlledAbstraction,
+    seed: u64,
+) -> Result<[f64; 3], CliError> {
+    let name = region.map(|r| abs.name(r)).unwrap_or("?");
+    let m = mission.map.region_index(name).ok_or_else(|| {
+        CliError::Internal(format!("the initial region `{name}` is not in the map"))
+    })?;
+    let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    let mut uniform = move || {
+        // xorshift64*
+        state ^= state >> 12;
+        state ^= state << 25;
+        state ^= state >> 27;
+        (state.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let margin = 2.0 * robot.v / robot.omega_max;
+    let allowed = mission
+        .map
+        .allowed(&workspace::RegionSet::from_indices([m]));
+    let p = allowed
+        .sample_interior(margin, &mut uniform, 100_000)
+        .ok_or_else(|| {
+            CliError::BadInput(format!(
+                "--start random: region `{name}` has no point {margin:.2} m (two minimum turning radii) from its boundary"
+            ))
+        })?;
+    let theta = std::f64::consts::PI * (2.0 * uniform() - 1.0);
+    Ok([p[0], p[1], theta])
+}
+
+/// Simulates the closed loop of an implementable outcome (`Ok(None)` when it is not). A start
+/// other than the nominal one must lie in the inlet of an initial funnel of its region, else
+/// [`CliError::Uncovered`].
 pub fn simulate_outcome(
     mission: &Mission,
     outcome: &Outcome<Funnel>,
     robot: &funnels::Unicycle,
-    env: Environment<'_>,
-    reaction: Reaction,
-    seconds: f64,
+    request: SimRequest<'_>,
     sink: &mut dyn FnMut(&sim::run::Sample),
 ) -> Result<Option<sim::run::Run>, CliError> {
+    let SimRequest {
+        env,
+        reaction,
+        seconds,
+        start,
+    } = request;
     let (Verdict::Implementable, Some(strategy)) = (&outcome.verdict, &outcome.strategy) else {
         return Ok(None);
     };
@@ -427,11 +492,18 @@ pub fn simulate_outcome(
             .find(|(t, _)| *t >= tau)
             .map(|(t, c)| (*t, c as &dyn AtomicController))
     };
-    // Start in the inlet of an initial transition's funnel.
     let Some((_, first)) = outcome.controllers.iter().find(|(t, _)| t.pred.is_none()) else {
         return Ok(None);
     };
-    let x0 = first.trajectory.states[0].clone();
+    let initial_region = strategy
+        .initial
+        .first()
+        .and_then(|&n| layout.region_of(&strategy.nodes[n].state));
+    let x0 = match start {
+        Start::Nominal => first.trajectory.states[0].clone(),
+        Start::Pose(p) => p.to_vec(),
+        Start::Random(seed) => random_start(mission, robot, initial_region, abs, seed)?.to_vec(),
+    };
     let setup = Setup {
         spec: &outcome.spec,
         strategy,
@@ -443,6 +515,13 @@ pub fn simulate_outcome(
         disturbance: [robot.disturbance.velocity, robot.disturbance.turn_rate],
         region_names: abs.regions(),
     };
+    if start != Start::Nominal && covering_initial(&setup, &x0).is_none() {
+        let here = region_at(&x0).map_or("no region", |r| abs.name(r));
+        return Err(CliError::Uncovered(format!(
+            "the start ({:.3}, {:.3}, {:.3}) in {here} is in no inlet of an initial funnel: not covered, nothing simulated (no guarantee holds from there)",
+            x0[0], x0[1], x0[2]
+        )));
+    }
     let dt = first.trajectory.dt;
     Ok(Some(simulate_into(&setup, x0, env, seconds, dt, 5, sink)))
 }

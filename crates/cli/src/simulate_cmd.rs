@@ -4,7 +4,9 @@
 
 use crate::args::{self, Limits};
 use crate::exit::{read_text, CliError};
-use crate::run_cmd::{mission_inputs, plan, robot_of, run_svg, simulate_outcome, RUN_OUTPUTS};
+use crate::run_cmd::{
+    mission_inputs, plan, robot_of, run_svg, simulate_outcome, SimRequest, Start, RUN_OUTPUTS,
+};
 use abstraction::Mission;
 use clap::Args;
 use sim::events::{Script, DEFAULT_MAX_EVENTS};
@@ -35,9 +37,15 @@ pub struct SimulateArgs {
     /// The most events an event script may have (exit code 3 beyond it).
     #[arg(long, value_name = "N", default_value_t = DEFAULT_MAX_EVENTS, value_parser = args::positive_count)]
     pub max_events: usize,
-    /// Seed of the random events.
+    /// Seed of the random events (and of `--start random`).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Where the robot starts: `X,Y,THETA` (m, m, rad), or `random` (uniform in the initial
+    /// region's interior, at least two minimum turning radii from its boundary, any heading).
+    /// Default: the nominal start of an initial funnel. A start in no inlet of an initial
+    /// funnel is stated and exits with 5 (not a violation: no guarantee holds there).
+    #[arg(long, value_name = "X,Y,THETA|random", value_parser = parse_start)]
+    pub start: Option<Start>,
     /// Mean time between random sensor changes (s).
     #[arg(long, default_value_t = 30.0, value_parser = args::positive_seconds)]
     pub mean_interval: f64,
@@ -49,7 +57,7 @@ pub struct SimulateArgs {
     /// is verified) or `immediate` (mid-flight switches through verified bridges, reactive
     /// composition: at the next bridge time, at most 2 s later; where no bridge exists the
     /// switch waits for the completion).
-    #[arg(long, value_enum, default_value_t = React::AtCompletion)]
+    #[arg(long, value_enum, default_value_t = React::Immediate)]
     pub react: React,
     /// Limits of the synthesis and funnels when the controller is not cached yet.
     #[command(flatten)]
@@ -63,6 +71,23 @@ pub enum React {
     AtCompletion,
     /// At every step.
     Immediate,
+}
+
+/// `--start`: `X,Y,THETA` or `random` (drawn from `--seed` later: the seed here is a
+/// placeholder the command replaces).
+fn parse_start(s: &str) -> Result<Start, String> {
+    if s.trim() == "random" {
+        return Ok(Start::Random(0));
+    }
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let [x, y, theta] = parts[..] else {
+        return Err("expected X,Y,THETA (three numbers) or `random`".into());
+    };
+    let number = |p: &str| match p.parse::<f64>() {
+        Ok(v) if v.is_finite() && v.abs() <= 1e9 => Ok(v),
+        _ => Err(format!("`{p}` is not a finite number of at most 1e9")),
+    };
+    Ok(Start::Pose([number(x)?, number(y)?, number(theta)?]))
 }
 
 /// Refuses a simulated time beyond `--max-seconds` (before any work).
@@ -148,15 +173,18 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode, CliError> {
             failed = csv.write(csv_line(s, &name).as_bytes()).err();
         }
     };
-    let run = simulate_outcome(
-        &mission,
-        &outcome,
-        &robot,
+    let start = match args.start {
+        None => Start::Nominal,
+        Some(Start::Random(_)) => Start::Random(args.seed),
+        Some(other) => other,
+    };
+    let request = SimRequest {
         env,
         reaction,
-        args.seconds,
-        &mut sink,
-    )?;
+        seconds: args.seconds,
+        start,
+    };
+    let run = simulate_outcome(&mission, &outcome, &robot, request, &mut sink)?;
     if let Some(e) = failed {
         return Err(e);
     }
@@ -185,6 +213,10 @@ fn report(
     out: &Path,
 ) {
     const SHOWN_VISITS: usize = 200;
+    if let Some(first) = run.samples.first() {
+        let x = &first.x;
+        println!("start: ({:.3}, {:.3}, {:.3})", x[0], x[1], x[2]);
+    }
     println!(
         "simulated {:.0} s: {} monitor violations",
         run.samples.last().map_or(0.0, |s| s.t),

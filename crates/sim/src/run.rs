@@ -56,6 +56,38 @@ pub struct Layout {
     pub num_inputs: usize,
 }
 
+impl Layout {
+    /// The region a strategy state has completed.
+    pub fn region_of(&self, s: &[bool]) -> Option<RegionId> {
+        self.completion.iter().position(|&k| s[k])
+    }
+
+    /// The region a strategy state activates the controller for.
+    pub fn action_of(&self, s: &[bool]) -> Option<RegionId> {
+        self.activation.iter().position(|k| k.is_some_and(|k| s[k]))
+    }
+}
+
+/// The initial strategy node an execution from `x0` starts at: one whose region is the region
+/// `x0` is in and whose first controller has `x0` in its inlet. `None` when there is none:
+/// the start is not covered by the library (no guarantee holds from there).
+pub fn covering_initial(setup: &Setup<'_>, x0: &[f64]) -> Option<usize> {
+    let region = (setup.region_at)(x0)?;
+    let layout = &setup.layout;
+    setup.strategy.initial.iter().copied().find(|&n| {
+        let s = &setup.strategy.nodes[n].state;
+        let key = match (layout.region_of(s), layout.action_of(s)) {
+            (Some(r), Some(action)) if r == region => UsedTransition {
+                pred: None,
+                region,
+                action,
+            },
+            _ => return false,
+        };
+        (setup.controller)(&key).is_some_and(|c| c.entry(x0).is_some())
+    })
+}
+
 /// Where the sensor values come from.
 pub enum Environment<'a> {
     /// A script; sensors it never sets keep the initial state's values. A scripted change
@@ -332,23 +364,20 @@ pub fn simulate_into<'a>(
     };
     // A generator of its own, so the events of a seed do not depend on the disturbance.
     let mut disturbance = Rng(rng.0 ^ 0x9E37_79B9_7F4A_7C15);
-    let region_of_state = |s: &[bool]| layout.completion.iter().position(|&k| s[k]);
-    let action_of_state = |s: &[bool]| {
-        layout
-            .activation
-            .iter()
-            .position(|k| k.is_some_and(|k| s[k]))
-    };
+    let region_of_state = |s: &[bool]| layout.region_of(s);
+    let action_of_state = |s: &[bool]| layout.action_of(s);
     let violation = |run: &mut Run, t: f64, kind: ViolationKind, message: String| {
         if run.violations.len() < 1000 {
             run.violations.push(Violation { t, kind, message });
         }
     };
-    // The initial node: one whose completion is the region the robot starts in.
+    // The initial node: one whose completion is the region the robot starts in, preferably
+    // one whose controller's inlet holds the start (else the monitor reports NotInInlet).
     let start_region = (setup.region_at)(&x0);
-    let Some(&first) = strategy.initial.iter().find(|&&n| {
+    let in_region = strategy.initial.iter().copied().find(|&n| {
         region_of_state(&strategy.nodes[n].state) == start_region && start_region.is_some()
-    }) else {
+    });
+    let Some(first) = covering_initial(setup, &x0).or(in_region) else {
         violation(
             &mut run,
             0.0,

@@ -5,7 +5,10 @@ use abstraction::{ControlledAbstraction, MissionSpec};
 use gr1::symbolic::{Options, Solver};
 use planner::walk::{RegionId, UsedTransition};
 use sim::events::Script;
-use sim::run::{simulate, AtomicController, Environment, Layout, Reaction, Setup, ViolationKind};
+use sim::run::{
+    covering_initial, simulate, AtomicController, Environment, Layout, Reaction, Setup,
+    ViolationKind,
+};
 
 /// Moves along the segment between two region centres at 1 m/s (a loop: out and back).
 struct Line {
@@ -70,7 +73,8 @@ fn centre(r: RegionId) -> [f64; 2] {
     [0.5 + r as f64, 0.5]
 }
 
-fn run_with(drift: f64, env: Environment<'_>) -> sim::run::Run {
+/// Builds the two-square setup (lines drifting sideways at `drift` m/s) and hands it to `f`.
+fn with_setup<R>(drift: f64, f: impl FnOnce(&Setup<'_>) -> R) -> R {
     let abs = ControlledAbstraction::topology(["r0", "r1"], &[(0, 1)]).unwrap();
     let mission = MissionSpec::parse("m.spec", MISSION, &abs).unwrap();
     let spec = abs.encode(&mission).unwrap();
@@ -118,7 +122,27 @@ fn run_with(drift: f64, env: Environment<'_>) -> sim::run::Run {
         disturbance: [0.0, 0.0],
         region_names: &[],
     };
-    simulate(&setup, vec![0.5, 0.5, 0.0], env, 30.0, 0.01, 10)
+    f(&setup)
+}
+
+fn run_with(drift: f64, env: Environment<'_>) -> sim::run::Run {
+    with_setup(drift, |setup| {
+        simulate(setup, vec![0.5, 0.5, 0.0], env, 30.0, 0.01, 10)
+    })
+}
+
+#[test]
+fn a_start_outside_every_inlet_is_not_covered() {
+    with_setup(0.0, |setup| {
+        // The controllers' inlets: within 0.2 m of their start, the centre of r0.
+        assert!(covering_initial(setup, &[0.55, 0.5, 0.0]).is_some());
+        assert_eq!(covering_initial(setup, &[0.5, 0.75, 0.0]), None);
+        assert_eq!(
+            covering_initial(setup, &[5.0, 0.5, 0.0]),
+            None,
+            "outside every region"
+        );
+    })
 }
 
 #[test]

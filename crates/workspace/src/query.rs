@@ -490,6 +490,46 @@ impl AllowedSet<'_> {
         }) && !m.in_obstacle(p)
     }
 
+    /// The distance from `p` to the nearest boundary segment (region edges not shared within
+    /// the set, and obstacle edges).
+    pub fn clearance(&self, p: [f64; 2]) -> f64 {
+        self.segments
+            .iter()
+            .map(|&(a, b)| {
+                let (d, q) = ([b[0] - a[0], b[1] - a[1]], [p[0] - a[0], p[1] - a[1]]);
+                let len2 = d[0] * d[0] + d[1] * d[1];
+                let t = if len2 > 0.0 {
+                    ((q[0] * d[0] + q[1] * d[1]) / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                (q[0] - t * d[0]).hypot(q[1] - t * d[1])
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// A point uniform among the points of the set at least `margin` from its boundary (its
+    /// interior in that sense), by rejection sampling in the members' bounding box with
+    /// `uniform` (values in [0, 1)); `None` when `tries` draws found none.
+    pub fn sample_interior(
+        &self,
+        margin: f64,
+        uniform: &mut dyn FnMut() -> f64,
+        tries: usize,
+    ) -> Option<[f64; 2]> {
+        let bb = self
+            .members
+            .iter()
+            .fold(BBox::empty(), |b, &i| b.union(&self.map.region_bbox[i]));
+        (0..tries).find_map(|_| {
+            let p = [
+                bb.min[0] + uniform() * (bb.max[0] - bb.min[0]),
+                bb.min[1] + uniform() * (bb.max[1] - bb.min[1]),
+            ];
+            (self.contains_point(p) && self.clearance(p) >= margin).then_some(p)
+        })
+    }
+
     /// Is the whole (closed) ellipse in the allowed set? Touching its boundary is allowed.
     pub fn contains_ellipse(&self, e: &Ellipse) -> bool {
         if !self.contains_point(e.center) {

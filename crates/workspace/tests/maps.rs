@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use workspace::{Map, MapErrorKind, MapSpec, PolygonSpec};
+use workspace::{Map, MapErrorKind, MapSpec, PolygonSpec, RegionSet};
 
 fn data(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -548,4 +548,41 @@ fn random_valid_polygons_never_panic() {
         }
     }
     assert!(ok > 10 && rejected > 10, "ok {ok}, rejected {rejected}");
+}
+
+#[test]
+fn interior_samples_keep_their_distance_from_the_boundary() {
+    let map = Map::from_toml_str(
+        r#"regions = [
+            { name = "a", points = [[0, 0], [4, 0], [4, 4], [0, 4]] },
+            { name = "b", points = [[4, 0], [8, 0], [8, 4], [4, 4]] },
+        ]"#,
+        "square.toml",
+    )
+    .unwrap();
+    let a = map.allowed(&RegionSet::from_indices([0]));
+    assert!((a.clearance([2.0, 2.0]) - 2.0).abs() < 1e-12);
+    assert!(
+        (a.clearance([3.5, 1.0]) - 0.5).abs() < 1e-12,
+        "the shared edge counts"
+    );
+    let mut seed = 12345u64;
+    let mut uniform = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for _ in 0..200 {
+        let p = a.sample_interior(1.0, &mut uniform, 1000).expect("a point");
+        assert!(
+            (1.0..=3.0).contains(&p[0]) && (1.0..=3.0).contains(&p[1]),
+            "{p:?}"
+        );
+    }
+    assert_eq!(
+        a.sample_interior(2.5, &mut uniform, 1000),
+        None,
+        "no point 2.5 m inside"
+    );
 }

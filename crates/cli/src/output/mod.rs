@@ -152,7 +152,7 @@ fn replace(target: &Path, shown: &Path, contents: &[u8]) -> Result<(), CliError>
 /// of [`write_atomic`]: a regular file appears complete at [`Stream::finish`] or not at all (a
 /// kill leaves a temporary that the next write removes); a FIFO or device is written directly.
 pub struct Stream {
-    out: std::io::BufWriter<std::fs::File>,
+    out: Option<std::io::BufWriter<std::fs::File>>,
     /// (temporary, target) when the target is replaced at the end.
     rename: Option<(PathBuf, PathBuf)>,
     shown: PathBuf,
@@ -180,7 +180,7 @@ impl Stream {
             }
         };
         Ok(Stream {
-            out: std::io::BufWriter::new(file),
+            out: Some(std::io::BufWriter::new(file)),
             rename,
             shown: path.to_path_buf(),
         })
@@ -188,17 +188,18 @@ impl Stream {
 
     /// Appends `bytes`.
     pub fn write(&mut self, bytes: &[u8]) -> Result<(), CliError> {
-        self.out
-            .write_all(bytes)
+        let out = self.out.as_mut().expect("a stream is open until finished");
+        out.write_all(bytes)
             .map_err(|e| bad(&self.shown, format_args!("cannot write: {e}")))
     }
 
     /// Completes the output (the rename, for a regular file).
-    pub fn finish(self) -> Result<(), CliError> {
-        let shown = self.shown;
+    pub fn finish(mut self) -> Result<(), CliError> {
+        let shown = self.shown.clone();
         let cannot = |e: std::io::Error| bad(&shown, format_args!("cannot write: {e}"));
-        let file = self.out.into_inner().map_err(|e| cannot(e.into_error()))?;
-        let Some((tmp, target)) = self.rename else {
+        let out = self.out.take().expect("a stream is open until finished");
+        let file = out.into_inner().map_err(|e| cannot(e.into_error()))?;
+        let Some((tmp, target)) = self.rename.take() else {
             return Ok(());
         };
         interrupt::begin();
@@ -210,6 +211,16 @@ impl Stream {
             let _ = std::fs::remove_file(&tmp);
             cannot(e)
         })
+    }
+}
+
+impl Drop for Stream {
+    /// An unfinished stream leaves nothing: its temporary is removed.
+    fn drop(&mut self) {
+        if let Some((tmp, _)) = self.rename.take() {
+            self.out = None;
+            let _ = std::fs::remove_file(tmp);
+        }
     }
 }
 
@@ -465,6 +476,26 @@ mod tests {
         std::fs::write(dir.join(".keep.tmpx"), b"not ours").unwrap();
         write_atomic(&dir.join("a"), b"a").unwrap();
         assert_eq!(names(&dir), [mine.as_str(), ".keep.tmpx", "a"]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_stream_appears_whole_or_not_at_all() {
+        let dir = scratch("stream");
+        let mut done = Stream::create(&dir.join("t.csv")).unwrap();
+        done.write(b"t,x\n").unwrap();
+        assert!(!dir.join("t.csv").exists(), "nothing before finish");
+        done.write(b"0,1\n").unwrap();
+        done.finish().unwrap();
+        assert_eq!(std::fs::read(dir.join("t.csv")).unwrap(), b"t,x\n0,1\n");
+        let mut dropped = Stream::create(&dir.join("u.csv")).unwrap();
+        dropped.write(b"half").unwrap();
+        drop(dropped);
+        assert_eq!(
+            names(&dir),
+            ["t.csv"],
+            "an unfinished stream leaves nothing"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
