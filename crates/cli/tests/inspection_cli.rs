@@ -63,8 +63,11 @@ fn inspection_is_implementable_and_simulates_both_scripts() {
     let (code, _) = dynabs(&["run", m, "--out", o]);
     assert_eq!(code, 0);
     let again = report(&out);
+    // Re-validation only (each cached funnel re-proved and its Monte Carlo run again), no
+    // SDP: far below the minutes of the first run.
     let funnel_time = again["time_s"]["funnels"].as_f64().unwrap();
-    assert!(funnel_time < 1.0, "{again}");
+    assert!(funnel_time < 60.0, "{again}");
+    assert!(again["funnels_from_cache"].as_u64().unwrap() > 0, "{again}");
     assert_eq!(again["funnels"], r["funnels"]);
 
     let script = |name: &str| mission.join(name).to_str().unwrap().to_string();
@@ -78,6 +81,8 @@ fn inspection_is_implementable_and_simulates_both_scripts() {
         &none,
         "--seconds",
         "600",
+        "--react",
+        "at-completion",
     ]);
     assert_eq!(code, 0, "{stdout}");
     let seen = visits(&stdout);
@@ -94,6 +99,8 @@ fn inspection_is_implementable_and_simulates_both_scripts() {
         &defect2,
         "--seconds",
         "600",
+        "--react",
+        "at-completion",
     ]);
     assert_eq!(code, 0, "{stdout}");
     let seen = visits(&stdout);
@@ -125,6 +132,8 @@ fn inspection_is_implementable_and_simulates_both_scripts() {
             &seed,
             "--seconds",
             "600",
+            "--react",
+            "at-completion",
         ]);
         assert_eq!(code, 0, "seed {seed}: {stdout}");
         assert!(
