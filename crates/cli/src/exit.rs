@@ -52,23 +52,26 @@ impl fmt::Display for CliError {
     }
 }
 
+impl CliError {
+    /// Bad input, or a limit when the input exceeded one the user can raise.
+    pub fn of_input(limit: bool, message: String) -> CliError {
+        if limit {
+            CliError::Limit(message)
+        } else {
+            CliError::BadInput(message)
+        }
+    }
+}
+
 impl From<gr1::ParseError> for CliError {
     fn from(e: gr1::ParseError) -> Self {
-        if e.limit {
-            CliError::Limit(e.to_string())
-        } else {
-            CliError::BadInput(e.to_string())
-        }
+        CliError::of_input(e.limit, e.to_string())
     }
 }
 
 impl From<abstraction::MissionError> for CliError {
     fn from(e: abstraction::MissionError) -> Self {
-        if e.limit {
-            CliError::Limit(e.to_string())
-        } else {
-            CliError::BadInput(e.to_string())
-        }
+        CliError::of_input(e.limit, e.to_string())
     }
 }
 

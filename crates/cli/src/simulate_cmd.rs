@@ -106,13 +106,7 @@ fn load_script(path: &Path, mission: &Mission, max_events: usize) -> Result<Scri
     let text = read_text(path)?;
     let checked = Script::parse_limited(&name, &text, max_events)
         .and_then(|s| s.check_names(&name, &sensor_names(mission)).map(|()| s));
-    checked.map_err(|e| {
-        if e.limit {
-            CliError::Limit(e.to_string())
-        } else {
-            CliError::BadInput(e.to_string())
-        }
-    })
+    checked.map_err(|e| CliError::of_input(e.limit, e.to_string()))
 }
 
 /// The CSV line of a sample.

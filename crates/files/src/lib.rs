@@ -12,8 +12,9 @@ use std::io::Read;
 use std::path::Path;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// The default input size limit: 64 MiB (the largest shared corpus spec is 0.3 MB).
-pub const DEFAULT_MAX_BYTES: u64 = 64 << 20;
+/// The default input size limit: 256 MiB. The largest shared corpus spec is 0.3 MB, but a
+/// controller library (`funnels.json`, every funnel with its proof) runs to tens of MB.
+pub const DEFAULT_MAX_BYTES: u64 = 256 << 20;
 
 static MAX_BYTES: AtomicU64 = AtomicU64::new(DEFAULT_MAX_BYTES);
 
