@@ -8,7 +8,7 @@
 
 use abstraction::ControlledAbstraction;
 use funnels::{Ellipsoid, Funnel, McReport, Tube};
-use planner::funnel_impl::{Attempt, BridgeAttempt, Memo, MinimalAttempt, Record};
+use planner::funnel_impl::{Attempt, BridgeAttempt, Memo, MinimalAttempt};
 use planner::walk::{RegionId, Switch, UsedTransition};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 
 /// A transition by region names.
 #[derive(Serialize, Deserialize, Clone, PartialEq, Eq, PartialOrd, Ord)]
-struct Names {
+pub(crate) struct Names {
     pred: Option<String>,
     region: String,
     action: String,
@@ -34,7 +34,7 @@ struct LibraryFunnel {
 /// One remembered attempt. `funnel` is absent when it is the library's funnel of the same
 /// transition and invariant; `failure` is set when no funnel was found.
 #[derive(Serialize, Deserialize)]
-struct StoredAttempt {
+pub(crate) struct StoredAttempt {
     #[serde(flatten)]
     transition: Names,
     allowed: Vec<String>,
@@ -48,7 +48,7 @@ struct StoredAttempt {
 
 /// One remembered problem (5): the minimal funnel and the regions it touches, or none.
 #[derive(Serialize, Deserialize)]
-struct StoredMinimal {
+pub(crate) struct StoredMinimal {
     #[serde(flatten)]
     transition: Names,
     start: Option<Ellipsoid>,
@@ -73,7 +73,7 @@ struct StoredTube {
 /// One remembered bridge: the switch (the active transition and the new action), the grid
 /// index it leaves from, its contracts and invariant, the funnel or why none was found.
 #[derive(Serialize, Deserialize)]
-struct StoredBridge {
+pub(crate) struct StoredBridge {
     #[serde(flatten)]
     transition: Names,
     to: String,
@@ -133,7 +133,7 @@ struct FunnelFile {
     takeovers: Vec<StoredTakeover>,
 }
 
-struct Naming<'a>(&'a ControlledAbstraction);
+pub(crate) struct Naming<'a>(pub(crate) &'a ControlledAbstraction);
 
 impl Naming<'_> {
     fn transition(&self, t: &UsedTransition) -> Names {
@@ -149,7 +149,7 @@ impl Naming<'_> {
     fn ids(&self, names: &[String]) -> Option<Vec<RegionId>> {
         names.iter().map(|n| self.0.region_id(n)).collect()
     }
-    fn store_attempt(&self, a: &Attempt, in_library: bool) -> StoredAttempt {
+    pub(crate) fn store_attempt(&self, a: &Attempt, in_library: bool) -> StoredAttempt {
         let (funnel, failure) = match &a.result {
             Ok(_) if in_library => (None, None),
             Ok(f) => (Some(f.clone()), None),
@@ -165,7 +165,7 @@ impl Naming<'_> {
         }
     }
 
-    fn store_minimal(&self, m: &MinimalAttempt) -> StoredMinimal {
+    pub(crate) fn store_minimal(&self, m: &MinimalAttempt) -> StoredMinimal {
         StoredMinimal {
             transition: self.transition(&m.transition),
             start: m.start.clone(),
@@ -179,7 +179,7 @@ impl Naming<'_> {
         }
     }
 
-    fn store_bridge(&self, b: &BridgeAttempt) -> StoredBridge {
+    pub(crate) fn store_bridge(&self, b: &BridgeAttempt) -> StoredBridge {
         StoredBridge {
             transition: self.transition(&b.switch.from),
             to: self.0.name(b.switch.to).to_string(),
@@ -193,7 +193,7 @@ impl Naming<'_> {
     }
 
     /// The attempt of a stored one; `library` supplies a funnel stored once, in the library.
-    fn attempt(&self, a: &StoredAttempt, library: &LibraryIndex<'_>) -> Option<Attempt> {
+    pub(crate) fn attempt(&self, a: &StoredAttempt, library: &LibraryIndex<'_>) -> Option<Attempt> {
         let (t, allowed) = (self.used(&a.transition)?, self.ids(&a.allowed)?);
         let result = match (&a.funnel, &a.failure) {
             (_, Some(e)) => Err(e.clone()),
@@ -209,7 +209,7 @@ impl Naming<'_> {
         })
     }
 
-    fn minimal(&self, m: &StoredMinimal) -> Option<MinimalAttempt> {
+    pub(crate) fn minimal(&self, m: &StoredMinimal) -> Option<MinimalAttempt> {
         let result = match &m.funnel {
             Some(f) => Some((f.clone(), self.ids(&m.touched)?)),
             None => None,
@@ -222,7 +222,7 @@ impl Naming<'_> {
         })
     }
 
-    fn bridge(&self, b: &StoredBridge) -> Option<BridgeAttempt> {
+    pub(crate) fn bridge(&self, b: &StoredBridge) -> Option<BridgeAttempt> {
         let result = match (&b.funnel, &b.failure) {
             (Some(f), None) => Ok(f.clone()),
             (None, Some(e)) => Err(e.clone()),
@@ -331,15 +331,16 @@ pub fn to_json(
 }
 
 /// Library funnels by (transition, invariant) names: attempts that built them refer to them.
-type LibraryIndex<'f> = BTreeMap<(Names, Vec<String>), &'f Funnel>;
+pub(crate) type LibraryIndex<'f> = BTreeMap<(Names, Vec<String>), &'f Funnel>;
 
-/// The memo of `funnels.json` at `path` and of the journal beside it (see [`Journal`]) for
+/// The memo of `funnels.json` at `path` and of the `journals` (see `crate::journal`) for
 /// this fingerprint and abstraction, and the warnings to show: a file that cannot be read or
 /// is not a funnel file of this version, one for another map, robot or settings, a torn
 /// journal line. Entries naming regions the abstraction does not have are skipped. Nothing
 /// here is trusted: `FunnelImplementer::preload` re-validates every funnel.
 pub fn load_memo(
     path: &Path,
+    journals: &[&Path],
     fingerprint: &str,
     abs: &ControlledAbstraction,
 ) -> (Memo, Vec<String>) {
@@ -368,13 +369,9 @@ pub fn load_memo(
             .filter_map(|b| naming.bridge(b))
             .collect();
     }
-    Journal::replay(
-        &journal_path(path),
-        fingerprint,
-        &naming,
-        &mut memo,
-        &mut warnings,
-    );
+    for journal in journals {
+        crate::journal::replay(journal, fingerprint, &naming, &mut memo, &mut warnings);
+    }
     (memo, warnings)
 }
 
@@ -407,140 +404,6 @@ fn read_funnel_file(
         return None;
     }
     Some(file)
-}
-
-/// The journal beside a funnel file: `funnels.json` → `funnels.journal`.
-pub fn journal_path(funnel_file: &Path) -> PathBuf {
-    funnel_file.with_extension("journal")
-}
-
-/// One line of the journal.
-#[derive(Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-enum JournalLine {
-    /// The first line: what the entries were computed for.
-    Fingerprint(String),
-    Attempt(StoredAttempt),
-    Minimal(StoredMinimal),
-    Bridge(StoredBridge),
-}
-
-/// The incremental funnel cache of a run in progress: every funnel attempt, problem (5) and
-/// bridge computed is appended as one JSON line (and synced) as soon as it exists, so a run
-/// killed after minutes of funnels loses none of them. An interrupt never tears a line
-/// (`output::interrupt`); a line torn by SIGKILL is skipped with a warning by the next run,
-/// which replays the rest and re-validates it like any cached funnel. The journal is removed
-/// once the run has written `funnels.json`, which then holds everything.
-pub struct Journal<'a> {
-    naming: Naming<'a>,
-    file: std::sync::Mutex<Option<std::fs::File>>,
-    path: PathBuf,
-}
-
-impl<'a> Journal<'a> {
-    /// Starts (or continues, when its fingerprint is the same) the journal at `path`.
-    pub fn open(path: &Path, fingerprint: &str, abs: &'a ControlledAbstraction) -> Journal<'a> {
-        let header = serde_json::to_string(&JournalLine::Fingerprint(fingerprint.into()))
-            .expect("a string serializes");
-        let same = std::fs::read(path)
-            .ok()
-            .and_then(|b| {
-                b.split(|&c| c == b'\n')
-                    .next()
-                    .map(|l| l == header.as_bytes())
-            })
-            .unwrap_or(false);
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .append(same)
-            .write(true)
-            .truncate(!same)
-            .open(path);
-        let journal = Journal {
-            naming: Naming(abs),
-            file: std::sync::Mutex::new(file.ok()),
-            path: path.to_path_buf(),
-        };
-        if !same {
-            journal.append_line(&header);
-        }
-        journal
-    }
-
-    /// Appends `r` (called from worker threads; a failing disk only loses the cache).
-    pub fn record(&self, r: Record<'_>) {
-        let line = match r {
-            Record::Attempt(a) => JournalLine::Attempt(self.naming.store_attempt(a, false)),
-            Record::Minimal(m) => JournalLine::Minimal(self.naming.store_minimal(m)),
-            Record::Bridge(b) => JournalLine::Bridge(self.naming.store_bridge(b)),
-        };
-        self.append_line(&serde_json::to_string(&line).expect("entries serialize"));
-    }
-
-    fn append_line(&self, line: &str) {
-        use std::io::Write;
-        let mut guard = self.file.lock().unwrap_or_else(|e| e.into_inner());
-        let Some(f) = guard.as_mut() else {
-            return;
-        };
-        crate::output::interrupt::begin();
-        let ok = f
-            .write_all(format!("{line}\n").as_bytes())
-            .and_then(|()| f.sync_data());
-        crate::output::interrupt::end();
-        if let Err(e) = ok {
-            eprintln!(
-                "warning: {}: cannot append to the funnel journal ({e}); a killed run will recompute",
-                self.path.display()
-            );
-            *guard = None;
-        }
-    }
-
-    /// Removes the journal (its entries are in the funnel file now).
-    pub fn finish(&self) {
-        *self.file.lock().unwrap_or_else(|e| e.into_inner()) = None;
-        let _ = std::fs::remove_file(&self.path);
-    }
-
-    /// Adds the entries of the journal at `path` to `memo`.
-    fn replay(
-        path: &Path,
-        fingerprint: &str,
-        naming: &Naming<'_>,
-        memo: &mut Memo,
-        warnings: &mut Vec<String>,
-    ) {
-        let bytes = match files::read(path) {
-            Ok(b) => b,
-            Err(files::ReadError::NotFound) => return,
-            Err(e) => {
-                warnings.push(format!("{}: {e}", path.display()));
-                return;
-            }
-        };
-        let mut lines = bytes.split(|&c| c == b'\n').enumerate();
-        match lines
-            .next()
-            .map(|(_, l)| serde_json::from_slice::<JournalLine>(l))
-        {
-            Some(Ok(JournalLine::Fingerprint(f))) if f == fingerprint => {}
-            _ => return,
-        }
-        let library = LibraryIndex::new();
-        for (n, line) in lines.filter(|(_, l)| !l.is_empty()) {
-            match serde_json::from_slice::<JournalLine>(line) {
-                Ok(JournalLine::Attempt(a)) => memo.attempts.extend(naming.attempt(&a, &library)),
-                Ok(JournalLine::Minimal(m)) => memo.minimal.extend(naming.minimal(&m)),
-                Ok(JournalLine::Bridge(b)) => memo.bridges.extend(naming.bridge(&b)),
-                Ok(JournalLine::Fingerprint(_)) | Err(_) => warnings.push(format!(
-                    "{}:{}: not a journal entry (torn by a kill?); skipped",
-                    path.display(),
-                    n + 1
-                )),
-            }
-        }
-    }
 }
 
 /// A transition by region names: (predecessor, region, action).
@@ -583,28 +446,13 @@ pub fn load_library(path: &Path) -> Result<Library, String> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn abstraction() -> ControlledAbstraction {
+    pub(crate) fn abstraction() -> ControlledAbstraction {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/three-regions");
         let map = workspace::Map::from_file(dir.join("map.toml")).unwrap();
         ControlledAbstraction::from_map_regions(&map, &["r1", "r2", "r3"]).unwrap()
-    }
-
-    fn failed(abs: &ControlledAbstraction, why: &str) -> Attempt {
-        let id = |n: &str| abs.region_id(n).unwrap();
-        Attempt {
-            transition: UsedTransition {
-                pred: Some(id("r1")),
-                region: id("r2"),
-                action: id("r2"),
-            },
-            allowed: vec![id("r2")],
-            start: None,
-            goal: None,
-            result: Err(why.into()),
-        }
     }
 
     fn scratch(name: &str) -> PathBuf {
@@ -615,48 +463,11 @@ mod tests {
     }
 
     #[test]
-    fn a_killed_run_leaves_a_journal_the_next_run_replays() {
-        let (abs, dir) = (abstraction(), scratch("replay"));
-        let cache = dir.join("funnels.json");
-        let journal = Journal::open(&journal_path(&cache), "fp", &abs);
-        journal.record(Record::Attempt(&failed(&abs, "first")));
-        journal.record(Record::Attempt(&failed(&abs, "second")));
-        drop(journal); // killed: no funnels.json, no finish
-                       // A line torn by the kill.
-        let path = journal_path(&cache);
-        let mut text = std::fs::read_to_string(&path).unwrap();
-        text.push_str("{\"attempt\":{\"pred\":\"r1\",\"reg");
-        std::fs::write(&path, text).unwrap();
-        let (memo, warnings) = load_memo(&cache, "fp", &abs);
-        assert_eq!(
-            memo.attempts,
-            [failed(&abs, "first"), failed(&abs, "second")]
-        );
-        assert_eq!(warnings.len(), 1, "{warnings:?}");
-        assert!(
-            warnings[0].contains("funnels.journal:4: not a journal entry"),
-            "{warnings:?}"
-        );
-        // Another fingerprint: the journal is not used, and a new one starts over it.
-        assert!(load_memo(&cache, "other", &abs).0.attempts.is_empty());
-        let journal = Journal::open(&path, "other", &abs);
-        journal.record(Record::Attempt(&failed(&abs, "third")));
-        assert_eq!(
-            load_memo(&cache, "other", &abs).0.attempts,
-            [failed(&abs, "third")]
-        );
-        // Finished: the journal is gone (its entries are in funnels.json by then).
-        journal.finish();
-        assert!(!path.exists());
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-
-    #[test]
     fn an_unreadable_cache_is_dropped_with_a_warning() {
         let (abs, dir) = (abstraction(), scratch("garbage"));
         let cache = dir.join("funnels.json");
         assert_eq!(
-            load_memo(&cache, "fp", &abs).1,
+            load_memo(&cache, &[], "fp", &abs).1,
             Vec::<String>::new(),
             "absent: silent"
         );
@@ -664,7 +475,7 @@ mod tests {
             .map(|k| (k.wrapping_mul(2654435761) >> 13) as u8)
             .collect();
         std::fs::write(&cache, garbage).unwrap();
-        let (memo, warnings) = load_memo(&cache, "fp", &abs);
+        let (memo, warnings) = load_memo(&cache, &[], "fp", &abs);
         assert!(memo.attempts.is_empty());
         assert_eq!(warnings.len(), 1);
         assert!(

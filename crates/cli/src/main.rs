@@ -9,6 +9,7 @@ mod explain;
 mod funnel_file;
 mod funnels_cmd;
 mod gr1_cmd;
+mod journal;
 mod output;
 mod run_cmd;
 mod simulate_cmd;

@@ -5,6 +5,7 @@ use crate::args::Limits;
 use crate::exit::CliError;
 use crate::explain;
 use crate::funnel_file;
+use crate::journal::{self, Journal};
 use crate::output::OutDir;
 use abstraction::{ControlledAbstraction, Mission};
 use clap::Args;
@@ -32,9 +33,13 @@ pub struct RunArgs {
     /// Output folder (default: MISSION_DIR/out).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Ignore funnels cached by an earlier run.
+    /// Ignore funnels cached by an earlier run (new ones are still saved).
     #[arg(long)]
     pub no_cache: bool,
+    /// The shared funnel cache folder (default `$XDG_CACHE_HOME/dynabs`, else
+    /// `~/.cache/dynabs`).
+    #[arg(long, value_name = "DIR")]
+    pub cache: Option<PathBuf>,
     /// Seconds of closed-loop simulation for run.svg.
     #[arg(long, default_value_t = 120.0, value_parser = crate::args::seconds)]
     pub sim_time: f64,
@@ -122,7 +127,7 @@ pub fn plan<'m>(
     mission: &'m Mission,
     robot: &funnels::Unicycle,
     out: &OutDir,
-    no_cache: bool,
+    cache: Cache<'_>,
     limits: &Limits,
 ) -> Result<(Outcome<Funnel>, FunnelImplementer<'m>), CliError> {
     let builder = FunnelBuilder::new(&mission.map, robot, FunnelSettings::default());
@@ -134,31 +139,34 @@ pub fn plan<'m>(
     }
     let cache_path = out.path("funnels.json");
     let fingerprint = implementer.fingerprint();
-    if !no_cache {
+    let local = out.path("funnels.journal");
+    let shared =
+        journal::cache_folder(cache.folder).map(|d| journal::shared_path(&d, &fingerprint));
+    if cache.reuse {
+        let journals: Vec<&Path> = std::iter::once(local.as_path())
+            .chain(shared.as_deref())
+            .collect();
         let (memo, warnings) =
-            funnel_file::load_memo(&cache_path, &fingerprint, &mission.abstraction);
+            funnel_file::load_memo(&cache_path, &journals, &fingerprint, &mission.abstraction);
         for w in warnings {
             eprintln!("warning: {w}");
         }
         if !memo.attempts.is_empty() || !memo.minimal.is_empty() {
             eprintln!(
-                "cache: {} funnel attempts and {} minimal funnels from {} (re-validating)",
+                "cache: {} funnel attempts and {} minimal funnels (re-validating)",
                 memo.attempts.len(),
                 memo.minimal.len(),
-                cache_path.display()
             );
         }
         for w in implementer.preload(memo) {
             eprintln!("warning: {}: {w}; recomputing", cache_path.display());
         }
     }
-    let journal = std::sync::Arc::new(funnel_file::Journal::open(
-        &funnel_file::journal_path(&cache_path),
-        &fingerprint,
-        &mission.abstraction,
-    ));
-    let recorder = journal.clone();
-    implementer.on_record(move |r| recorder.record(r));
+    let journal = open_journal(shared.as_deref(), &local, &fingerprint, mission);
+    if let Some(j) = &journal {
+        let recorder = j.clone();
+        implementer.on_record(move |r| recorder.record(r));
+    }
     let encode = |abs: &ControlledAbstraction| -> Result<(gr1::Spec, Propositions), String> {
         let spec = mission.encode(abs).map_err(|e| e.to_string())?;
         let (props, _) = propositions(&spec, abs)?;
@@ -251,8 +259,54 @@ pub fn plan<'m>(
         implementer.memo(),
     );
     out.write("funnels.json", text.as_bytes())?;
-    journal.finish();
+    if let Some(j) = journal {
+        j.finish();
+    }
+    // A journal a killed run left in the output folder: replayed above, in funnels.json now.
+    let _ = std::fs::remove_file(&local);
     Ok((outcome, implementer))
+}
+
+/// Whether and where a run reuses cached funnels.
+#[derive(Clone, Copy, Debug)]
+pub struct Cache<'p> {
+    /// Reuse cached funnels (re-validated); new ones are saved either way.
+    pub reuse: bool,
+    /// `--cache DIR`.
+    pub folder: Option<&'p Path>,
+}
+
+/// The journal new funnels go to: the shared one, or (without a cache folder, or when it
+/// cannot be written) one in the output folder.
+fn open_journal<'m>(
+    shared: Option<&Path>,
+    local: &Path,
+    fingerprint: &str,
+    mission: &'m Mission,
+) -> Option<std::sync::Arc<Journal<'m>>> {
+    let abs = &mission.abstraction;
+    let opened = match shared.map(|p| (p, Journal::open(p, fingerprint, abs, false))) {
+        Some((_, Ok(j))) => Ok(j),
+        Some((p, Err(e))) => {
+            eprintln!(
+                "warning: {}: the shared funnel cache cannot be written ({e}); using {}",
+                p.display(),
+                local.display()
+            );
+            Journal::open(local, fingerprint, abs, true)
+        }
+        None => Journal::open(local, fingerprint, abs, true),
+    };
+    match opened {
+        Ok(j) => Some(std::sync::Arc::new(j)),
+        Err(e) => {
+            eprintln!(
+                "warning: {}: cannot open the funnel journal ({e}); funnels are saved only when the run ends",
+                local.display()
+            );
+            None
+        }
+    }
 }
 
 /// A progress bar on stderr (a terminal): funnels settled out of the batch.
@@ -285,7 +339,11 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
     let out = open_out(&mission, &out, RUN_OUTPUTS)?;
     args.limits.watch(std::time::Duration::from_secs(2));
     let robot = robot_of(&mission);
-    let (outcome, implementer) = plan(&mission, &robot, &out, args.no_cache, &args.limits)?;
+    let cache = Cache {
+        reuse: !args.no_cache,
+        folder: args.cache.as_deref(),
+    };
+    let (outcome, implementer) = plan(&mission, &robot, &out, cache, &args.limits)?;
     let abs = &outcome.abstraction;
     out.write(
         "abstraction.slugsin",

@@ -59,6 +59,10 @@ pub struct SimulateArgs {
     /// switch waits for the completion).
     #[arg(long, value_enum, default_value_t = React::Immediate)]
     pub react: React,
+    /// The shared funnel cache folder (default `$XDG_CACHE_HOME/dynabs`, else
+    /// `~/.cache/dynabs`).
+    #[arg(long, value_name = "DIR")]
+    pub cache: Option<PathBuf>,
     /// Limits of the synthesis and funnels when the controller is not cached yet.
     #[command(flatten)]
     pub limits: Limits,
@@ -140,7 +144,11 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode, CliError> {
     let out = crate::output::OutDir::open(&out, &inputs, &names)?;
     args.limits.watch(std::time::Duration::from_secs(2));
     let robot = robot_of(&mission);
-    let (outcome, _) = plan(&mission, &robot, &out, false, &args.limits)?;
+    let cache = crate::run_cmd::Cache {
+        reuse: true,
+        folder: args.cache.as_deref(),
+    };
+    let (outcome, _) = plan(&mission, &robot, &out, cache, &args.limits)?;
     let env = match &script {
         Some(s) => Environment::Script(s),
         None => Environment::Random {

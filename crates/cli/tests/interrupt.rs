@@ -30,6 +30,18 @@ const OUTPUTS: [&str; 9] = [
     "report.json",
 ];
 
+/// The shared funnel cache of the runs into `out`: a folder beside it.
+fn cache_of(out: &Path) -> PathBuf {
+    out.with_extension("cache")
+}
+
+/// The journal files of that cache.
+fn journals(out: &Path) -> Vec<PathBuf> {
+    std::fs::read_dir(cache_of(out).join("funnels"))
+        .map(|rd| rd.flatten().map(|e| e.path()).collect())
+        .unwrap_or_default()
+}
+
 fn start_run(out: &Path) -> Child {
     let mission = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/three-regions");
     Command::new(env!("CARGO_BIN_EXE_dynabs"))
@@ -37,6 +49,8 @@ fn start_run(out: &Path) -> Child {
         .arg(&mission)
         .arg("--out")
         .arg(out)
+        .arg("--cache")
+        .arg(cache_of(out))
         .args(["--sim-time", "5"])
         .env("OPENBLAS_NUM_THREADS", "1")
         .stdout(Stdio::null())
@@ -131,12 +145,19 @@ fn check_cache(out: &Path) {
     );
 }
 
-/// Waits until the journal in `out` holds a proved funnel, then SIGKILLs the run.
+/// Waits until the shared journal holds a proved funnel (a record of tens of kB, where a
+/// failure takes a few hundred bytes), then SIGKILLs the run.
 fn kill_after_first_funnel(out: &Path) {
     let mut child = start_run(out);
     let deadline = Instant::now() + Duration::from_secs(300);
-    let journal = out.join("funnels.journal");
-    while !std::fs::read_to_string(&journal).is_ok_and(|t| t.contains("\"funnel\":{")) {
+    let size = || -> u64 {
+        journals(out)
+            .iter()
+            .filter_map(|p| std::fs::metadata(p).ok())
+            .map(|m| m.len())
+            .sum()
+    };
+    while size() < 20_000 {
         assert!(
             child.try_wait().expect("wait").is_none(),
             "the run ended first"
@@ -158,13 +179,14 @@ fn killed_runs_keep_their_funnels_and_never_leave_torn_files() {
     let out = std::env::temp_dir().join(format!("dynabs-interrupt-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
 
-    // 1. A fresh folder, SIGKILL once a funnel is proved: the journal keeps it.
+    let _ = std::fs::remove_dir_all(cache_of(&out));
+    // 1. A fresh folder, SIGKILL once a funnel is proved: the shared journal keeps it.
     kill_after_first_funnel(&out);
-    let text = std::fs::read_to_string(out.join("funnels.journal")).expect("the journal");
-    let complete = text
-        .lines()
-        .filter(|l| serde_json::from_str::<serde_json::Value>(l).is_ok());
-    assert!(complete.count() >= 2, "a header and a funnel");
+    assert_eq!(
+        journals(&out).len(),
+        1,
+        "one journal, named by the fingerprint"
+    );
 
     // 2. Completed by a second run, which reuses that funnel (re-validated).
     let done = start_run(&out).wait_with_output().expect("wait");
@@ -200,4 +222,5 @@ fn killed_runs_keep_their_funnels_and_never_leave_torn_files() {
     check_cache(&out);
 
     std::fs::remove_dir_all(&out).unwrap();
+    let _ = std::fs::remove_dir_all(cache_of(&out));
 }

@@ -6,11 +6,11 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn run(out: &std::path::Path) -> serde_json::Value {
-    run_logged(out).0
+    run_logged(out, &out.with_extension("cache")).0
 }
 
 /// The report and the progress log on stderr.
-fn run_logged(out: &std::path::Path) -> (serde_json::Value, String) {
+fn run_logged(out: &std::path::Path, cache: &std::path::Path) -> (serde_json::Value, String) {
     let mission = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/three-regions");
     let status = Command::new(env!("CARGO_BIN_EXE_dynabs"))
         .args([
@@ -20,6 +20,8 @@ fn run_logged(out: &std::path::Path) -> (serde_json::Value, String) {
             out.to_str().unwrap(),
             "--sim-time",
             "60",
+            "--cache",
+            cache.to_str().unwrap(),
         ])
         .env("OPENBLAS_NUM_THREADS", "1")
         .output()
@@ -80,7 +82,8 @@ fn three_regions_is_adapted_until_implementable() {
     ] {
         assert!(out.join(file).exists(), "{file} missing");
     }
-    let (again, log) = run_logged(&out);
+    let cache = out.with_extension("cache");
+    let (again, log) = run_logged(&out, &cache);
     assert_eq!(again["implementable"], true);
     assert!(again["funnels_from_cache"].as_u64().unwrap() > 0, "{again}");
     // Everything came from the cache: nothing is reported as computed.
@@ -91,7 +94,50 @@ fn three_regions_is_adapted_until_implementable() {
         !out.join("funnels.journal").exists(),
         "the journal outlived the run"
     );
-    let _ = std::fs::remove_dir_all(&out);
+    // Another output folder, the same shared cache: nothing is computed either.
+    let elsewhere = out.with_extension("elsewhere");
+    let (third, log) = run_logged(&elsewhere, &cache);
+    assert_eq!(third["implementable"], true);
+    for line in log.lines().filter(|l| l.starts_with("iteration ")) {
+        assert!(line.contains("funnels computed 0 "), "{line}");
+    }
+    // A start facing away from an initial funnel's nominal start is in no inlet: exit 5.
+    let lib: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("funnels.json")).unwrap()).unwrap();
+    let initial = lib["funnels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f["pred"].is_null())
+        .expect("an initial funnel");
+    let x0 = &initial["funnel"]["trajectory"]["states"][0];
+    let pose: Vec<f64> = (0..3).map(|k| x0[k].as_f64().unwrap()).collect();
+    let mission = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/three-regions");
+    let o = Command::new(env!("CARGO_BIN_EXE_dynabs"))
+        .args([
+            "simulate",
+            mission.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--cache", cache.to_str().unwrap(), "--seconds", "5"])
+        .arg(format!(
+            "--start={},{},{}",
+            pose[0],
+            pose[1],
+            pose[2] + std::f64::consts::PI
+        ))
+        .env("OPENBLAS_NUM_THREADS", "1")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(5), "{stdout}{stderr}");
+    assert!(stdout.contains("not covered"), "{stdout}");
+    assert!(!out.join("trajectory.csv").exists(), "nothing simulated");
+    for dir in [&out, &elsewhere, &cache] {
+        let _ = std::fs::remove_dir_all(dir);
+    }
 }
 
 /// A robot that cannot turn (ω_max = 0.05 rad/s: a 10 m radius on a 3 m map): every
@@ -119,8 +165,14 @@ fn an_unrealizable_adaptation_is_explained() {
         .collect::<Vec<_>>()
         .join("\n");
     std::fs::write(dir.join("mission.toml"), stiff).unwrap();
+    let cache = dir.join("cache");
     let out = Command::new(env!("CARGO_BIN_EXE_dynabs"))
-        .args(["run", dir.to_str().unwrap()])
+        .args([
+            "run",
+            dir.to_str().unwrap(),
+            "--cache",
+            cache.to_str().unwrap(),
+        ])
         .env("OPENBLAS_NUM_THREADS", "1")
         .output()
         .unwrap();
