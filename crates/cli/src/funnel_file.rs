@@ -12,7 +12,7 @@ use planner::funnel_impl::{Attempt, BridgeAttempt, Memo, MinimalAttempt};
 use planner::walk::{RegionId, Switch, UsedTransition};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// A transition by region names.
 #[derive(Serialize, Deserialize, Clone, PartialEq, Eq, PartialOrd, Ord)]
@@ -448,6 +448,7 @@ pub fn load_library(path: &Path) -> Result<Library, String> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use std::path::PathBuf;
 
     pub(crate) fn abstraction() -> ControlledAbstraction {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/three-regions");
