@@ -275,11 +275,11 @@ fn bad_mission_files() {
     let e = load_err("map", &ok.replace("map.toml", "nomap.toml"), spec);
     assert_eq!(
         e,
-        "DIR/mission.toml:1:7: map file `DIR/nomap.toml` not found"
+        "DIR/mission.toml:1:7: the map file `DIR/nomap.toml` not found"
     );
     let e = load_err("spec", &ok.replace("m.spec", "none.spec"), spec);
     assert!(
-        e.starts_with("DIR/mission.toml:2:8: cannot read the spec file `DIR/none.spec`"),
+        e.starts_with("DIR/mission.toml:2:8: the spec file `DIR/none.spec` not found"),
         "{e}"
     );
     let e = load_err("field", &format!("{ok}colour = 3\n"), spec);
