@@ -310,5 +310,5 @@ fn bad_mission_files() {
     let dir =
         std::env::temp_dir().join(format!("abstraction-missions-{}-none", std::process::id()));
     let e = Mission::load(&dir).unwrap_err().to_string();
-    assert!(e.contains("mission.toml: cannot read the file"), "{e}");
+    assert!(e.contains("mission.toml: not found"), "{e}");
 }

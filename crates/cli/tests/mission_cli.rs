@@ -199,9 +199,9 @@ fn bad_missions_exit_2_with_file_and_line() {
     );
     let e = bad(&["synth", s(&d)]);
     assert!(
-        e.contains("mission.toml:4:7: map file") && e.contains("missing.toml` not found"),
+        e.contains("mission.toml:4:7: the map file") && e.contains("missing.toml` not found"),
         "{e}"
     );
     let e = bad(&["synth", s(&tmp("empty"))]);
-    assert!(e.contains("mission.toml: cannot read the file"), "{e}");
+    assert!(e.contains("mission.toml: not found"), "{e}");
 }
