@@ -201,19 +201,23 @@ impl ExprArena {
     }
 
     /// The ids of all nodes reachable from `roots`, in increasing order (a topological order).
+    ///
+    /// The cost is that of the cone, not of the arena: the nodes are taken largest id first
+    /// from a heap (children have smaller ids than their parents, so a node's last copy is
+    /// popped after every parent pushed one, and equal ids come out together). A flag per
+    /// arena node made one cone per clause quadratic in specs of many small clauses.
     pub fn cone(&self, roots: &[NodeId]) -> Vec<NodeId> {
-        let mut seen = vec![false; self.nodes.len()];
-        let mut stack: Vec<NodeId> = roots.to_vec();
-        while let Some(id) = stack.pop() {
-            if std::mem::replace(&mut seen[id.index()], true) {
+        let mut heap: std::collections::BinaryHeap<NodeId> = roots.iter().copied().collect();
+        let mut out: Vec<NodeId> = Vec::new();
+        while let Some(id) = heap.pop() {
+            if out.last() == Some(&id) {
                 continue;
             }
-            stack.extend(self.nodes[id.index()].children());
+            out.push(id);
+            heap.extend(self.nodes[id.index()].children());
         }
-        (0..self.nodes.len() as u32)
-            .filter(|&i| seen[i as usize])
-            .map(NodeId)
-            .collect()
+        out.reverse();
+        out
     }
 }
 
@@ -311,6 +315,25 @@ pub struct Spec {
     pub env_liveness: Vec<Clause>,
     /// Jˢ: each clause is one □◇ guarantee.
     pub sys_liveness: Vec<Clause>,
+    /// Variable names to ids, kept by [`Spec::add_variable`] (see [`NameIndex`]).
+    names: NameIndex,
+}
+
+/// The names of [`Spec::variables`] to their ids: declaring and looking up a variable cost
+/// a hash, not a scan of the variables (which made parsing quadratic in their number).
+///
+/// `Spec::variables` is a public field: the index trusts only what it can check. It covers
+/// the variables declared through [`Spec::add_variable`]; when the vector's length differs
+/// from the index's (variables pushed directly), lookups scan the vector and the next
+/// declaration rebuilds the index; a hit is checked against the variable's name. (A variable
+/// renamed in place is not found under its new name.)
+#[derive(Clone, Default)]
+struct NameIndex(HashMap<String, VarId>);
+
+impl fmt::Debug for NameIndex {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "NameIndex({} names)", self.0.len())
+    }
 }
 
 /// Declaring a variable twice.
@@ -326,15 +349,38 @@ impl Spec {
         kind: VarKind,
     ) -> Result<VarId, DuplicateVariable> {
         let name = name.into();
-        if self.variables.iter().any(|v| v.name == name) {
+        if self.names.0.len() != self.variables.len() {
+            self.names.0 = self
+                .variables
+                .iter()
+                .enumerate()
+                .map(|(v, var)| (var.name.clone(), v))
+                .collect();
+        }
+        // Two variables of one name (pushed directly) leave the index shorter: scan then.
+        if self.names.0.contains_key(&name)
+            || self.names.0.len() != self.variables.len()
+                && self.variables.iter().any(|v| v.name == name)
+        {
             return Err(DuplicateVariable(name));
         }
-        self.variables.push(Variable { name, kind });
-        Ok(self.variables.len() - 1)
+        let id = self.variables.len();
+        self.variables.push(Variable {
+            name: name.clone(),
+            kind,
+        });
+        self.names.0.insert(name, id);
+        Ok(id)
     }
 
-    /// The variable called `name`.
+    /// The variable called `name` (the first one, should `variables` hold two).
     pub fn variable(&self, name: &str) -> Option<VarId> {
+        if self.names.0.len() == self.variables.len() {
+            let hit = self.names.0.get(name).copied();
+            if hit.is_none_or(|v| self.variables[v].name == name) {
+                return hit;
+            }
+        }
         self.variables.iter().position(|v| v.name == name)
     }
 
@@ -444,4 +490,87 @@ pub enum InitSemantics {
     /// slugs' `--sysInitRoboticsSemantics`: ∀x, y. θe(x, y) ∧ θs(x, y) → W(x, y) — every
     /// admitted initial state must be winning.
     Robotics,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The cone as it was computed before: a flag per node of the arena.
+    fn dense_cone(arena: &ExprArena, roots: &[NodeId]) -> Vec<NodeId> {
+        let mut seen = vec![false; arena.len()];
+        let mut stack = roots.to_vec();
+        while let Some(id) = stack.pop() {
+            if !std::mem::replace(&mut seen[id.index()], true) {
+                stack.extend(arena.node(id).children());
+            }
+        }
+        (0..arena.len() as u32)
+            .filter(|&i| seen[i as usize])
+            .map(NodeId)
+            .collect()
+    }
+
+    /// The heap-ordered cone is the reachable set in increasing order, each node once, with
+    /// shared subformulas, repeated roots and roots inside other roots' cones.
+    #[test]
+    fn cone_is_the_reachable_set_in_increasing_order() {
+        let mut a = ExprArena::default();
+        let (x, y, z) = (a.var(0, false), a.var(1, false), a.var(2, true));
+        let xy = a.and(x, y);
+        let not_xy = a.not(xy);
+        let f = a.or(xy, not_xy);
+        let g = a.xor(y, z);
+        let h = a.iff(f, g);
+        let t = a.constant(true);
+        for roots in [vec![h], vec![g, f, g], vec![xy, h, x], vec![t, z], vec![]] {
+            assert_eq!(a.cone(&roots), dense_cone(&a, &roots), "{roots:?}");
+        }
+    }
+
+    /// Declaring and looking up variables goes through the name index, and stays right when
+    /// `variables` is changed directly.
+    #[test]
+    fn variables_are_found_by_name_however_they_were_added() {
+        let mut s = Spec::default();
+        for i in 0..1000 {
+            let kind = if i % 2 == 0 {
+                VarKind::Input
+            } else {
+                VarKind::Output
+            };
+            assert_eq!(s.add_variable(format!("v{i}"), kind), Ok(i));
+        }
+        assert_eq!(s.variable("v737"), Some(737));
+        assert_eq!(s.variable("w"), None);
+        assert_eq!(
+            s.add_variable("v5", VarKind::Input),
+            Err(DuplicateVariable("v5".into()))
+        );
+        // Pushed directly: found by a scan, and the next declaration sees it.
+        s.variables.push(Variable {
+            name: "direct".into(),
+            kind: VarKind::Input,
+        });
+        assert_eq!(s.variable("direct"), Some(1000));
+        assert!(s.add_variable("direct", VarKind::Output).is_err());
+        assert_eq!(s.add_variable("after", VarKind::Output), Ok(1001));
+        assert_eq!(
+            (s.variable("after"), s.variable("direct")),
+            (Some(1001), Some(1000))
+        );
+        // Renamed in place: the index's hit is checked against the name.
+        s.variables[3].name = "renamed".into();
+        assert_eq!(s.variable("v3"), None);
+        // A second variable of a name, pushed directly: lookups give the first, and the
+        // name stays taken.
+        s.variables.push(Variable {
+            name: "v0".into(),
+            kind: VarKind::Output,
+        });
+        assert_eq!(s.variable("v0"), Some(0));
+        assert!(s.add_variable("v0", VarKind::Input).is_err());
+        assert_eq!(s.add_variable("fresh", VarKind::Input), Ok(1003));
+        assert_eq!(s.variable("fresh"), Some(1003));
+    }
 }

@@ -12,7 +12,7 @@ use super::order::{variable_order, StaticOrder};
 use super::partition::Partition;
 use super::reorder::{self, SiftLimits};
 use super::SynthError;
-use crate::spec::{Node, NodeId, Spec, VarKind};
+use crate::spec::{Node, NodeId, Spec};
 use oxidd::bcdd::{BCDDFunction, BCDDManagerRef};
 use oxidd::{
     BooleanFunction, BooleanFunctionQuant, Function, FunctionSubst, Manager, ManagerRef, Subst,
@@ -108,6 +108,8 @@ pub(crate) struct AutoReorder {
     paused: Cell<bool>,
     /// Sift once this many nodes are alive.
     next: Cell<usize>,
+    /// The first value of `next`, and its least (`FIRST_REORDER`, `FIRST_REORDER_PER_LEVEL`).
+    first: usize,
     /// `next` is this many times the size after the last sift: 2 (CUDD's ratio) after a
     /// sift that paid, `UNPAID_BACKOFF` times the previous factor after one that did not
     /// (`SIFT_PAID`), at most `MAX_GROWTH`.
@@ -143,8 +145,31 @@ pub(crate) struct AutoReorder {
 /// Clusters of ρs grow up to this many nodes.
 const DEFAULT_CLUSTER: usize = 1000;
 
-/// Sifting starts at this many nodes (CUDD starts at 4004).
+/// See [`Encoding::conjoin_group`]: the nodes a group's conjunction in the spec's order may
+/// create. The corpus's largest groups create less than half of it (GenBuf-96's 1.1 M, the
+/// 7×5 factory assembly lines' 0.6 M); a chain of k clauses about 3k² (3 M for k = 1000).
+const CONJOIN_ALLOW: u64 = 1 << 21;
+
+/// Sifting starts at this many nodes (CUDD starts at 4004), or at `FIRST_REORDER_PER_LEVEL`
+/// nodes per level when that is more.
 const FIRST_REORDER: usize = 1 << 13;
+
+/// See `FIRST_REORDER`. Every level holds its variable's node and a node of its cube, whatever
+/// the order, and a sift costs level swaps in proportion to the levels: a diagram of a few
+/// nodes per level has little to gain. A spec of 10,000 variables with one clause per pair
+/// holds 3 nodes per level; sifting it spent 1.5 s to gain nothing. (The bound changes
+/// nothing below 512 variables, the whole corpus.)
+const FIRST_REORDER_PER_LEVEL: usize = 8;
+
+/// The most nodes the BDD engine can number (oxidd's index-based manager: 32-bit node ids,
+/// one bit of which tags complement edges, and the terminal): larger `max_nodes` are taken
+/// as this.
+const MAX_CAPACITY: usize = (u32::MAX >> 1) as usize;
+
+/// Bytes per node of oxidd's node table (two 32-bit child edges, a 32-bit reference count
+/// and a 32-bit level), which it reserves in full when the manager is made: 1 GiB for the
+/// default `max_nodes` (2²⁶), 32 GiB for `MAX_CAPACITY`.
+const NODE_SLOT_BYTES: usize = 16;
 
 /// Garbage allowed, as a multiple of the live nodes, before a collection.
 const GC_FACTOR: usize = 3;
@@ -224,7 +249,9 @@ impl AutoReorder {
 }
 
 impl Encoding {
-    /// Builds the BDDs of `spec` in a manager holding at most `max_nodes` inner nodes.
+    /// Builds the BDDs of `spec` in a manager holding at most `max_nodes` inner nodes (at
+    /// least 1024, at most 2³¹ − 1). [`SynthError::NodeTableTooLarge`] when the system does
+    /// not grant the memory of that node table (16 bytes a node, reserved up front).
     pub fn new(spec: &Spec, max_nodes: usize) -> Result<Encoding, SynthError> {
         Encoding::with_options(
             spec,
@@ -240,7 +267,16 @@ impl Encoding {
 
     pub(crate) fn with_options(spec: &Spec, opts: EncodingOptions) -> Result<Encoding, SynthError> {
         let n = spec.variables.len();
-        let capacity = opts.max_nodes.clamp(1 << 10, u32::MAX as usize >> 1) as u32;
+        let capacity = opts.max_nodes.clamp(1 << 10, MAX_CAPACITY) as u32;
+        // oxidd reserves the whole node table at once, and a failed allocation aborts the
+        // process: ask for the same block first (untouched, so it costs no memory).
+        let table = capacity as usize * NODE_SLOT_BYTES;
+        if Vec::<u8>::new().try_reserve_exact(table).is_err() {
+            return Err(SynthError::NodeTableTooLarge {
+                nodes: capacity as usize,
+                bytes: table,
+            });
+        }
         // The apply cache is cleared by every garbage collection, and collections are rare
         // (see `GC_MIN`), so it is sized for the game: about 16k entries per BDD variable.
         let cache = (n * 2 * (1 << 14))
@@ -264,22 +300,8 @@ impl Encoding {
         let vars: Vec<(Bdd, Bdd)> = (0..n)
             .map(|v| (flat[2 * v].clone(), flat[2 * v + 1].clone()))
             .collect();
-        let kinds: Vec<VarKind> = spec.variables.iter().map(|v| v.kind).collect();
         let t = manager.with_manager_shared(|m| Bdd::t(m));
-        let cube = |kind: VarKind, primed: bool| -> Result<Bdd, SynthError> {
-            let mut c = t.clone();
-            for (v, k) in kinds.iter().enumerate() {
-                if *k == kind {
-                    let b = if primed { &vars[v].1 } else { &vars[v].0 };
-                    c = oom(c.and(b))?;
-                }
-            }
-            Ok(c)
-        };
-        let post_inputs = cube(VarKind::Input, true)?;
-        let post_outputs = cube(VarKind::Output, true)?;
-        let pre_inputs = cube(VarKind::Input, false)?;
-        let pre_outputs = cube(VarKind::Output, false)?;
+        let first_reorder = FIRST_REORDER.max(FIRST_REORDER_PER_LEVEL.saturating_mul(2 * n));
         let prime = Subst::new(
             (0..n as u32).map(|v| 2 * v).collect::<Vec<_>>(),
             vars.iter().map(|(_, p)| p.clone()).collect::<Vec<_>>(),
@@ -287,10 +309,11 @@ impl Encoding {
         let mut enc = Encoding {
             manager,
             vars,
-            post_inputs,
-            post_outputs,
-            pre_inputs,
-            pre_outputs,
+            // The cubes are built below, once the variables' levels are known.
+            post_inputs: t.clone(),
+            post_outputs: t.clone(),
+            pre_inputs: t.clone(),
+            pre_outputs: t.clone(),
             prime,
             env_init: t.clone(),
             sys_init: t.clone(),
@@ -314,11 +337,12 @@ impl Encoding {
             auto: AutoReorder {
                 enabled: opts.reorder,
                 paused: Cell::new(false),
-                next: Cell::new(FIRST_REORDER),
+                next: Cell::new(first_reorder),
                 growth: Cell::new(2),
                 gc_next: Cell::new(0),
                 building: Cell::new(true),
-                sift_check: Cell::new(FIRST_REORDER),
+                sift_check: Cell::new(first_reorder),
+                first: first_reorder,
                 capacity: capacity as usize,
                 deadline: opts.deadline,
                 big_checked: Cell::new(0),
@@ -331,6 +355,14 @@ impl Encoding {
                 time: Cell::new(Duration::ZERO),
             },
         };
+        // Each cube from its deepest variable up, so that every literal adds one node on top
+        // (in declaration order each conjunction walked the whole cube so far, and left it
+        // behind as garbage: quadratic in the number of variables).
+        let (inputs, outputs) = (spec.inputs(), spec.outputs());
+        enc.post_inputs = enc.positive_cube(&inputs, true)?;
+        enc.post_outputs = enc.positive_cube(&outputs, true)?;
+        enc.pre_inputs = enc.positive_cube(&inputs, false)?;
+        enc.pre_outputs = enc.positive_cube(&outputs, false)?;
         let mut roots: Vec<NodeId> = Vec::new();
         for s in crate::spec::Section::ALL {
             roots.extend(spec.section(s).iter().map(|c| c.root));
@@ -338,12 +370,7 @@ impl Encoding {
         let bdds = enc.formula_bdds(spec, &roots)?;
         let get = |id: NodeId| bdds[&id].clone();
         let conj = |enc: &Encoding, clauses: &[crate::spec::Clause]| -> Result<Bdd, SynthError> {
-            let mut acc = t.clone();
-            for c in clauses {
-                acc = oom(acc.and(&get(c.root)))?;
-                enc.maybe_reorder()?;
-            }
-            Ok(acc)
+            enc.conjoin(spec, clauses, get)
         };
         enc.env_init = conj(&enc, &spec.env_init)?;
         enc.sys_init = conj(&enc, &spec.sys_init)?;
@@ -391,6 +418,90 @@ impl Encoding {
         drop(bdds);
         enc.auto.building.set(false);
         Ok(enc)
+    }
+
+    /// The conjunction of the `clauses`' BDDs (`get`), grouped by shared variables: the
+    /// clauses of each connected group (clauses linked by a variable, primed or not) are
+    /// conjoined in the spec's order ([`Encoding::conjoin_group`]), and then the groups, the
+    /// one with the deepest top variable first. A conjunction walks, and rebuilds, the
+    /// accumulated conjunction down to the levels of the new part, so conjoining disjoint
+    /// clauses from the top level down was quadratic in their number (a spec of many
+    /// per-variable clauses); a group above the accumulated conjunction only walks its own
+    /// nodes.
+    fn conjoin(
+        &self,
+        spec: &Spec,
+        clauses: &[crate::spec::Clause],
+        get: impl Fn(NodeId) -> Bdd,
+    ) -> Result<Bdd, SynthError> {
+        let top = |f: &Bdd| f.with_manager_shared(|m, e| m.get_node(e).level());
+        let mut parts: Vec<(u32, Bdd)> = Vec::new();
+        for group in support_groups(spec, clauses) {
+            let bdds: Vec<Bdd> = group.iter().map(|&c| get(clauses[c].root)).collect();
+            let f = self.conjoin_group(bdds, CONJOIN_ALLOW)?;
+            parts.push((top(&f), f));
+        }
+        // Stable: groups with the same top keep the spec's order.
+        parts.sort_by_key(|(level, _)| std::cmp::Reverse(*level));
+        let mut parts = parts.into_iter().map(|(_, f)| f);
+        let Some(mut acc) = parts.next() else {
+            return Ok(self.tru());
+        };
+        for f in parts {
+            acc = oom(acc.and(&f))?;
+            self.maybe_reorder()?;
+        }
+        Ok(acc)
+    }
+
+    /// The conjunction of one group of clauses, in the spec's order while that is cheap: the
+    /// intermediate diagrams of that order are the ones the sifting thresholds were measured
+    /// on (putting AMBA-16's clauses deepest first made its solving four times slower; its
+    /// and GenBuf's transition relations are one group each). Once the conjunctions have
+    /// created more than `allow` nodes (`CONJOIN_ALLOW`), the spec's order is taken to be the
+    /// quadratic case (a chain of clauses xᵢ₊₁' ↔ xᵢ from the top level down, where every
+    /// conjunction rebuilds the whole conjunction so far) and the remaining clauses are
+    /// conjoined deepest top first, then with the part done. The count is of nodes, not
+    /// time, so the order of conjunction does not depend on the machine.
+    fn conjoin_group(&self, clauses: Vec<Bdd>, allow: u64) -> Result<Bdd, SynthError> {
+        let start = self.created_so_far();
+        let mut acc = self.tru();
+        let mut rest = clauses.into_iter();
+        for f in rest.by_ref() {
+            acc = oom(acc.and(&f))?;
+            self.maybe_reorder()?;
+            if self.created_so_far() - start > allow {
+                break;
+            }
+        }
+        let top = |f: &Bdd| f.with_manager_shared(|m, e| m.get_node(e).level());
+        let mut deep: Vec<(u32, Bdd)> = rest.map(|f| (top(&f), f)).collect();
+        if deep.is_empty() {
+            return Ok(acc);
+        }
+        deep.sort_by_key(|(level, _)| std::cmp::Reverse(*level));
+        let mut low = self.tru();
+        for (_, f) in deep {
+            low = oom(low.and(&f))?;
+            self.maybe_reorder()?;
+        }
+        let out = oom(acc.and(&low))?;
+        self.maybe_reorder()?;
+        Ok(out)
+    }
+
+    /// Nodes created so far by the real work (see [`AutoReorder::created`]).
+    fn created_so_far(&self) -> u64 {
+        let nodes = self
+            .manager
+            .with_manager_shared(|m| m.approx_num_inner_nodes());
+        self.auto.look(nodes);
+        self.auto.created.get()
+    }
+
+    /// The conjunction of the unprimed or primed copies of `vars`.
+    fn positive_cube(&self, vars: &[usize], primed: bool) -> Result<Bdd, SynthError> {
+        self.minterm(vars, &vec![true; vars.len()], primed)
     }
 
     /// BDDs of the `roots`, built bottom-up over their cone; every intermediate BDD is
@@ -618,7 +729,7 @@ impl Encoding {
         };
         a.growth.set(growth);
         a.seen.set(size);
-        a.next.set((growth * size).max(FIRST_REORDER));
+        a.next.set((growth * size).max(a.first));
         a.sift_check.set(a.next.get());
         a.gc_next.set(size + self.gc_slack(size));
         a.big_checked.set(0);
@@ -839,47 +950,46 @@ impl Encoding {
         by_level.sort_unstable();
         let mut out = Vec::new();
         let mut values = vec![false; vars.len()];
-        self.enumerate_from(f, &by_level, &mut values, &mut out, limit)?;
+        // Depth first with an explicit stack (a spec of many variables would overflow the
+        // call stack): (function, how many of `by_level` are decided, the value of the last
+        // one decided). Every path sets every position of `values` on its way down.
+        let mut stack: Vec<(Bdd, usize, bool)> = vec![(f.clone(), 0, false)];
+        while let Some((mut g, k, bit)) = stack.pop() {
+            if k > 0 {
+                values[by_level[k - 1].1] = bit;
+            }
+            let Some(&(level, _)) = by_level.get(k) else {
+                if is_false(&g) {
+                    continue;
+                }
+                if out.len() == limit {
+                    return Err(SynthError::StrategyTooLarge(limit));
+                }
+                out.push(values.clone());
+                continue;
+            };
+            // Variables outside `vars` above the next one of them: project them away.
+            let mut top = g.with_manager_shared(|m, e| m.get_node(e).level());
+            while top < level {
+                let (hi, lo) = g.cofactors().expect("an inner node");
+                g = oom(lo.or(&hi))?;
+                top = g.with_manager_shared(|m, e| m.get_node(e).level());
+            }
+            if is_false(&g) {
+                continue;
+            }
+            let (hi, lo) = if top == level {
+                g.cofactors().expect("an inner node")
+            } else {
+                (g.clone(), g)
+            };
+            // The low branch first, as the values' order has it.
+            stack.push((hi, k + 1, true));
+            stack.push((lo, k + 1, false));
+        }
         // The walk yields them in the order of the levels.
         out.sort_unstable();
         Ok(out)
-    }
-
-    fn enumerate_from(
-        &self,
-        f: &Bdd,
-        by_level: &[(u32, usize)],
-        values: &mut Vec<bool>,
-        out: &mut Vec<Vec<bool>>,
-        limit: usize,
-    ) -> Result<(), SynthError> {
-        if is_false(f) {
-            return Ok(());
-        }
-        let Some(&(level, position)) = by_level.first() else {
-            if out.len() == limit {
-                return Err(SynthError::StrategyTooLarge(limit));
-            }
-            out.push(values.clone());
-            return Ok(());
-        };
-        let top = f.with_manager_shared(|m, e| m.get_node(e).level());
-        if top < level {
-            // A variable outside `vars`: project it away.
-            let (hi, lo) = f.cofactors().expect("an inner node");
-            return self.enumerate_from(&oom(lo.or(&hi))?, by_level, values, out, limit);
-        }
-        let (hi, lo) = if top == level {
-            f.cofactors().expect("an inner node")
-        } else {
-            (f.clone(), f.clone())
-        };
-        for (b, g) in [(false, lo), (true, hi)] {
-            values[position] = b;
-            self.enumerate_from(&g, &by_level[1..], values, out, limit)?;
-        }
-        values[position] = false;
-        Ok(())
     }
 
     /// ∃ over the given cube.
@@ -891,6 +1001,59 @@ impl Encoding {
     pub fn forall(&self, f: &Bdd, cube: &Bdd) -> Result<Bdd, SynthError> {
         oom(f.forall(cube))
     }
+}
+
+/// The `clauses` (their positions) grouped into the connected components of shared
+/// variables (primed or not), each group in the spec's order, the groups in the order of
+/// their first clauses. Clauses without variables form a group each.
+fn support_groups(spec: &Spec, clauses: &[crate::spec::Clause]) -> Vec<Vec<usize>> {
+    // Union-find over the variables; each clause joins its variables.
+    let mut parent: Vec<usize> = (0..spec.variables.len()).collect();
+    fn find(parent: &mut [usize], mut v: usize) -> usize {
+        while parent[v] != v {
+            parent[v] = parent[parent[v]];
+            v = parent[v];
+        }
+        v
+    }
+    let first_var: Vec<Option<usize>> = clauses
+        .iter()
+        .map(|c| {
+            let mut first = None;
+            for id in spec.exprs.cone(&[c.root]) {
+                if let Node::Var { var, .. } = spec.exprs.node(id) {
+                    let r = find(&mut parent, var);
+                    match first {
+                        None => first = Some(r),
+                        Some(f) => {
+                            let f = find(&mut parent, f);
+                            parent[r] = f;
+                        }
+                    }
+                }
+            }
+            first
+        })
+        .collect();
+    let mut group_of_root: HashMap<usize, usize> = HashMap::new();
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for (c, first) in first_var.into_iter().enumerate() {
+        let g = match first {
+            Some(v) => {
+                let r = find(&mut parent, v);
+                *group_of_root.entry(r).or_insert_with(|| {
+                    groups.push(Vec::new());
+                    groups.len() - 1
+                })
+            }
+            None => {
+                groups.push(Vec::new());
+                groups.len() - 1
+            }
+        };
+        groups[g].push(c);
+    }
+    groups
 }
 
 /// Whether the formula at `root` mentions a primed variable.
@@ -1029,5 +1192,169 @@ mod tests {
             vec![vec![true, false, true]]
         );
         assert_eq!(enc.enumerate(&m, &order, false, 8).unwrap().len(), 8);
+    }
+
+    /// A spec of `inputs` x0, x1, … and `outputs` y0, y1, … with `lines` in `section`.
+    fn wide_spec(
+        inputs: usize,
+        outputs: usize,
+        section: &str,
+        lines: impl Iterator<Item = String>,
+    ) -> Spec {
+        let mut text = String::from("[INPUT]\n");
+        for i in 0..inputs {
+            text += &format!("x{i}\n");
+        }
+        text += "[OUTPUT]\n";
+        for i in 0..outputs {
+            text += &format!("y{i}\n");
+        }
+        text += &format!("[{section}]\n");
+        for line in lines {
+            text += &line;
+            text.push('\n');
+        }
+        crate::parse::slugsin::parse_str("wide", &text).unwrap()
+    }
+
+    /// 10,000 variables, without clauses and with one clause yᵢ' ↔ xᵢ' per pair, encode in a
+    /// few nodes per variable, and unsifted. Before, each cube was built from its top
+    /// variable down (every conjunction rebuilt the cube so far: 4 × 5000² / 2 = 50 M nodes
+    /// created), the clauses were conjoined from the top level down (quadratic again), and
+    /// the diagram of a few nodes per level was sifted, to no gain (55 to 98 s and 1.6 GB in
+    /// all; now 0.2 to 0.4 s and 100 MB).
+    #[test]
+    fn ten_thousand_trivial_variables_encode_in_linear_work() {
+        let n = 5000;
+        let copies = || (0..n).map(|i| format!("! ^ y{i}' x{i}'"));
+        for spec in [
+            wide_spec(n, n, "SYS_TRANS", std::iter::empty()),
+            wide_spec(n, n, "SYS_TRANS", copies()),
+        ] {
+            let enc = Encoding::new(&spec, 1 << 22).unwrap();
+            let created = enc.created_so_far();
+            // The variables and the cubes alone take 4 nodes per variable.
+            assert!(created <= 8 * 2 * n as u64, "{created} nodes created");
+            assert_eq!(enc.auto.count.get(), 0, "sifted");
+            // Each cube is one node per variable (and the terminal).
+            for cube in [&enc.post_inputs, &enc.pre_outputs] {
+                assert_eq!(cube.node_count(), n + 1);
+            }
+            // ρs is the conjunction of the clauses: all pairs equal, or one differs.
+            let at = |flip: Option<usize>| {
+                let value = |i: usize| i % 7 == 3;
+                enc.sys_trans.eval((0..2 * n).flat_map(|v| {
+                    // xᵢ is variable i, yᵢ variable n + i; yᵢ' = xᵢ' but for pair `flip`.
+                    let i = v % n;
+                    let primed = value(i) ^ (v >= n && flip == Some(i));
+                    [(2 * v as u32, false), (2 * v as u32 + 1, primed)]
+                }))
+            };
+            assert!(at(None));
+            assert_eq!(at(Some(17)), spec.sys_trans.is_empty());
+        }
+    }
+
+    /// `enumerate` walks 30,000 variables without recursion (a test thread's stack is 2 MiB).
+    #[test]
+    fn enumerate_walks_many_variables_without_recursion() {
+        let n = 30_000;
+        let spec = wide_spec(n, 1, "SYS_TRANS", std::iter::empty());
+        let enc = Encoding::new(&spec, 1 << 20).unwrap();
+        let inputs = spec.inputs();
+        assert_eq!(
+            enc.enumerate(&enc.tru(), &inputs, true, 1),
+            Err(SynthError::StrategyTooLarge(1))
+        );
+        let values: Vec<bool> = (0..n).map(|i| i % 3 == 0).collect();
+        let m = enc.minterm(&inputs, &values, true).unwrap();
+        assert_eq!(enc.enumerate(&m, &inputs, true, 1).unwrap(), vec![values]);
+    }
+
+    /// The cubes are the conjunctions of their literals whatever the order of the levels.
+    #[test]
+    fn cubes_are_the_conjunctions_of_their_variables() {
+        let spec = wide_spec(
+            6,
+            5,
+            "SYS_TRANS",
+            ["| ! y4' x0", "^ x5' y1"].into_iter().map(String::from),
+        );
+        let enc = Encoding::new(&spec, 1 << 16).unwrap();
+        let conj = |vars: &[usize], primed: bool| {
+            vars.iter().fold(enc.tru(), |c, &v| {
+                let x = if primed {
+                    &enc.vars[v].1
+                } else {
+                    &enc.vars[v].0
+                };
+                c.and(x).unwrap()
+            })
+        };
+        let (inputs, outputs) = (spec.inputs(), spec.outputs());
+        assert!(enc.post_inputs == conj(&inputs, true));
+        assert!(enc.pre_inputs == conj(&inputs, false));
+        assert!(enc.post_outputs == conj(&outputs, true));
+        assert!(enc.pre_outputs == conj(&outputs, false));
+    }
+
+    /// Clauses fall into the groups of shared variables (primed or not), in the spec's order;
+    /// a clause without variables is a group alone.
+    #[test]
+    fn clauses_are_grouped_by_shared_variables() {
+        let lines = ["| x0 x1", "y0", "| x1 y1'", "! y2", "1", "| y2' y0"];
+        let spec = wide_spec(2, 3, "SYS_TRANS", lines.into_iter().map(String::from));
+        assert_eq!(
+            support_groups(&spec, &spec.sys_trans),
+            vec![vec![0, 2], vec![1, 3, 5], vec![4]]
+        );
+        assert!(support_groups(&spec, &[]).is_empty());
+    }
+
+    /// A chain of clauses yᵢ₊₁' ↔ yᵢ from the top level down rebuilds the whole conjunction
+    /// at every clause in the spec's order (3k² nodes for k clauses); past its allowance the
+    /// group goes on deepest clause first: the same BDD, for a small fraction of the work.
+    #[test]
+    fn a_chain_of_clauses_past_its_allowance_is_conjoined_deepest_first() {
+        let k = 400;
+        let chain = (0..k).map(|i| format!("! ^ y{}' y{i}", i + 1));
+        let spec = wide_spec(0, k + 1, "SYS_TRANS", chain);
+        let enc = Encoding::new(&spec, 1 << 22).unwrap();
+        let roots: Vec<NodeId> = spec.sys_trans.iter().map(|c| c.root).collect();
+        let bdds = enc.formula_bdds(&spec, &roots).unwrap();
+        let clauses = || roots.iter().map(|r| bdds[r].clone()).collect::<Vec<_>>();
+        let work = |allow: u64| {
+            enc.gc();
+            let before = enc.created_so_far();
+            let f = enc.conjoin_group(clauses(), allow).unwrap();
+            (f, enc.created_so_far() - before)
+        };
+        let (switched, little) = work(1000);
+        let (plain, much) = work(u64::MAX);
+        assert!(switched == plain && plain == enc.sys_trans);
+        assert!(20 * little < much, "{little} nodes against {much}");
+    }
+
+    /// A `max_nodes` whose node table the system does not grant is an error, not the abort of
+    /// a failed allocation; values beyond the engine's node ids are taken as its maximum.
+    #[test]
+    fn an_impossible_node_table_is_an_error() {
+        let spec = crate::parse::slugsin::parse_str("t", "[INPUT]\na\n[OUTPUT]\ny\n").unwrap();
+        for max_nodes in [1 << 31, usize::MAX] {
+            match Encoding::new(&spec, max_nodes) {
+                // A system that grants 32 GiB of address space.
+                Ok(enc) => assert_eq!(enc.auto.capacity, MAX_CAPACITY),
+                Err(e) => {
+                    assert_eq!(
+                        e,
+                        SynthError::NodeTableTooLarge {
+                            nodes: MAX_CAPACITY,
+                            bytes: MAX_CAPACITY * NODE_SLOT_BYTES
+                        }
+                    );
+                    assert!(e.to_string().contains("--max-nodes"), "{e}");
+                }
+            }
+        }
     }
 }

@@ -17,20 +17,115 @@ use oxidd::{BooleanFunction, BooleanFunctionQuant};
 use std::collections::hash_map::Entry;
 use std::collections::{HashMap, VecDeque};
 
+/// The memory an explicit (counter-)strategy may take while it is explored, in bytes: its
+/// states (each a vector of one byte per variable, held twice: in its node and as the key
+/// of the index) and its edges. A spec of many variables with few constraints has
+/// astronomically many states (10,000 unconstrained inputs: 2^10,000 initial states), and
+/// the exploration ran until an allocation failed, which aborts the process; past this
+/// budget it stops as it does at `Options::max_strategy_states`, and
+/// [`Solver::strategy`](super::Solver::strategy) fails with [`SynthError::StrategyMemory`].
+/// A fixed figure, not the machine's free memory, so that whether a strategy is extracted
+/// does not depend on the machine. 1 GiB holds 2.3 M states of 100 variables (more than
+/// `dynabs`' default `--max-strategy-states`, 10⁶), 53,000 of 10,000; the JSON layout of a
+/// strategy takes about as much again.
+pub const MAX_STRATEGY_BYTES: usize = 1 << 30;
+
+/// Bytes of one explored state besides its two vectors of values (its node, the index's
+/// entry and key, the queue, the allocator's headers), an estimate from above.
+const STATE_OVERHEAD: usize = 256;
+
+/// Bytes of one edge (a successor's number, with room for the vector's growth).
+const EDGE_BYTES: usize = 16;
+
+/// What an exploration may hold: at most `states` states (the caller's limit, or fewer
+/// when the memory budget holds fewer) and `budget` bytes in all.
+#[derive(Clone, Copy, Debug)]
+struct Room {
+    /// The caller's limit on states.
+    limit: usize,
+    /// `limit`, or the states that fit in `budget` when fewer.
+    states: usize,
+    /// Bytes of one state.
+    state_bytes: usize,
+    /// The memory budget ([`MAX_STRATEGY_BYTES`] but in tests).
+    budget: usize,
+    /// Number of variables (for the error).
+    variables: usize,
+}
+
+impl Room {
+    fn new(limit: usize, variables: usize, budget: usize) -> Room {
+        let state_bytes = 2 * variables + STATE_OVERHEAD;
+        Room {
+            limit,
+            states: limit.min(budget / state_bytes),
+            state_bytes,
+            budget,
+            variables,
+        }
+    }
+
+    /// Whether `states` falls short of the caller's limit because of the memory budget.
+    fn memory_bound(&self) -> bool {
+        self.states < self.limit
+    }
+
+    /// The error of an exploration that reached `states` states and could not go on.
+    fn error(&self, states: usize, out_of_memory: bool) -> SynthError {
+        if out_of_memory {
+            SynthError::StrategyMemory {
+                states,
+                variables: self.variables,
+                bytes: self.budget,
+            }
+        } else {
+            SynthError::StrategyTooLarge(self.limit)
+        }
+    }
+
+    /// `Encoding::enumerate`'s `StrategyTooLarge` (more assignments than `self.states`) as
+    /// the error of this exploration.
+    fn enumerated<T>(&self, r: Result<T, SynthError>) -> Result<T, SynthError> {
+        match r {
+            Err(SynthError::StrategyTooLarge(_)) => {
+                Err(self.error(self.states, self.memory_bound()))
+            }
+            other => other,
+        }
+    }
+}
+
+/// An exploration's result: the explored machine and, when it is a prefix, the error that
+/// names the limit it stopped at (`StrategyTooLarge` for the caller's limit,
+/// `StrategyMemory` for `MAX_STRATEGY_BYTES`).
+pub(crate) struct Outcome<T> {
+    pub explored: Explored<T>,
+    pub shortfall: Option<SynthError>,
+}
+
 /// The nodes a breadth-first exploration has met, numbered in the order it met them, and
 /// the ones whose successors are still to be found (shared by both extractions).
 struct Search<K, N> {
     nodes: Vec<N>,
     index: HashMap<K, usize>,
     queue: VecDeque<usize>,
+    /// Bytes taken so far (see [`MAX_STRATEGY_BYTES`]).
+    bytes: usize,
+    /// Bytes of one state.
+    state_bytes: usize,
+    /// Bytes allowed.
+    budget: usize,
 }
 
 impl<K: Eq + std::hash::Hash, N> Search<K, N> {
-    fn new() -> Self {
+    fn new(room: &Room) -> Self {
         Search {
             nodes: Vec::new(),
             index: HashMap::new(),
             queue: VecDeque::new(),
+            bytes: 0,
+            state_bytes: room.state_bytes,
+            budget: room.budget,
         }
     }
 
@@ -44,8 +139,22 @@ impl<K: Eq + std::hash::Hash, N> Search<K, N> {
                 e.insert(id);
                 self.nodes.push(node());
                 self.queue.push_back(id);
+                self.bytes += self.state_bytes;
                 id
             }
+        }
+    }
+
+    /// Why the exploration must stop before expanding another node, if it must: more than
+    /// `room.states` states (`Some(false)`, or `Some(true)` when the memory budget set that
+    /// number), or more than the memory budget in bytes (`Some(true)`).
+    fn full(&self, room: &Room) -> Option<bool> {
+        if self.nodes.len() > room.states {
+            Some(room.memory_bound())
+        } else if self.bytes > self.budget {
+            Some(true)
+        } else {
+            None
         }
     }
 }
@@ -96,13 +205,16 @@ fn eval_transition(f: &Bdd, l: &Layout, pre: &[bool], post: &[bool]) -> bool {
     f.eval(args)
 }
 
-/// The system's strategy, explored breadth-first until it has more than `limit` states.
+/// The system's strategy, explored breadth-first until it has more than `limit` states or
+/// takes more than `budget` bytes ([`MAX_STRATEGY_BYTES`]).
 pub(crate) fn strategy(
     solver: &Solver,
     spec: &Spec,
     limit: usize,
-) -> Result<Explored<Strategy>, SynthError> {
+    budget: usize,
+) -> Result<Outcome<Strategy>, SynthError> {
     let enc = &solver.enc;
+    let room = Room::new(limit, spec.variables.len(), budget);
     let w = solver.winning_region();
     let mut stats = Stats::default();
     let mut positional = Vec::with_capacity(enc.sys_live.len());
@@ -119,7 +231,7 @@ pub(crate) fn strategy(
         positional.push(strat);
     }
     let l = Layout::new(spec);
-    let mut search: Search<(Vec<bool>, usize), StrategyNode> = Search::new();
+    let mut search: Search<(Vec<bool>, usize), StrategyNode> = Search::new(&room);
     let intern = |search: &mut Search<_, _>, state: Vec<bool>, rank: usize| {
         search.intern((state.clone(), rank), || StrategyNode {
             rank,
@@ -131,7 +243,8 @@ pub(crate) fn strategy(
     match solver.semantics {
         InitSemantics::Default => {
             let good = oom(enc.sys_init.and(w))?;
-            for x in enc.enumerate(&enc.env_init, &l.inputs, false, limit)? {
+            let xs = enc.enumerate(&enc.env_init, &l.inputs, false, room.states);
+            for x in room.enumerated(xs)? {
                 let cx = enc.minterm(&l.inputs, &x, false)?;
                 let choices = oom(good.and(&cx))?;
                 let y = enc
@@ -142,7 +255,8 @@ pub(crate) fn strategy(
         }
         InitSemantics::Robotics => {
             let init = oom(enc.env_init.and(&enc.sys_init))?;
-            for s in enc.enumerate(&init, &l.order, false, limit)? {
+            let states = enc.enumerate(&init, &l.order, false, room.states);
+            for s in room.enumerated(states)? {
                 initial.push(intern(&mut search, s, 0));
             }
         }
@@ -151,10 +265,11 @@ pub(crate) fn strategy(
     // The cubes of the environment's inputs x', shared by every state that allows them.
     let mut input_cubes: HashMap<Vec<bool>, Bdd> = HashMap::new();
     let mut frontier = None;
+    let mut out_of_memory = false;
     while let Some(id) = search.queue.pop_front() {
         solver.check_time()?;
-        if search.nodes.len() > limit {
-            frontier = Some(id);
+        if let Some(memory) = search.full(&room) {
+            (frontier, out_of_memory) = (Some(id), memory);
             break;
         }
         let (state, rank) = (search.nodes[id].state.clone(), search.nodes[id].rank);
@@ -162,9 +277,9 @@ pub(crate) fn strategy(
         let env_moves = oom(enc.env_trans.restrict(&cube))?;
         let strat_here = oom(positional[rank].restrict(&cube))?;
         let goal_here = oom(enc.sys_live[rank].restrict(&cube))?;
-        let moves_x = match enc.enumerate(&env_moves, &l.inputs, true, limit) {
+        let moves_x = match enc.enumerate(&env_moves, &l.inputs, true, room.states) {
             Err(SynthError::StrategyTooLarge(_)) => {
-                frontier = Some(id);
+                (frontier, out_of_memory) = (Some(id), room.memory_bound());
                 break;
             }
             other => other?,
@@ -200,19 +315,24 @@ pub(crate) fn strategy(
             let next_rank = if reached { (rank + 1) % goals } else { rank };
             succ.push(intern(&mut search, next, next_rank));
         }
+        search.bytes += EDGE_BYTES * succ.len();
         search.nodes[id].successors = succ;
     }
     let expanded = frontier.unwrap_or(search.nodes.len());
+    let shortfall = frontier.map(|_| room.error(search.nodes.len(), out_of_memory));
     let strategy = Strategy {
         variables: l.names,
         num_inputs: l.inputs.len(),
         nodes: search.nodes,
         initial,
     };
-    Ok(Explored {
-        machine: strategy,
-        expanded,
-        complete: frontier.is_none(),
+    Ok(Outcome {
+        explored: Explored {
+            machine: strategy,
+            expanded,
+            complete: frontier.is_none(),
+        },
+        shortfall,
     })
 }
 
@@ -291,8 +411,10 @@ pub(crate) fn counter_strategy(
     solver: &Solver,
     spec: &Spec,
     limit: usize,
-) -> Result<Explored<CounterStrategy>, SynthError> {
+    budget: usize,
+) -> Result<Outcome<CounterStrategy>, SynthError> {
     let enc = &solver.enc;
+    let room = Room::new(limit, spec.variables.len(), budget);
     let rings = env_rings(solver)?;
     let lost = rings
         .last()
@@ -305,7 +427,7 @@ pub(crate) fn counter_strategy(
     // The ring of a state and the first guarantee it can block there.
     let ring_of = |s: &[bool]| rings.iter().position(|r| holds(&r.all, s));
     let goal_of = |k: usize, s: &[bool]| rings[k].goals.iter().position(|(y, _)| holds(y, s));
-    let mut search: Search<(Vec<bool>, usize, usize), CounterNode> = Search::new();
+    let mut search: Search<(Vec<bool>, usize, usize), CounterNode> = Search::new(&room);
     let intern = |search: &mut Search<_, _>, state: Vec<bool>, goal: usize, assumption: usize| {
         search.intern((state.clone(), goal, assumption), || CounterNode {
             goal,
@@ -330,7 +452,8 @@ pub(crate) fn counter_strategy(
             if let Some(x) = enc.pick(&bad_x, &l.inputs, false) {
                 let cx = enc.minterm(&l.inputs, &x, false)?;
                 let ys = oom(enc.sys_init.and(&cx))?;
-                for y in enc.enumerate(&ys, &l.outputs, false, limit)? {
+                let ys = enc.enumerate(&ys, &l.outputs, false, room.states);
+                for y in room.enumerated(ys)? {
                     initial.push(start(&mut search, l.join(&x, &y)));
                 }
             }
@@ -346,10 +469,11 @@ pub(crate) fn counter_strategy(
     let assumptions = enc.env_live.len();
     let mut forcing: HashMap<(usize, usize, usize, usize), Bdd> = HashMap::new();
     let mut frontier = None;
+    let mut out_of_memory = false;
     while let Some(id) = search.queue.pop_front() {
         solver.check_time()?;
-        if search.nodes.len() > limit {
-            frontier = Some(id);
+        if let Some(memory) = search.full(&room) {
+            (frontier, out_of_memory) = (Some(id), memory);
             break;
         }
         let node = &search.nodes[id];
@@ -388,9 +512,9 @@ pub(crate) fn counter_strategy(
             .expect("the environment has a forcing input");
         let cx = enc.minterm(&l.inputs, &x, true)?;
         let responses = oom(oom(enc.sys_trans.restrict(&cube))?.restrict(&cx))?;
-        let responses_y = match enc.enumerate(&responses, &l.outputs, true, limit) {
+        let responses_y = match enc.enumerate(&responses, &l.outputs, true, room.states) {
             Err(SynthError::StrategyTooLarge(_)) => {
-                frontier = Some(id);
+                (frontier, out_of_memory) = (Some(id), room.memory_bound());
                 break;
             }
             other => other?,
@@ -412,18 +536,23 @@ pub(crate) fn counter_strategy(
             };
             succ.push(intern(&mut search, next, next_goal, next_assumption));
         }
+        search.bytes += EDGE_BYTES * succ.len();
         search.nodes[id].successors = succ;
     }
     let expanded = frontier.unwrap_or(search.nodes.len());
+    let shortfall = frontier.map(|_| room.error(search.nodes.len(), out_of_memory));
     let counter = CounterStrategy {
         variables: l.names,
         num_inputs: l.inputs.len(),
         nodes: search.nodes,
         initial,
     };
-    Ok(Explored {
-        machine: counter,
-        expanded,
-        complete: frontier.is_none(),
+    Ok(Outcome {
+        explored: Explored {
+            machine: counter,
+            expanded,
+            complete: frontier.is_none(),
+        },
+        shortfall,
     })
 }

@@ -25,6 +25,7 @@ mod partition;
 mod reorder;
 
 pub use encoding::{Bdd, Encoding};
+pub use extract::MAX_STRATEGY_BYTES;
 pub use order::StaticOrder;
 
 use crate::spec::{InitSemantics, Spec};
@@ -45,6 +46,44 @@ pub enum SynthError {
     /// An explicit strategy would have more states than [`Options::max_strategy_states`].
     #[error("the explicit strategy has more than {0} states (raise --max-strategy-states)")]
     StrategyTooLarge(usize),
+    /// An explicit strategy would take more than [`MAX_STRATEGY_BYTES`] (`bytes`): more than
+    /// `states` states of `variables` variables, whatever [`Options::max_strategy_states`]
+    /// allows.
+    #[error(
+        "the explicit strategy does not fit in the {} MiB kept for explicit strategies: more \
+         than {states} states of {variables} variables (--max-strategy-states cannot go \
+         beyond that)",
+        bytes >> 20
+    )]
+    StrategyMemory {
+        /// The states explored when the budget ran out.
+        states: usize,
+        /// Variables of the spec (one byte each per state).
+        variables: usize,
+        /// The budget, [`MAX_STRATEGY_BYTES`].
+        bytes: usize,
+    },
+    /// The node table that [`Options::max_nodes`] asks for (`nodes` nodes, `bytes` bytes,
+    /// reserved in one piece before synthesis starts) is more memory than the system grants.
+    #[error(
+        "a BDD node table for {nodes} nodes ({} MiB) cannot be allocated on this system \
+         (lower --max-nodes)",
+        bytes >> 20
+    )]
+    NodeTableTooLarge {
+        /// Nodes asked for (`max_nodes`, within the engine's 2³¹ − 1).
+        nodes: usize,
+        /// Bytes of that table.
+        bytes: usize,
+    },
+}
+
+/// The whole machine of an exploration, or the error naming the limit it stopped at.
+fn complete<T>(outcome: extract::Outcome<T>) -> Result<T, SynthError> {
+    match outcome.shortfall {
+        None => Ok(outcome.explored.machine),
+        Some(e) => Err(e),
+    }
 }
 
 /// A (counter-)strategy explored breadth-first up to a size limit.
@@ -74,9 +113,12 @@ impl<T> Explored<T> {
 pub struct Options {
     /// Which initial states must be winning.
     pub semantics: InitSemantics,
-    /// Upper bound on live BDD nodes (the manager's capacity).
+    /// Upper bound on live BDD nodes (the manager's capacity, taken as at least 1024 and at
+    /// most 2³¹ − 1). Its node table, 16 bytes a node, is reserved (not touched) up front:
+    /// [`SynthError::NodeTableTooLarge`] when the system does not grant that.
     pub max_nodes: usize,
-    /// Upper bound on the states of an extracted explicit (counter-)strategy.
+    /// Upper bound on the states of an extracted explicit (counter-)strategy; whatever it
+    /// says, the exploration also stops at [`MAX_STRATEGY_BYTES`].
     pub max_strategy_states: usize,
     /// Give up at this instant.
     pub deadline: Option<Instant>,
@@ -233,17 +275,22 @@ impl Solver {
     }
 
     /// An explicit winning strategy of the system. `None` when unrealizable;
-    /// [`SynthError::StrategyTooLarge`] beyond [`Options::max_strategy_states`].
+    /// [`SynthError::StrategyTooLarge`] beyond [`Options::max_strategy_states`],
+    /// [`SynthError::StrategyMemory`] beyond [`MAX_STRATEGY_BYTES`].
     pub fn strategy(&self, spec: &Spec) -> Result<Option<Strategy>, SynthError> {
-        let limit = self.max_strategy_states;
-        self.strategy_prefix(spec, limit)?
-            .map(|e| e.into_complete(limit))
-            .transpose()
+        if !self.realizable {
+            return Ok(None);
+        }
+        let outcome = self.enc.without_sifting(|| {
+            extract::strategy(self, spec, self.max_strategy_states, MAX_STRATEGY_BYTES)
+        })?;
+        complete(outcome).map(Some)
     }
 
     /// The system's winning strategy explored breadth-first up to `max_states` states (plus
-    /// the successors of the last node expanded): the part of a strategy too large to build in
-    /// full that the explicit checker can still verify ([`crate::check::check_strategy_prefix`]).
+    /// the successors of the last node expanded), or fewer when more would not fit in
+    /// [`MAX_STRATEGY_BYTES`]: the part of a strategy too large to build in full that the
+    /// explicit checker can still verify ([`crate::check::check_strategy_prefix`]).
     /// `None` when unrealizable.
     pub fn strategy_prefix(
         &self,
@@ -254,17 +301,21 @@ impl Solver {
             return Ok(None);
         }
         self.enc
-            .without_sifting(|| extract::strategy(self, spec, max_states))
-            .map(Some)
+            .without_sifting(|| extract::strategy(self, spec, max_states, MAX_STRATEGY_BYTES))
+            .map(|o| Some(o.explored))
     }
 
     /// An explicit winning strategy of the environment. `None` when realizable;
-    /// [`SynthError::StrategyTooLarge`] beyond [`Options::max_strategy_states`].
+    /// [`SynthError::StrategyTooLarge`] beyond [`Options::max_strategy_states`],
+    /// [`SynthError::StrategyMemory`] beyond [`MAX_STRATEGY_BYTES`].
     pub fn counter_strategy(&self, spec: &Spec) -> Result<Option<CounterStrategy>, SynthError> {
-        let limit = self.max_strategy_states;
-        self.counter_strategy_prefix(spec, limit)?
-            .map(|e| e.into_complete(limit))
-            .transpose()
+        if self.realizable {
+            return Ok(None);
+        }
+        let outcome = self.enc.without_sifting(|| {
+            extract::counter_strategy(self, spec, self.max_strategy_states, MAX_STRATEGY_BYTES)
+        })?;
+        complete(outcome).map(Some)
     }
 
     /// The environment's winning strategy explored as [`Solver::strategy_prefix`] explores
@@ -278,8 +329,10 @@ impl Solver {
             return Ok(None);
         }
         self.enc
-            .without_sifting(|| extract::counter_strategy(self, spec, max_states))
-            .map(Some)
+            .without_sifting(|| {
+                extract::counter_strategy(self, spec, max_states, MAX_STRATEGY_BYTES)
+            })
+            .map(|o| Some(o.explored))
     }
 
     pub(crate) fn check_time(&self) -> Result<(), SynthError> {
@@ -563,5 +616,105 @@ mod tests {
         }
         let solver = Solver::new(&spec, &Options::default()).expect("fits");
         assert!(solver.realizable());
+    }
+
+    /// `inputs` free inputs x0, … and `outputs` outputs y0, …, with `rest` appended.
+    fn free_spec(inputs: usize, outputs: usize, rest: &str) -> Spec {
+        let mut text = String::from("[INPUT]\n");
+        for i in 0..inputs {
+            text += &format!("x{i}\n");
+        }
+        text += "[OUTPUT]\n";
+        for i in 0..outputs {
+            text += &format!("y{i}\n");
+        }
+        text += rest;
+        crate::parse::slugsin::parse_str("free", &text).unwrap()
+    }
+
+    /// The error that ends an exploration, if any.
+    fn shortfall<T>(r: Result<extract::Outcome<T>, SynthError>) -> Option<SynthError> {
+        r.map_or_else(Some, |o| o.shortfall)
+    }
+
+    /// An explicit strategy stops at its memory budget with `StrategyMemory` (it ran until an
+    /// allocation failed, which aborted the process), and at the caller's state limit, when
+    /// that comes first, with `StrategyTooLarge`. Here with a budget of 1 or 2 MiB instead of
+    /// `MAX_STRATEGY_BYTES`.
+    #[test]
+    fn strategies_stop_at_their_memory_budget() {
+        let state_bytes = |variables: usize| 2 * variables + 256;
+        // 2^16 initial states: more than fit.
+        let spec = free_spec(16, 1, "");
+        let solver = Solver::new(&spec, &Options::default()).unwrap();
+        match shortfall(extract::strategy(&solver, &spec, usize::MAX, 1 << 20)) {
+            Some(SynthError::StrategyMemory {
+                states,
+                variables: 17,
+                bytes,
+            }) => {
+                assert_eq!(bytes, 1 << 20);
+                assert_eq!(states, (1 << 20) / state_bytes(17));
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(
+            shortfall(extract::strategy(&solver, &spec, 100, 1 << 20)),
+            Some(SynthError::StrategyTooLarge(100))
+        );
+        // 1024 states, each with 1024 successors: the edges run out of room first.
+        let spec = free_spec(10, 1, "");
+        let solver = Solver::new(&spec, &Options::default()).unwrap();
+        let outcome = extract::strategy(&solver, &spec, usize::MAX, 2 << 20).unwrap();
+        assert!(matches!(
+            outcome.shortfall,
+            Some(SynthError::StrategyMemory { states, .. }) if states <= (2 << 20) / state_bytes(11)
+        ));
+        assert!(!outcome.explored.complete);
+        // Within `MAX_STRATEGY_BYTES` the whole strategy is there (y stays false).
+        let strategy = solver.strategy(&spec).unwrap().expect("realizable");
+        assert_eq!(strategy.nodes.len(), 1024);
+        assert!(strategy.nodes.iter().all(|n| n.successors.len() == 1024));
+        // The environment's side: 2^16 outputs answer the first input, and all lose.
+        let spec = free_spec(1, 16, "[SYS_LIVENESS]\n0\n");
+        let solver = Solver::new(&spec, &Options::default()).unwrap();
+        assert!(!solver.realizable());
+        assert!(matches!(
+            shortfall(extract::counter_strategy(
+                &solver,
+                &spec,
+                usize::MAX,
+                1 << 20
+            )),
+            Some(SynthError::StrategyMemory { variables: 17, .. })
+        ));
+    }
+
+    /// 10,000 free variables with `MAX_STRATEGY_BYTES` (`dynabs gr1 --strategy` aborted on
+    /// them): a `StrategyMemory` error, for the system and for the environment. Slow: the
+    /// 53,008 initial states that fit are enumerated first (0.3 GB).
+    #[test]
+    #[ignore]
+    fn ten_thousand_free_variables_have_no_explicit_strategy() {
+        let spec = free_spec(5000, 5000, "");
+        let solver = Solver::new(&spec, &Options::default()).unwrap();
+        let e = solver.strategy(&spec).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                SynthError::StrategyMemory {
+                    variables: 10_000,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().contains("--max-strategy-states"), "{e}");
+        let spec = free_spec(5000, 5000, "[SYS_LIVENESS]\n0\n");
+        let solver = Solver::new(&spec, &Options::default()).unwrap();
+        assert!(matches!(
+            solver.counter_strategy(&spec),
+            Err(SynthError::StrategyMemory { .. })
+        ));
     }
 }

@@ -4,14 +4,14 @@
 //! The encoding keeps every spec variable's unprimed and primed copies next to each other
 //! (a block of two levels, unprimed on top), so priming stays a shift by one level; sifting
 //! therefore moves whole blocks. Each block in turn (largest first) is moved through every
-//! position, towards the nearer end first, and put back where the diagram was smallest. A
-//! direction is abandoned once the diagram grows past `max_growth` times the best size seen,
-//! once the nodes on the side the block moves away from (which no later swap in that
-//! direction changes) already reach the best size, and whenever it would come close to the
-//! manager's capacity (a level swap that runs out of nodes aborts the process, so we never
-//! let it). A pass reports its net effect as block swaps, so that [`undo`] can take it back
-//! when its order turns out to make the fixpoint's work larger (see
-//! `Encoding::reorder_now`).
+//! position, towards the nearer end first, and put back where the diagram was smallest (at
+//! most [`MAX_SIFTED_BLOCKS`] blocks per pass). A direction is abandoned once the diagram
+//! grows past `max_growth` times the best size seen, once the nodes on the side the block
+//! moves away from (which no later swap in that direction changes) already reach the best
+//! size, and whenever it would come close to the manager's capacity (a level swap that runs
+//! out of nodes aborts the process, so we never let it). A pass reports its net effect as
+//! block swaps, so that [`undo`] can take it back when its order turns out to make the
+//! fixpoint's work larger (see `Encoding::reorder_now`).
 
 use oxidd::{HasLevel, LevelNo, Manager};
 use oxidd_core::LevelView;
@@ -49,6 +49,12 @@ pub(crate) struct Sifted {
     pub swaps: Vec<u32>,
 }
 
+/// A pass sifts at most this many blocks, the largest (CUDD's `siftMaxVar`): every block
+/// sifted costs a look at every level whatever it moves (the node count, the bound of its
+/// first move, a collection), which the work budget does not see, so a pass over all the
+/// blocks is quadratic in their number (10,000 variables: 10⁸ level looks).
+const MAX_SIFTED_BLOCKS: usize = 1000;
+
 /// Sifts blocks of `block` adjacent levels.
 pub(crate) fn sift<M>(m: &mut M, block: u32, limits: SiftLimits) -> Sifted
 where
@@ -84,6 +90,7 @@ where
             .filter(|&(s, _)| s > 0)
             .collect();
         todo.sort_by_key(|&(s, _)| std::cmp::Reverse(s));
+        todo.truncate(MAX_SIFTED_BLOCKS);
         for (_, var) in todo {
             if out_of_budget(spent) {
                 break;
