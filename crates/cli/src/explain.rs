@@ -40,7 +40,10 @@ pub fn explain<C>(
     let solver = Solver::new(&outcome.spec, options)?;
     let counter = match solver.counter_strategy(&outcome.spec) {
         Ok(c) => c,
-        Err(gr1::symbolic::SynthError::StrategyTooLarge(_)) => None,
+        Err(
+            gr1::symbolic::SynthError::StrategyTooLarge(_)
+            | gr1::symbolic::SynthError::StrategyMemory { .. },
+        ) => None,
         Err(e) => return Err(e.into()),
     };
     if let Some(c) = &counter {
