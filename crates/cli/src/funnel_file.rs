@@ -448,19 +448,12 @@ pub fn load_library(path: &Path) -> Result<Library, String> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use std::path::PathBuf;
+    use crate::output::tests::scratch;
 
     pub(crate) fn abstraction() -> ControlledAbstraction {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/three-regions");
         let map = workspace::Map::from_file(dir.join("map.toml")).unwrap();
         ControlledAbstraction::from_map_regions(&map, &["r1", "r2", "r3"]).unwrap()
-    }
-
-    fn scratch(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("dynabs-journal-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
     }
 
     #[test]

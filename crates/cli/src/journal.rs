@@ -134,8 +134,9 @@ impl<'a> Journal<'a> {
             .append(true)
             .open(path)?;
         f.lock()?;
-        let mut bytes = Vec::new();
-        (&f).take(files::max_bytes()).read_to_end(&mut bytes)?;
+        // Bounded, and an error beyond the limit: a journal read short would look torn and be
+        // cut.
+        let bytes = files::read_from(&f).map_err(io_error)?;
         let (entries, valid, torn) = decode(&bytes);
         let ours = matches!(entries.first(), Some(Entry::Fingerprint(fp)) if fp == fingerprint);
         if ours && torn {
@@ -232,15 +233,14 @@ pub fn replay(
 fn read_shared(path: &Path) -> std::io::Result<Vec<u8>> {
     let f = std::fs::File::open(path)?;
     f.lock_shared()?;
-    let limit = files::max_bytes();
-    let mut bytes = Vec::new();
-    (&f).take(limit.saturating_add(1)).read_to_end(&mut bytes)?;
-    if bytes.len() as u64 > limit {
-        return Err(std::io::Error::other(files::ReadError::TooLarge {
-            limit_mib: limit.div_ceil(1 << 20),
-        }));
+    files::read_from(&f).map_err(io_error)
+}
+
+fn io_error(e: files::ReadError) -> std::io::Error {
+    match e {
+        files::ReadError::Io(e) => e,
+        other => std::io::Error::other(other),
     }
-    Ok(bytes)
 }
 
 #[cfg(test)]
@@ -248,6 +248,7 @@ mod tests {
     use super::*;
     use crate::funnel_file::load_memo;
     use crate::funnel_file::tests::abstraction;
+    use crate::output::tests::scratch;
     use planner::funnel_impl::Attempt;
     use planner::walk::UsedTransition;
 
@@ -264,13 +265,6 @@ mod tests {
             goal: None,
             result: Err(why.into()),
         }
-    }
-
-    fn scratch(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("dynabs-journal-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
     }
 
     #[test]

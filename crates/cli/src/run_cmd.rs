@@ -456,14 +456,8 @@ fn random_start(
     let m = mission.map.region_index(name).ok_or_else(|| {
         CliError::Internal(format!("the initial region `{name}` is not in the map"))
     })?;
-    let mut state = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
-    let mut uniform = move || {
-        // xorshift64*
-        state ^= state >> 12;
-        state ^= state << 25;
-        state ^= state >> 27;
-        (state.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = sim::run::Rng::new(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
+    let mut uniform = move || rng.uniform();
     let margin = 2.0 * robot.v / robot.omega_max;
     let allowed = mission
         .map

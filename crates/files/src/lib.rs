@@ -103,10 +103,16 @@ pub fn check(path: &Path) -> Result<(), ReadError> {
 /// [`max_bytes`].
 pub fn read(path: &Path) -> Result<Vec<u8>, ReadError> {
     check(path)?;
+    read_from(std::fs::File::open(path).map_err(classify)?)
+}
+
+/// Everything `reader` gives, refusing more than [`max_bytes`] (for a file the caller opened
+/// itself, e.g. to lock it first).
+pub fn read_from(reader: impl Read) -> Result<Vec<u8>, ReadError> {
     let limit = max_bytes();
-    let file = std::fs::File::open(path).map_err(classify)?;
     let mut bytes = Vec::new();
-    file.take(limit.saturating_add(1))
+    reader
+        .take(limit.saturating_add(1))
         .read_to_end(&mut bytes)
         .map_err(ReadError::Io)?;
     if bytes.len() as u64 > limit {

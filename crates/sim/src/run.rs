@@ -263,16 +263,21 @@ pub struct Run {
 }
 
 /// A small deterministic generator (xorshift64*), so runs are reproducible from a seed.
-struct Rng(u64);
+pub struct Rng(u64);
 
 impl Rng {
+    /// A generator from `seed` (0 is taken as 1: xorshift has no zero state).
+    pub fn new(seed: u64) -> Rng {
+        Rng(seed.max(1))
+    }
     fn next(&mut self) -> u64 {
         self.0 ^= self.0 >> 12;
         self.0 ^= self.0 << 25;
         self.0 ^= self.0 >> 27;
         self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
     }
-    fn uniform(&mut self) -> f64 {
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
         (self.next() >> 11) as f64 / (1u64 << 53) as f64
     }
     /// A disturbance uniform in the disc ‖(w_x, w_y)‖ ≤ bounds[0] and |w_ω| ≤ bounds[1].
@@ -359,7 +364,7 @@ pub fn simulate_into<'a>(
     let layout = &setup.layout;
     let ni = layout.num_inputs;
     let mut rng = match env {
-        Environment::Random { seed, .. } => Rng(seed.max(1)),
+        Environment::Random { seed, .. } => Rng::new(seed),
         Environment::Script(_) => Rng(1),
     };
     // A generator of its own, so the events of a seed do not depend on the disturbance.

@@ -1201,20 +1201,12 @@ mod tests {
         section: &str,
         lines: impl Iterator<Item = String>,
     ) -> Spec {
-        let mut text = String::from("[INPUT]\n");
-        for i in 0..inputs {
-            text += &format!("x{i}\n");
-        }
-        text += "[OUTPUT]\n";
-        for i in 0..outputs {
-            text += &format!("y{i}\n");
-        }
-        text += &format!("[{section}]\n");
+        let mut rest = format!("[{section}]\n");
         for line in lines {
-            text += &line;
-            text.push('\n');
+            rest += &line;
+            rest.push('\n');
         }
-        crate::parse::slugsin::parse_str("wide", &text).unwrap()
+        crate::symbolic::tests::free_spec(inputs, outputs, &rest)
     }
 
     /// 10,000 variables, without clauses and with one clause yᵢ' ↔ xᵢ' per pair, encode in a

@@ -534,7 +534,7 @@ impl Recycle {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A node limit ends synthesis with `SynthError::NodeLimit` (never an abort, also not
@@ -619,7 +619,7 @@ mod tests {
     }
 
     /// `inputs` free inputs x0, … and `outputs` outputs y0, …, with `rest` appended.
-    fn free_spec(inputs: usize, outputs: usize, rest: &str) -> Spec {
+    pub(crate) fn free_spec(inputs: usize, outputs: usize, rest: &str) -> Spec {
         let mut text = String::from("[INPUT]\n");
         for i in 0..inputs {
             text += &format!("x{i}\n");
