@@ -34,7 +34,7 @@
 
 use crate::error::MissionError;
 use crate::lang::MissionSpec;
-use crate::model::{ControlledAbstraction, RegionId, Triple};
+use crate::model::{ControlledAbstraction, RegionId, Transition};
 use gr1::spec::{ExprArena, NodeId, Section, SourceLoc, Spec, VarId, VarKind};
 
 /// The name of the activation proposition π_ar of region `r`.
@@ -103,7 +103,7 @@ impl ControlledAbstraction {
         let targets = self.action_targets();
         let mut activation = vec![None; self.regions().len()];
         for &j in &targets {
-            activation[j] =
+            activation[j.index()] =
                 Some(spec.add_variable(activation_name(self.name(j)), VarKind::Output)?);
         }
         let memory = self
@@ -130,8 +130,10 @@ impl ControlledAbstraction {
                 about,
             })
         };
-        let n = self.regions().len();
-        let act = |j: RegionId| vars.activation[j].expect("action target has an activation");
+        // π_i and π_ai as spec variables.
+        let completion = |i: RegionId| vars.completion[i.index()];
+        let act =
+            |j: RegionId| vars.activation[j.index()].expect("action target has an activation");
         // Mutual exclusion (exactly one), like the original spec writes it.
         let completions: Vec<VarId> = vars.completion.clone();
         let activations: Vec<VarId> = vars.activation.iter().flatten().copied().collect();
@@ -159,9 +161,9 @@ impl ControlledAbstraction {
             }
         }
         // (2) ψ_t, and its first-state copy.
-        for i in 0..n {
+        for i in self.region_ids() {
             for (section, primed) in [(Section::SysTrans, true), (Section::SysInit, false)] {
-                let here = a.var(vars.completion[i], primed);
+                let here = a.var(completion(i), primed);
                 let acts: Vec<NodeId> = self
                     .actions(i)
                     .iter()
@@ -184,8 +186,8 @@ impl ControlledAbstraction {
                 .unwrap_or(inv);
             let guards: Vec<NodeId> = self
                 .conditioned_invariants()
-                .filter_map(|((p, jj, kk), _)| match p {
-                    Some(p) if jj == i && kk == j => Some(p),
+                .filter_map(|(t, _)| match t.pred {
+                    Some(p) if t.region == i && t.action == j => Some(p),
                     _ => None,
                 })
                 .map(|p| {
@@ -194,7 +196,7 @@ impl ControlledAbstraction {
                     a.not(y)
                 })
                 .collect();
-            let here = a.var(vars.completion[i], false);
+            let here = a.var(completion(i), false);
             let go = a.var(act(j), false);
             let mut lhs = a.and(here, go);
             for g in guards {
@@ -211,14 +213,22 @@ impl ControlledAbstraction {
             add(part, Section::EnvTrans, f, about);
         }
         // (7), second conjunct.
-        let conditioned: Vec<(Triple, Vec<RegionId>)> = self
+        let conditioned: Vec<(Transition, Vec<RegionId>)> = self
             .conditioned_invariants()
             .map(|(k, s)| (k, s.iter().copied().collect()))
             .collect();
-        for ((p, j, k), set) in conditioned {
+        for (
+            Transition {
+                pred: p,
+                region: j,
+                action: k,
+            },
+            set,
+        ) in conditioned
+        {
             let Some(p) = p else { continue };
             let y = a.var(vars.memory[self.memory_index(p, j)], false);
-            let here = a.var(vars.completion[j], false);
+            let here = a.var(completion(j), false);
             let go = a.var(act(k), false);
             let l1 = a.and(y, here);
             let lhs = a.and(l1, go);
@@ -236,14 +246,14 @@ impl ControlledAbstraction {
         for (m, mem) in self.memories().iter().enumerate() {
             let y = a.var(vars.memory[m], false);
             let y1 = a.var(vars.memory[m], true);
-            let pi1 = a.var(vars.completion[mem.pred], true);
-            let pj1 = a.var(vars.completion[mem.region], true);
+            let pi1 = a.var(completion(mem.pred), true);
+            let pj1 = a.var(completion(mem.region), true);
             let set_or_keep = a.or(pi1, y);
             let stay = a.or(pi1, pj1);
             let body = a.and(set_or_keep, stay);
             let f = a.iff(body, y1);
             add(Part::MemoryUpdate, Section::SysTrans, f, mem.name.clone());
-            let pi = a.var(vars.completion[mem.pred], false);
+            let pi = a.var(completion(mem.pred), false);
             let f0 = a.iff(y, pi);
             add(Part::MemoryUpdate, Section::SysInit, f0, mem.name.clone());
         }
@@ -251,14 +261,19 @@ impl ControlledAbstraction {
         // when the removal holds whatever the predecessor. Without this a strategy could keep
         // activating a controller that cannot complete and win only because the fairness
         // assumption (8) is then violated.
-        let removed: Vec<Triple> = self.removed_transitions().collect();
-        for (p, j, k) in removed {
+        let removed: Vec<Transition> = self.removed_transitions().collect();
+        for Transition {
+            pred: p,
+            region: j,
+            action: k,
+        } in removed
+        {
             let sections: &[(Section, bool)] = match p {
                 Some(_) => &[(Section::SysTrans, true)],
                 None => &[(Section::SysTrans, true), (Section::SysInit, false)],
             };
             for &(section, primed) in sections {
-                let here = a.var(vars.completion[j], primed);
+                let here = a.var(completion(j), primed);
                 let cond = match p {
                     Some(p) => {
                         let y = a.var(vars.memory[self.memory_index(p, j)], primed);
@@ -284,23 +299,27 @@ impl ControlledAbstraction {
         for k in self.action_targets() {
             let go = a.var(act(k), false);
             let go1 = a.var(act(k), true);
-            let done = a.var(vars.completion[k], true);
+            let done = a.var(completion(k), true);
             let quit = a.not(go1);
             let progress = a.or(done, quit);
             let mut d = a.and(go, progress);
             let blocked: Vec<NodeId> = self
                 .removed_transitions()
-                .filter(|&(_, _, kk)| kk == k)
-                .map(|(p, j, _)| {
-                    let here = a.var(vars.completion[j], false);
-                    match p {
-                        Some(p) => {
-                            let y = a.var(vars.memory[self.memory_index(p, j)], false);
-                            a.and(y, here)
+                .filter(|t| t.action == k)
+                .map(
+                    |Transition {
+                         pred: p, region: j, ..
+                     }| {
+                        let here = a.var(completion(j), false);
+                        match p {
+                            Some(p) => {
+                                let y = a.var(vars.memory[self.memory_index(p, j)], false);
+                                a.and(y, here)
+                            }
+                            None => here,
                         }
-                        None => here,
-                    }
-                })
+                    },
+                )
                 .collect();
             if !blocked.is_empty() {
                 let b = a.or_all(blocked);
@@ -335,9 +354,11 @@ impl ControlledAbstraction {
     /// statements, plus the encoding (see the module docs).
     ///
     /// ```
-    /// use abstraction::{ControlledAbstraction, MissionSpec};
+    /// use abstraction::{ControlledAbstraction, MissionSpec, RegionId};
     /// use gr1::symbolic::{Options, Solver};
-    /// let abs = ControlledAbstraction::topology(["r1", "r2", "r3"], &[(0, 1), (0, 2), (1, 2)]).unwrap();
+    /// let r = RegionId::new;
+    /// let edges = [(r(0), r(1)), (r(0), r(2)), (r(1), r(2))];
+    /// let abs = ControlledAbstraction::topology(["r1", "r2", "r3"], &edges).unwrap();
     /// let mission = MissionSpec::parse("fig1.spec", "\
     /// sensors: person
     /// assumptions:
@@ -417,7 +438,7 @@ impl ControlledAbstraction {
 fn next_in(a: &mut ExprArena, vars: &Vars, set: &[RegionId]) -> NodeId {
     let items: Vec<NodeId> = set
         .iter()
-        .map(|&l| a.var(vars.completion[l], true))
+        .map(|&l| a.var(vars.completion[l.index()], true))
         .collect();
     a.or_all(items)
 }

@@ -46,8 +46,9 @@
 //! `a -> b -> c` is `a -> (b -> c)`.
 //!
 //! ```
-//! use abstraction::{ControlledAbstraction, MissionSpec};
-//! let abs = ControlledAbstraction::topology(["r1", "r2"], &[(0, 1)]).unwrap();
+//! use abstraction::{ControlledAbstraction, MissionSpec, RegionId};
+//! let edge = (RegionId::new(0), RegionId::new(1));
+//! let abs = ControlledAbstraction::topology(["r1", "r2"], &[edge]).unwrap();
 //! let text = "sensors: person\nguarantees:\n  always eventually (r2 or pesron)\n";
 //! let err = MissionSpec::parse("fig1.spec", text, &abs).unwrap_err();
 //! assert_eq!(err.to_string(),
@@ -534,7 +535,7 @@ fn check_section(
 /// The proposition of the abstraction that `name` would collide with, if any: `a_r` is the
 /// activation of region `r`, `m_p_q` the memory of the move from `p` to `q`, which the
 /// adaptation may add later (so the clash is reported now rather than in the middle of a run).
-pub(crate) fn abstraction_clash(name: &str, regions: &[String]) -> Option<String> {
+pub fn abstraction_clash(name: &str, regions: &[String]) -> Option<String> {
     let is_region = |r: &str| regions.iter().any(|x| x == r);
     if let Some(r) = name.strip_prefix("a_").filter(|r| is_region(r)) {
         return Some(format!(

@@ -6,11 +6,11 @@
 //!   conditioned invariants Π̂_inv and removed transitions (the planner's adaptation API);
 //! - [`encode`]: the formulas (2), (3), (4), (7), (8) and [`ControlledAbstraction::encode`];
 //! - [`lang`]: the mission language over region names, sensors and actions ([`MissionSpec`]);
-//! - [`mission`]: mission folders (`mission.toml`: robot, map, spec file) ([`Mission`]).
 //!
 //! ```
-//! use abstraction::{ControlledAbstraction, MissionSpec};
-//! let abs = ControlledAbstraction::topology(["r1", "r2"], &[(0, 1)]).unwrap();
+//! use abstraction::{ControlledAbstraction, MissionSpec, RegionId};
+//! let edge = (RegionId::new(0), RegionId::new(1));
+//! let abs = ControlledAbstraction::topology(["r1", "r2"], &[edge]).unwrap();
 //! let mission = MissionSpec::parse("m.spec", "\
 //! guarantees:
 //!   always eventually r1
@@ -24,14 +24,14 @@
 pub mod encode;
 pub mod error;
 pub mod lang;
-pub mod mission;
+pub mod layout;
 pub mod model;
 
 pub use encode::{activation_name, Formula, Part, Vars};
 pub use error::MissionError;
 pub use lang::{Form, MissionSpec, Side};
-pub use mission::{Mission, Unicycle};
+pub use layout::Layout;
 pub use model::{
     AbstractionError, Adaptation, AdaptationKind, ControlledAbstraction, Memory, RegionId,
-    RegionRef, RegionSet, Triple,
+    RegionRef, RegionSet, Transition,
 };

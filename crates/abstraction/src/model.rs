@@ -8,11 +8,13 @@
 //! δ_r(π_i, π_aj) = π_j is written `(i, j)`: from region i under the action toward j.
 //!
 //! ```
-//! use abstraction::ControlledAbstraction;
+//! use abstraction::{ControlledAbstraction, RegionId};
+//! let r = RegionId::new;
 //! // r1 - r2 - r3 in a row: the topology graph with self-loops (Sec. IV-B 1).
-//! let mut abs = ControlledAbstraction::topology(["r1", "r2", "r3"], &[(0, 1), (1, 2)]).unwrap();
-//! assert_eq!(abs.actions(1), &[0, 1, 2]);
-//! assert_eq!(abs.invariant(0, 1).unwrap(), &[0, 1].into_iter().collect());
+//! let edges = [(r(0), r(1)), (r(1), r(2))];
+//! let mut abs = ControlledAbstraction::topology(["r1", "r2", "r3"], &edges).unwrap();
+//! assert_eq!(abs.actions(r(1)), &[r(0), r(1), r(2)]);
+//! assert_eq!(abs.invariant(r(0), r(1)).unwrap(), &[r(0), r(1)].into_iter().collect());
 //! // Feasible failure (eq. (7)): having come from r1 into r2, the move back to r1 also
 //! // crosses r3.
 //! let added = abs.relax_invariant(Some("r1"), "r2", "r1", ["r3"]).unwrap();
@@ -28,15 +30,65 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 
-/// Index of a region in [`ControlledAbstraction::regions`].
-pub type RegionId = usize;
+/// A region of the abstraction: its index in [`ControlledAbstraction::regions`] (the
+/// abstraction numbers its regions in the mission's order). Not a map index: the map's
+/// numbering (`funnels::RegionIdx`) is another type, and the two meet only by name.
+/// Formatted (`{}` and `{:?}`) as the plain number, as messages have always shown it.
+#[derive(Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct RegionId(usize);
+
+impl RegionId {
+    /// The region at position `index` of [`ControlledAbstraction::regions`] (or of the
+    /// region list an abstraction is made from).
+    pub const fn new(index: usize) -> RegionId {
+        RegionId(index)
+    }
+
+    /// The position in [`ControlledAbstraction::regions`], to index vectors kept per region
+    /// of the abstraction.
+    pub const fn index(self) -> usize {
+        self.0
+    }
+}
+
+impl fmt::Display for RegionId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(&self.0, f)
+    }
+}
+
+impl fmt::Debug for RegionId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Debug::fmt(&self.0, f)
+    }
+}
 
 /// A set of regions (sorted).
 pub type RegionSet = BTreeSet<RegionId>;
 
-/// A failed triple (π_i, π_j, π_ak) of P_fail as (predecessor i, region j, action target k);
-/// `None` is the paper's `True` (a move out of an initial state).
-pub type Triple = (Option<RegionId>, RegionId, RegionId);
+/// A transition δ_r(π_j, π_ak) as met after arriving from π_i: the triple (π_i, π_j, π_ak)
+/// that atomic controllers implement, P_fail lists and the adaptations condition on. The one
+/// transition type of the crates above (`planner`, `sim`, `pipeline`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Transition {
+    /// π_i: where the robot came from (`None`, the paper's `True`: an initial state).
+    pub pred: Option<RegionId>,
+    /// π_j: where the robot is.
+    pub region: RegionId,
+    /// π_ak: the region the active controller heads for (`region` itself: stay).
+    pub action: RegionId,
+}
+
+impl Transition {
+    /// (π_i, π_j, π_ak).
+    pub fn new(pred: Option<RegionId>, region: RegionId, action: RegionId) -> Transition {
+        Transition {
+            pred,
+            region,
+            action,
+        }
+    }
+}
 
 /// Words of the mission language that cannot name a region, sensor or action.
 pub const RESERVED: &[&str] = &[
@@ -104,7 +156,7 @@ pub trait RegionRef {
 
 impl RegionRef for RegionId {
     fn resolve(&self, abs: &ControlledAbstraction) -> Result<RegionId, AbstractionError> {
-        if *self < abs.regions.len() {
+        if self.index() < abs.regions.len() {
             Ok(*self)
         } else {
             Err(AbstractionError::BadRegionId(*self))
@@ -226,9 +278,9 @@ pub struct ControlledAbstraction {
     /// Π_inv(π_i, π_aj), keyed by (i, j).
     invariants: BTreeMap<(RegionId, RegionId), RegionSet>,
     /// Π̂_inv(π_j, π_ak | π_i), keyed by (pred i, j, k); pred `None` replaces Π_inv outright.
-    conditioned: BTreeMap<Triple, RegionSet>,
+    conditioned: BTreeMap<Transition, RegionSet>,
     /// Failed triples (π_i, π_j, π_ak) whose problem (5) was infeasible.
-    removed: BTreeSet<Triple>,
+    removed: BTreeSet<Transition>,
     memories: Vec<Memory>,
 }
 
@@ -265,7 +317,7 @@ impl ControlledAbstraction {
         edges: &[(RegionId, RegionId)],
     ) -> Result<Self, AbstractionError> {
         let mut abs = Self::new(regions)?;
-        for i in 0..abs.regions.len() {
+        for i in abs.region_ids() {
             abs.add_transition(i, i, [i])?;
         }
         for &(i, j) in edges {
@@ -294,7 +346,7 @@ impl ControlledAbstraction {
                     .ok_or_else(|| AbstractionError::UnknownRegion(n.to_string()))?,
             );
         }
-        let pos = |m: usize| index.iter().position(|&x| x == m);
+        let pos = |m: usize| index.iter().position(|&x| x == m).map(RegionId);
         let edges: Vec<(RegionId, RegionId)> = map
             .adjacency()
             .into_iter()
@@ -315,8 +367,8 @@ impl ControlledAbstraction {
         let mut set = self.resolve_set(invariant)?;
         set.insert(i);
         set.insert(j);
-        if let Err(p) = self.actions[i].binary_search(&j) {
-            self.actions[i].insert(p, j);
+        if let Err(p) = self.actions[i.index()].binary_search(&j) {
+            self.actions[i.index()].insert(p, j);
         }
         self.invariants.insert((i, j), set);
         Ok(())
@@ -334,19 +386,27 @@ impl ControlledAbstraction {
         &self.regions
     }
 
+    /// Every region, in order.
+    pub fn region_ids(&self) -> impl DoubleEndedIterator<Item = RegionId> + ExactSizeIterator {
+        (0..self.regions.len()).map(RegionId)
+    }
+
     /// The region called `name`.
     pub fn region_id(&self, name: &str) -> Option<RegionId> {
-        self.regions.iter().position(|r| r == name)
+        self.regions.iter().position(|r| r == name).map(RegionId)
     }
 
     /// The name of region `i` (panics on a bad index).
     pub fn name(&self, i: RegionId) -> &str {
-        &self.regions[i]
+        &self.regions[i.index()]
     }
 
     /// The targets j of the actions available in region i: δ_r(π_i, π_aj) is defined.
     pub fn actions(&self, i: RegionId) -> &[RegionId] {
-        self.actions.get(i).map(Vec::as_slice).unwrap_or(&[])
+        self.actions
+            .get(i.index())
+            .map(Vec::as_slice)
+            .unwrap_or(&[])
     }
 
     /// Regions that some action leads to: those with an activation proposition π_aj ∈ 𝒴.
@@ -371,7 +431,7 @@ impl ControlledAbstraction {
     }
 
     /// Every conditioned invariant as ((pred i, j, k), Π̂_inv(π_j, π_ak | π_i)).
-    pub fn conditioned_invariants(&self) -> impl Iterator<Item = (Triple, &RegionSet)> {
+    pub fn conditioned_invariants(&self) -> impl Iterator<Item = (Transition, &RegionSet)> {
         self.conditioned.iter().map(|(&k, v)| (k, v))
     }
 
@@ -382,11 +442,11 @@ impl ControlledAbstraction {
         j: RegionId,
         k: RegionId,
     ) -> Option<&RegionSet> {
-        self.conditioned.get(&(pred, j, k))
+        self.conditioned.get(&Transition::new(pred, j, k))
     }
 
     /// The failed triples (π_i, π_j, π_ak) removed from the fairness assumption (eq. (8)).
-    pub fn removed_transitions(&self) -> impl Iterator<Item = Triple> + '_ {
+    pub fn removed_transitions(&self) -> impl Iterator<Item = Transition> + '_ {
         self.removed.iter().copied()
     }
 
@@ -411,24 +471,24 @@ impl ControlledAbstraction {
     ) -> Option<&RegionSet> {
         let base = self
             .conditioned
-            .get(&(None, j, k))
+            .get(&Transition::new(None, j, k))
             .or_else(|| self.invariants.get(&(j, k)));
         match pred {
-            Some(_) => self.conditioned.get(&(pred, j, k)).or(base),
+            Some(_) => self.conditioned.get(&Transition::new(pred, j, k)).or(base),
             None => base,
         }
     }
 
     fn names(&self, set: &RegionSet) -> Vec<String> {
-        set.iter().map(|&r| self.regions[r].clone()).collect()
+        set.iter().map(|&r| self.name(r).to_string()).collect()
     }
 
     fn check_move(&self, j: RegionId, k: RegionId) -> Result<(), AbstractionError> {
         match self.transition(j, k) {
             Some(_) => Ok(()),
             None => Err(AbstractionError::NoTransition {
-                region: self.regions[j].clone(),
-                action: self.regions[k].clone(),
+                region: self.name(j).to_string(),
+                action: self.name(k).to_string(),
             }),
         }
     }
@@ -442,7 +502,7 @@ impl ControlledAbstraction {
         }
         // m_<pred>_<region>, made unique: with underscores in region names two pairs can
         // spell the same name (m_a_b_c is (a, b_c) and (a_b, c)).
-        let base = format!("m_{}_{}", self.regions[i], self.regions[j]);
+        let base = format!("m_{}_{}", self.name(i), self.name(j));
         let taken = |n: &str| {
             self.memories.iter().any(|m| m.name == n) || self.regions.iter().any(|r| r == n)
         };
@@ -486,11 +546,12 @@ impl ControlledAbstraction {
         set.insert(j);
         set.insert(k);
         let (memory, new_memory) = self.ensure_memory(pred, j);
-        self.conditioned.insert((pred, j, k), set.clone());
+        self.conditioned
+            .insert(Transition::new(pred, j, k), set.clone());
         Ok(Adaptation {
-            pred: pred.map(|i| self.regions[i].clone()),
-            region: self.regions[j].clone(),
-            action: self.regions[k].clone(),
+            pred: pred.map(|i| self.name(i).to_string()),
+            region: self.name(j).to_string(),
+            action: self.name(k).to_string(),
             kind: AdaptationKind::Relaxed {
                 before: self.names(&before),
                 after: self.names(&set),
@@ -515,11 +576,11 @@ impl ControlledAbstraction {
         let (j, k) = (region.resolve(self)?, action.resolve(self)?);
         self.check_move(j, k)?;
         let (memory, new_memory) = self.ensure_memory(pred, j);
-        let already = !self.removed.insert((pred, j, k));
+        let already = !self.removed.insert(Transition::new(pred, j, k));
         Ok(Adaptation {
-            pred: pred.map(|i| self.regions[i].clone()),
-            region: self.regions[j].clone(),
-            action: self.regions[k].clone(),
+            pred: pred.map(|i| self.name(i).to_string()),
+            region: self.name(j).to_string(),
+            action: self.name(k).to_string(),
             kind: AdaptationKind::Removed { already },
             memory,
             new_memory,

@@ -2,7 +2,7 @@
 //! a2), checked by MEANING: every formula is evaluated on every assignment of the current and
 //! next values and compared with the paper's formula written as a Rust predicate.
 
-use abstraction::{ControlledAbstraction, Formula, Part, Vars};
+use abstraction::{ControlledAbstraction, Formula, Part, RegionId, Vars};
 use gr1::spec::{eval, Section, Spec};
 
 /// Fig. 2a: from π_3 under a1 the robot may cross π_2 (Π_inv = {π_3, π_1, π_2}); from π_3
@@ -175,7 +175,9 @@ fn mutual_exclusion_of_completions_and_activations() {
 #[test]
 fn staying_put_is_the_self_loop_invariant() {
     // The topology graph of Fig. 2's regions in a chain p1 - p2 - p3, plus self-loops.
-    let abs = ControlledAbstraction::topology(["p1", "p2", "p3"], &[(0, 1), (1, 2)]).unwrap();
+    let r = RegionId::new;
+    let edges = [(r(0), r(1)), (r(1), r(2))];
+    let abs = ControlledAbstraction::topology(["p1", "p2", "p3"], &edges).unwrap();
     let e = encode(&abs);
     let f = select(&e, Part::StayPut, Section::EnvTrans, "p2, a_p2");
     same_meaning(&e, &f, |v| {
@@ -388,8 +390,9 @@ fn adaptation_errors() {
 /// (a, b_c) and (a_b, c). The second one gets a suffix, so the two memories stay distinct.
 #[test]
 fn memory_names_stay_distinct() {
-    let mut abs =
-        ControlledAbstraction::topology(["a", "b_c", "a_b", "c"], &[(0, 1), (2, 3)]).unwrap();
+    let r = RegionId::new;
+    let edges = [(r(0), r(1)), (r(2), r(3))];
+    let mut abs = ControlledAbstraction::topology(["a", "b_c", "a_b", "c"], &edges).unwrap();
     abs.relax_invariant(Some("a"), "b_c", "b_c", ["a"]).unwrap();
     abs.relax_invariant(Some("a_b"), "c", "c", ["a_b"]).unwrap();
     let names: Vec<&str> = abs.memories().iter().map(|m| m.name.as_str()).collect();

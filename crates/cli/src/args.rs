@@ -96,7 +96,7 @@ impl Limits {
             max_strategy_states: self.max_strategy_states,
             deadline: self
                 .timeout
-                .and_then(crate::output::interrupt::instant_after),
+                .and_then(pipeline::output::interrupt::instant_after),
             ..Default::default()
         }
     }
@@ -107,9 +107,9 @@ impl Limits {
         let Some(t) = self.timeout else {
             return;
         };
-        let at = crate::output::interrupt::instant_after(t).and_then(|d| d.checked_add(grace));
+        let at = pipeline::output::interrupt::instant_after(t).and_then(|d| d.checked_add(grace));
         if let Some(at) = at {
-            crate::output::interrupt::deadline(
+            pipeline::output::interrupt::deadline(
                 at,
                 crate::exit::LIMIT.into(),
                 format!("the time limit of {t} s was reached (raise --timeout)"),

@@ -1,10 +1,10 @@
 //! `dynabs compile MISSION_DIR -o OUT`: the mission and its abstraction as one GR(1) spec.
 
 use crate::exit::CliError;
-use crate::output::{check_output, write_atomic};
-use crate::run_cmd::mission_inputs;
-use abstraction::Mission;
 use clap::{Args, ValueEnum};
+use pipeline::output::{check_output, write_atomic};
+use pipeline::plan::mission_inputs;
+use pipeline::Mission;
 use std::path::PathBuf;
 use std::process::ExitCode;
 

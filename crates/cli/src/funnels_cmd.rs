@@ -5,12 +5,12 @@
 //! regions. Writes an SVG of the funnels' xy-projections over the map.
 
 use crate::exit::CliError;
-use crate::output::{check_output, write_atomic};
-use crate::run_cmd::mission_inputs;
-use crate::run_cmd::{draw_funnel, robot_of};
-use abstraction::Mission;
 use clap::Args;
 use funnels::{Funnel, FunnelBuilder, Settings, Start};
+use pipeline::output::{check_output, write_atomic};
+use pipeline::pictures::draw_funnel;
+use pipeline::plan::mission_inputs;
+use pipeline::Mission;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use viz::svg::{Canvas, Style};
@@ -95,7 +95,7 @@ pub fn run(args: &FunnelsArgs) -> Result<ExitCode, CliError> {
         &svg,
         &inputs.iter().map(|p| p.as_path()).collect::<Vec<_>>(),
     )?;
-    let builder = FunnelBuilder::new(map, &robot_of(&mission), Settings::default());
+    let builder = FunnelBuilder::new(map, &mission.robot, Settings::default());
     let mut canvas = Canvas::new(map, 800.0);
     canvas.map(map);
     for r in allowed.iter() {

@@ -1,11 +1,11 @@
 //! `dynabs gr1 SPEC`: the slugs-compatible synthesis front end.
 
 use crate::args;
-use crate::exit::{CliError, REALIZABLE, UNREALIZABLE};
-use crate::output::{check_output, write_atomic};
+use crate::exit::CliError;
 use clap::{Args, ValueEnum};
 use gr1::symbolic::{Options, Solver};
 use gr1::InitSemantics;
+use pipeline::output::{check_output, write_atomic};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -128,20 +128,11 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
             args.spec.display()
         );
     }
-    println!(
-        "{}",
-        if realizable {
-            "REALIZABLE"
-        } else {
-            "UNREALIZABLE"
-        }
-    );
+    println!("{}", crate::exit::verdict_word(realizable));
     if realizable && (args.strategy.is_some() || args.check) {
         let strategy = solver.strategy(&spec)?.expect("realizable");
         if args.check {
-            let report = gr1::check::check_strategy(&spec, &strategy, semantics).map_err(|e| {
-                CliError::Internal(format!("the strategy fails the explicit-state check: {e}"))
-            })?;
+            let report = pipeline::checked(&spec, &strategy, semantics)?;
             eprintln!(
                 "check: strategy verified ({} reachable states, {} transitions)",
                 report.reachable_nodes, report.edges
@@ -172,12 +163,7 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
             eprint!("{}", why(&counter));
         }
         if args.check {
-            let report =
-                gr1::check::check_counterstrategy(&spec, &counter, semantics).map_err(|e| {
-                    CliError::Internal(format!(
-                        "the counter-strategy fails the explicit-state check: {e}"
-                    ))
-                })?;
+            let report = pipeline::checked(&spec, &counter, semantics)?;
             eprintln!(
                 "check: counter-strategy verified ({} reachable states, {} transitions)",
                 report.reachable_nodes, report.edges
@@ -208,9 +194,5 @@ pub fn run(args: &Gr1Args) -> Result<ExitCode, CliError> {
             start.elapsed().as_secs_f64()
         );
     }
-    Ok(ExitCode::from(if realizable {
-        REALIZABLE
-    } else {
-        UNREALIZABLE
-    }))
+    Ok(crate::exit::verdict(realizable))
 }

@@ -5,12 +5,8 @@ mod args;
 mod bench_cmd;
 mod compile_cmd;
 mod exit;
-mod explain;
-mod funnel_file;
 mod funnels_cmd;
 mod gr1_cmd;
-mod journal;
-mod output;
 mod run_cmd;
 mod simulate_cmd;
 mod synth_cmd;
@@ -81,11 +77,11 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e @ exit::CliError::Uncovered(_)) => {
             println!("{e}");
-            e.exit_code()
+            exit::code_of(&e)
         }
         Err(e) => {
             eprintln!("error: {e}");
-            e.exit_code()
+            exit::code_of(&e)
         }
     }
 }

@@ -3,15 +3,14 @@
 //! continuous unicycle and reports what the runtime monitor saw.
 
 use crate::args::{self, Limits};
-use crate::exit::{read_text, CliError};
-use crate::run_cmd::{
-    mission_inputs, plan, robot_of, run_svg, simulate_outcome, SimRequest, Start, RUN_OUTPUTS,
-};
-use abstraction::Mission;
+use crate::exit::CliError;
+use crate::run_cmd::{log, plan_options};
 use clap::Args;
-use sim::events::{Script, DEFAULT_MAX_EVENTS};
-use sim::run::{Environment, Reaction, Sample};
-use std::fmt::Write as _;
+use pipeline::plan::{mission_inputs, RUN_OUTPUTS};
+use pipeline::simulate::{load_script, simulate_mission, SimRequest, Start};
+use pipeline::Mission;
+use sim::events::DEFAULT_MAX_EVENTS;
+use sim::run::{Environment, Reaction};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -104,29 +103,6 @@ pub fn check_seconds(flag: &str, seconds: f64, max: f64) -> Result<(), CliError>
     Ok(())
 }
 
-/// The event script at `path`, checked against the mission's sensors.
-fn load_script(path: &Path, mission: &Mission, max_events: usize) -> Result<Script, CliError> {
-    let name = path.display().to_string();
-    let text = read_text(path)?;
-    let checked = Script::parse_limited(&name, &text, max_events)
-        .and_then(|s| s.check_names(&name, &sensor_names(mission)).map(|()| s));
-    checked.map_err(|e| CliError::of_input(e.limit, e.to_string()))
-}
-
-/// The CSV line of a sample.
-fn csv_line(s: &Sample, name: &dyn Fn(usize) -> String) -> String {
-    let region = s.region.map(name).unwrap_or_default();
-    let mut line = format!(
-        "{:.3},{:.4},{:.4},{:.4},{},{}",
-        s.t, s.x[0], s.x[1], s.x[2], s.node, region
-    );
-    for &b in &s.sensors {
-        let _ = write!(line, ",{}", b as u8);
-    }
-    line.push('\n');
-    line
-}
-
 /// Runs `dynabs simulate`.
 pub fn run(args: &SimulateArgs) -> Result<ExitCode, CliError> {
     check_seconds("--seconds", args.seconds, args.max_seconds)?;
@@ -141,14 +117,8 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode, CliError> {
     let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
     let mut names = RUN_OUTPUTS.to_vec();
     names.push("trajectory.csv");
-    let out = crate::output::OutDir::open(&out, &inputs, &names)?;
+    let out = pipeline::output::OutDir::open(&out, &inputs, &names)?;
     args.limits.watch(std::time::Duration::from_secs(2));
-    let robot = robot_of(&mission);
-    let cache = crate::run_cmd::Cache {
-        reuse: true,
-        folder: args.cache.as_deref(),
-    };
-    let (outcome, _) = plan(&mission, &robot, &out, cache, &args.limits)?;
     let env = match &script {
         Some(s) => Environment::Script(s),
         None => Environment::Random {
@@ -159,21 +129,6 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode, CliError> {
     let reaction = match args.react {
         React::AtCompletion => Reaction::AtCompletion,
         React::Immediate => Reaction::Immediate,
-    };
-    let abs = &outcome.abstraction;
-    let mut csv = out.stream("trajectory.csv")?;
-    let mut header = String::from("t,x,y,theta,node,region");
-    for name in sensor_names(&mission) {
-        let _ = write!(header, ",{name}");
-    }
-    header.push('\n');
-    csv.write(header.as_bytes())?;
-    let name = |r: usize| abs.name(r).to_string();
-    let mut failed = None;
-    let mut sink = |s: &Sample| {
-        if failed.is_none() {
-            failed = csv.write(csv_line(s, &name).as_bytes()).err();
-        }
     };
     let start = match args.start {
         None => Start::Nominal,
@@ -186,79 +141,8 @@ pub fn run(args: &SimulateArgs) -> Result<ExitCode, CliError> {
         seconds: args.seconds,
         start,
     };
-    let run = simulate_outcome(&mission, &outcome, &robot, request, &mut sink)?;
-    if let Some(e) = failed {
-        return Err(e);
-    }
-    let Some(run) = run else {
-        return Err(CliError::BadInput(format!(
-            "{}: the mission is not implementable ({:?}); run `dynabs run` for the report",
-            mission.dir.display(),
-            outcome.verdict
-        )));
-    };
-    csv.finish()?;
-    out.write("run.svg", run_svg(&mission, &run).as_bytes())?;
-    report(&run, abs, reaction, out.dir());
-    Ok(ExitCode::from(if run.violations.is_empty() {
-        0
-    } else {
-        1
-    }))
-}
-
-/// What the run saw, on stdout.
-fn report(
-    run: &sim::run::Run,
-    abs: &abstraction::ControlledAbstraction,
-    reaction: Reaction,
-    out: &Path,
-) {
-    const SHOWN_VISITS: usize = 200;
-    if let Some(first) = run.samples.first() {
-        let x = &first.x;
-        println!("start: ({:.3}, {:.3}, {:.3})", x[0], x[1], x[2]);
-    }
-    println!(
-        "simulated {:.0} s: {} monitor violations",
-        run.samples.last().map_or(0.0, |s| s.t),
-        run.violations.len()
-    );
-    if reaction == Reaction::Immediate {
-        println!(
-            "mid-flight switches: {} through bridges (longest wait for a bridge {:.2} s), {} deferred to the active controller's completion (no bridge ahead)",
-            run.switches, run.max_switch_latency, run.deferred
-        );
-    }
-    let visits: Vec<&str> = run
-        .visits
-        .iter()
-        .take(SHOWN_VISITS)
-        .map(|&r| abs.name(r))
-        .collect();
-    let more = run.visits_total.saturating_sub(visits.len());
-    let tail = if more > 0 {
-        format!(" … and {more} more")
-    } else {
-        String::new()
-    };
-    println!("regions completed: {}{tail}", visits.join(" → "));
-    for v in run.violations.iter().take(20) {
-        println!("  {:.2} s {:?}: {}", v.t, v.kind, v.message);
-    }
-    println!(
-        "wrote {} and {}",
-        out.join("trajectory.csv").display(),
-        out.join("run.svg").display()
-    );
-}
-
-/// The Boolean sensor propositions of a mission (integer sensors by their bits).
-fn sensor_names(mission: &Mission) -> Vec<String> {
-    mission
-        .spec
-        .sensors
-        .iter()
-        .flat_map(|d| d.variable_names())
-        .collect()
+    let options = plan_options(&args.limits, false, args.cache.as_deref());
+    let sim = simulate_mission(&mission, request, &options, &out, &log)?;
+    print!("{}", sim.text);
+    Ok(ExitCode::from(u8::from(!sim.run.violations.is_empty())))
 }

@@ -2,11 +2,11 @@
 //! topology graph): verdict, strategy (JSON + DOT with region names), independent check.
 
 use crate::args::Limits;
-use crate::exit::{CliError, REALIZABLE, UNREALIZABLE};
-use crate::run_cmd::open_out;
-use abstraction::Mission;
+use crate::exit::CliError;
 use clap::Args;
 use gr1::symbolic::Solver;
+use pipeline::plan::open_out;
+use pipeline::Mission;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -47,19 +47,10 @@ pub fn run(args: &SynthArgs) -> Result<ExitCode, CliError> {
     let options = args.limits.options(mission.init);
     let solver = Solver::new(&spec, &options)?;
     let realizable = solver.realizable();
-    println!(
-        "{}",
-        if realizable {
-            "REALIZABLE"
-        } else {
-            "UNREALIZABLE"
-        }
-    );
+    println!("{}", crate::exit::verdict_word(realizable));
     if realizable {
         let strategy = solver.strategy(&spec)?.expect("realizable");
-        let report = gr1::check::check_strategy(&spec, &strategy, mission.init).map_err(|e| {
-            CliError::Internal(format!("the strategy fails the explicit-state check: {e}"))
-        })?;
+        let report = pipeline::checked(&spec, &strategy, mission.init)?;
         out.write("strategy.json", strategy.to_json().as_bytes())?;
         let label = |_: usize, s: &[bool]| Some(abs.state_label(&strategy.variables, s));
         let dot = viz::dot::strategy_dot(&strategy, &label);
@@ -74,11 +65,7 @@ pub fn run(args: &SynthArgs) -> Result<ExitCode, CliError> {
         );
     } else {
         let counter = solver.counter_strategy(&spec)?.expect("unrealizable");
-        gr1::check::check_counterstrategy(&spec, &counter, mission.init).map_err(|e| {
-            CliError::Internal(format!(
-                "the counter-strategy fails the explicit-state check: {e}"
-            ))
-        })?;
+        pipeline::checked(&spec, &counter, mission.init)?;
         out.write("counterstrategy.json", counter.to_json().as_bytes())?;
         out.remove_stale(&["strategy.json", "strategy.dot"]);
         eprintln!(
@@ -87,9 +74,5 @@ pub fn run(args: &SynthArgs) -> Result<ExitCode, CliError> {
             out.dir().display()
         );
     }
-    Ok(ExitCode::from(if realizable {
-        REALIZABLE
-    } else {
-        UNREALIZABLE
-    }))
+    Ok(crate::exit::verdict(realizable))
 }

@@ -89,7 +89,7 @@ fn strategy_is_written_in_slugs_json_layout_and_checks() {
     let s = gr1::strategy::Strategy::from_json(&text).unwrap();
     assert_eq!(s.variables, ["req", "grant"]);
     let parsed = gr1::parse::slugsin::parse_str("arbiter", ARBITER).unwrap();
-    gr1::check::check_strategy(&parsed, &s, gr1::InitSemantics::Default).unwrap();
+    gr1::check::check(&parsed, &s, gr1::InitSemantics::Default).unwrap();
     for format in ["text", "dot"] {
         let out = dynabs(&[
             "gr1",

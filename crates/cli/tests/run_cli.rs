@@ -71,6 +71,11 @@ fn three_regions_is_adapted_until_implementable() {
             .is_empty(),
         "{report}"
     );
+    // The sampled share of r1's interior (any heading) that the initial funnels cover.
+    let start = &report["coverage"]["start"]["r1"];
+    assert_eq!(start["samples"], 1000, "{report}");
+    let fraction = start["fraction"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&fraction), "{start}");
     for file in [
         "strategy.json",
         "strategy.dot",

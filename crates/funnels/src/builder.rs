@@ -736,6 +736,11 @@ impl<'a> FunnelBuilder<'a> {
         }
     }
 
+    /// The map.
+    pub fn map(&self) -> &'a Map {
+        self.map
+    }
+
     /// The robot model.
     pub fn robot(&self) -> &Unicycle {
         &self.robot

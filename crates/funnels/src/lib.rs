@@ -6,7 +6,7 @@
 //! Definition 4.1); what reactive composition (Definition 4.2) is built from — inner tubes,
 //! bridges and takeovers ([`tube`]); funnel trees where one entry window cannot cover a
 //! contract ([`tree`]); the minimal funnel of problem (5) and the invariant Π̂_inv
-//! of eq. (6); a persistent cache.
+//! of eq. (6); funnel construction as a pure, serializable job ([`job`]).
 //!
 //! Entry point: [`FunnelBuilder`]. The crate knows nothing about GR(1).
 //!
@@ -31,10 +31,10 @@
 //! check is sampled, not a proof.
 
 pub mod builder;
-pub mod cache;
 pub mod dynamics;
 pub mod entry;
 pub mod funnel;
+pub mod job;
 pub mod pass;
 pub mod plan;
 pub mod poly;
@@ -50,5 +50,6 @@ pub use builder::{
 };
 pub use dynamics::{wrap_angle, Disturbance, Dynamics, LinearSystem, Unicycle};
 pub use funnel::{Ellipsoid, McReport, Slice};
+pub use job::{FunnelJob, JobContext, JobOutcome};
 pub use tube::Tube;
 pub use verify::ProofReport;

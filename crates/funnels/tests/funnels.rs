@@ -1,7 +1,6 @@
 //! Tests with known answers: SOS certificates vs closed forms, ellipsoid containment vs
 //! sampling, Monte Carlo cross-checks, the minimal funnel (5) on a corridor, the cache.
 
-use funnels::cache::{CacheKey, FunnelCache};
 use funnels::funnel::{Ellipsoid, Rng};
 use funnels::poly::Poly;
 use funnels::sos::sphere_lower_bound;
@@ -283,23 +282,6 @@ fn corridor_funnel_monte_carlo_and_cache() {
         let x = contract.from_unit(&rng.in_ball(3));
         assert!(f.inlet_contains(&x), "contract point {x:?} has no entry");
     }
-    let dir = std::env::temp_dir().join(format!("funnels-test-{}", std::process::id()));
-    let path = dir.join("cache.json");
-    let key = CacheKey::new(Some("a"), "b", "c");
-    let mut c = FunnelCache::open(&path, &b.fingerprint()).unwrap();
-    c.insert(key.clone(), f.clone());
-    c.save().unwrap();
-    let c2 = FunnelCache::open(&path, &b.fingerprint()).unwrap();
-    assert_eq!(c2.get(&key, &map, &robot), Some(&f));
-    // A tampered entry is not returned.
-    let mut bad = f.clone();
-    bad.knots[0].rho *= 20.0;
-    let mut c4 = FunnelCache::open(&path, &b.fingerprint()).unwrap();
-    c4.insert(key.clone(), bad);
-    assert_eq!(c4.get(&key, &map, &robot), None);
-    let c3 = FunnelCache::open(&path, "other").unwrap();
-    assert!(c3.is_empty());
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 /// The inner tube of a funnel (reactive composition, Definition 4.2): certified forward from

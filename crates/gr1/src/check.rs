@@ -1,19 +1,27 @@
 //! An independent, explicit-state checker of strategies and counter-strategies.
 //!
 //! This module is the test oracle of the symbolic engine: it shares no code with it (no BDDs),
-//! only the specification AST ([`crate::spec`]) and the strategy types ([`crate::strategy`]).
+//! only the specification AST ([`crate::spec`]) and the machine types ([`crate::strategy`]).
 //!
-//! [`check_strategy`] proves that an explicit [`Strategy`] wins the GR(1) game of a [`Spec`]:
+//! [`check`] proves that a [`Machine`] wins the GR(1) game of a [`Spec`] for the player it
+//! plays ([`MachineNode::PLAYER`]), in three parts written once for both players:
 //!
-//! 1. its variables are the spec's, inputs then outputs ([`Spec::state_order`]);
-//! 2. its initial nodes satisfy θe ∧ θs and cover every initial situation of the chosen
-//!    [`InitSemantics`];
-//! 3. at every reachable node, every next input allowed by ρe has a successor with that input,
-//!    and every successor is a legal move of both players (ρe and ρs hold on the transition);
-//! 4. no reachable cycle satisfies every environment liveness Jᵉᵢ while missing some system
-//!    liveness Jˢⱼ (both are predicates over transitions).
+//! 1. shape: its variables are the spec's, inputs then outputs ([`Spec::state_order`]), its
+//!    states and node ids fit;
+//! 2. moves: its initial nodes, and the successors of every reachable node, are each a legal
+//!    round of play (θe ∧ θs, resp. ρe ∧ ρs, hold), and the machine answers every choice of
+//!    the opponent: the initial nodes cover every initial situation the opponent may pick under
+//!    the chosen [`InitSemantics`], and a node's successors every move the opponent may make.
+//!    A system's node has a successor for every next input allowed by ρe; an environment's
+//!    node fixes one next input allowed by ρe and has a successor for every response allowed
+//!    by ρs, or none at all if some input allowed by ρe admits no response (a trap);
+//! 3. liveness: no reachable cycle is won by the opponent. The environment wins a cycle on
+//!    which every assumption Jᵉᵢ holds (on some edge each) and some guarantee Jˢⱼ never does;
+//!    the system wins every other cycle (livenesses are predicates over transitions).
 //!
-//! [`check_counterstrategy`] proves the dual for a [`CounterStrategy`] of the environment.
+//! [`check`] takes a [`Strategy`](crate::strategy::Strategy) or a
+//! [`CounterStrategy`](crate::strategy::CounterStrategy) (one machine type, by the side it
+//! plays); [`check_prefix`] checks a machine explored only partly.
 //!
 //! Input assignments are never enumerated blindly (specs can have 35 inputs): the legal moves
 //! are the models of a conjunction of clauses, found by a DPLL-style split over the free bits
@@ -22,8 +30,8 @@
 //! over its own cone of the formula DAG.
 
 use crate::spec::{InitSemantics, Node, NodeId, Section, SourceLoc, Spec};
-use crate::strategy::{CounterStrategy, Strategy};
-use std::collections::{HashMap, HashSet, VecDeque};
+use crate::strategy::{Machine, MachineNode, Player};
+use std::collections::{BTreeMap, HashMap, HashSet, VecDeque};
 use std::fmt::Write as _;
 
 /// What a successful check looked at.
@@ -44,7 +52,7 @@ pub struct CheckReport {
     /// analysis examined (summed over all the restricted graphs).
     pub cyclic_components: usize,
     /// Whether the liveness (cycle) conditions were checked: only on a complete machine, not
-    /// on a prefix ([`check_strategy_prefix`]).
+    /// on a prefix ([`check_prefix`]).
     pub liveness_checked: bool,
 }
 
@@ -84,11 +92,16 @@ pub enum CheckFailure {
     },
 }
 
-/// Checks that `strategy` is a winning strategy of the system for `spec` under `semantics`
-/// (see the module docs for what is verified).
+/// Checks that `machine` wins `spec` under `semantics` for the player it plays (see the module
+/// docs for what is verified). A strategy of the system must answer every environment move and
+/// win every fair play; a counter-strategy (a proof of unrealizability) must answer every
+/// system move and win every play. Under [`InitSemantics::Default`] a counter-strategy's every
+/// initial input comes with every system choice y allowed by θs (with no initial node at all,
+/// some input allowed by θe must admit no y); under [`InitSemantics::Robotics`] one admitted
+/// initial state suffices.
 ///
 /// ```
-/// use gr1::check::check_strategy;
+/// use gr1::check::check;
 /// use gr1::strategy::{Strategy, StrategyNode};
 /// use gr1::InitSemantics;
 /// // □◇(r' → g'): grant whenever requested.
@@ -101,144 +114,52 @@ pub enum CheckFailure {
 ///     nodes: vec![node(false), node(true)],
 ///     initial: vec![0, 1],
 /// };
-/// let report = check_strategy(&spec, &strategy, InitSemantics::Default).unwrap();
+/// let report = check(&spec, &strategy, InitSemantics::Default).unwrap();
 /// assert_eq!(report.edges, 4);
 /// // Without the node for r=1, the environment's request is not answered.
 /// let mut broken = strategy.clone();
 /// broken.nodes[0].successors = vec![0];
-/// assert!(check_strategy(&spec, &broken, InitSemantics::Default).is_err());
+/// assert!(check(&spec, &broken, InitSemantics::Default).is_err());
 /// ```
-pub fn check_strategy(
+pub fn check<N: MachineNode>(
     spec: &Spec,
-    strategy: &Strategy,
+    machine: &Machine<N>,
     semantics: InitSemantics,
 ) -> Result<CheckReport, CheckFailure> {
-    check_strategy_prefix(spec, strategy, semantics, strategy.nodes.len())
+    check_prefix(spec, machine, semantics, machine.nodes.len())
 }
 
-/// [`check_strategy`] on a strategy explored only partly (e.g. one too large to build in
-/// full, see `Solver::strategy_prefix`): nodes with an id `≥ expanded` are the frontier, their
+/// [`check`] on a machine explored only partly (e.g. one too large to build in full, see
+/// `Solver::strategy_prefix`): nodes with an id `≥ expanded` are the frontier, their
 /// successors are not known. Checked: the shape, the initial nodes, and the moves of every
-/// reachable node before the frontier (each successor allowed by ρe and ρs, every move of
-/// the environment answered). Not checked unless `expanded` covers every node: liveness,
-/// which needs every cycle ([`CheckReport::liveness_checked`] says which).
-pub fn check_strategy_prefix(
+/// reachable node before the frontier. Not checked unless `expanded` covers every node:
+/// liveness, which needs every cycle ([`CheckReport::liveness_checked`] says which).
+pub fn check_prefix<N: MachineNode>(
     spec: &Spec,
-    strategy: &Strategy,
+    machine: &Machine<N>,
     semantics: InitSemantics,
     expanded: usize,
-) -> Result<CheckReport, CheckFailure> {
-    let nodes = strategy
-        .nodes
-        .iter()
-        .map(|n| (&n.state[..], &n.successors[..]))
-        .collect();
-    let machine = Machine {
-        variables: &strategy.variables,
-        num_inputs: strategy.num_inputs,
-        nodes,
-        initial: &strategy.initial,
-        expanded,
-    };
-    check_machine(spec, &machine, Side::System, semantics)
-}
-
-/// Checks that `counter` is a winning strategy of the environment for `spec` under
-/// `semantics`, i.e. a proof of unrealizability:
-///
-/// - its initial nodes satisfy θe ∧ θs; under [`InitSemantics::Default`] every initial input
-///   used comes with every system choice y allowed by θs (with no initial node at all, some
-///   input allowed by θe must admit no y); under [`InitSemantics::Robotics`] one admitted
-///   initial state suffices;
-/// - at every reachable node all successors share one next input allowed by ρe, every
-///   successor is allowed by ρs and every response allowed by ρs is a successor; a node
-///   without successors must be a trap: some input allowed by ρe admits no response;
-/// - no reachable cycle is won by the system: none hits every guarantee Jˢⱼ (on some edge
-///   each), and none misses an assumption Jᵉᵢ on all its edges.
-pub fn check_counterstrategy(
-    spec: &Spec,
-    counter: &CounterStrategy,
-    semantics: InitSemantics,
-) -> Result<CheckReport, CheckFailure> {
-    check_counterstrategy_prefix(spec, counter, semantics, counter.nodes.len())
-}
-
-/// [`check_counterstrategy`] on a counter-strategy explored only partly: as
-/// [`check_strategy_prefix`], the moves of nodes before the frontier `expanded` are checked,
-/// liveness only when `expanded` covers every node.
-pub fn check_counterstrategy_prefix(
-    spec: &Spec,
-    counter: &CounterStrategy,
-    semantics: InitSemantics,
-    expanded: usize,
-) -> Result<CheckReport, CheckFailure> {
-    let nodes = counter
-        .nodes
-        .iter()
-        .map(|n| (&n.state[..], &n.successors[..]))
-        .collect();
-    let machine = Machine {
-        variables: &counter.variables,
-        num_inputs: counter.num_inputs,
-        nodes,
-        initial: &counter.initial,
-        expanded,
-    };
-    check_machine(spec, &machine, Side::Environment, semantics)
-}
-
-/// Whose strategy a machine is.
-#[derive(Clone, Copy)]
-enum Side {
-    System,
-    Environment,
-}
-
-/// The parts of a strategy or counter-strategy the checks read.
-struct Machine<'a> {
-    variables: &'a [String],
-    num_inputs: usize,
-    nodes: Vec<(&'a [bool], &'a [usize])>,
-    initial: &'a [usize],
-    /// Nodes with an id below this have their successors; the others are a frontier.
-    expanded: usize,
-}
-
-/// The checks common to both players, with the side-specific ones for initial states, moves
-/// and liveness.
-fn check_machine(
-    spec: &Spec,
-    m: &Machine<'_>,
-    side: Side,
-    semantics: InitSemantics,
 ) -> Result<CheckReport, CheckFailure> {
     let game = Game::new(spec)?;
-    let nodes = &m.nodes;
-    game.check_shape(m.variables, m.num_inputs, nodes, m.initial)?;
+    let nodes: Vec<(&[bool], &[usize])> = machine
+        .nodes
+        .iter()
+        .map(|n| (n.state(), n.successors()))
+        .collect();
+    let player = N::PLAYER;
+    game.check_shape(machine, &nodes)?;
     let mut report = CheckReport {
         nodes: nodes.len(),
-        initial_nodes: m.initial.len(),
+        initial_nodes: machine.initial.len(),
         ..CheckReport::default()
     };
-    match side {
-        Side::System => game.check_strategy_initial(nodes, m.initial, semantics, &mut report)?,
-        Side::Environment => {
-            game.check_counter_initial(nodes, m.initial, semantics, &mut report)?
-        }
-    }
-    let graph = game.explore(nodes, m.initial);
-    let expanded = |u: &usize| *u < m.expanded;
-    match side {
-        Side::System => game.check_strategy_moves(nodes, &graph, &expanded, &mut report)?,
-        Side::Environment => game.check_counter_moves(nodes, &graph, &expanded, &mut report)?,
-    }
+    game.check_initial(&nodes, &machine.initial, player, semantics, &mut report)?;
+    let graph = game.explore(&nodes, &machine.initial);
+    game.check_moves(&nodes, &graph, player, expanded, &mut report)?;
     report.reachable_nodes = graph.order.len();
     report.edges = graph.edges.len();
-    if m.expanded >= nodes.len() {
-        match side {
-            Side::System => game.check_strategy_liveness(nodes, &graph, &mut report)?,
-            Side::Environment => game.check_counter_liveness(nodes, &graph, &mut report)?,
-        }
+    if expanded >= nodes.len() {
+        game.check_liveness(&nodes, &graph, player, &mut report)?;
         report.liveness_checked = true;
     }
     Ok(report)
@@ -274,6 +195,27 @@ struct Prog {
     slots: Vec<u32>,
 }
 
+/// Three-valued ∧ (`dominant` FALSE) or ∨ (`dominant` TRUE): the dominant value absorbs, two
+/// copies of the other give it, anything else is UNKNOWN.
+fn lattice(a: u8, b: u8, dominant: u8) -> u8 {
+    if a == dominant || b == dominant {
+        dominant
+    } else if a == UNKNOWN || b == UNKNOWN {
+        UNKNOWN
+    } else {
+        a
+    }
+}
+
+/// Three-valued ⊕ (`same` 0) or ↔ (`same` 1): UNKNOWN if either is.
+fn parity(a: u8, b: u8, same: u8) -> u8 {
+    if a == UNKNOWN || b == UNKNOWN {
+        UNKNOWN
+    } else {
+        u8::from(a == b) ^ 1 ^ same
+    }
+}
+
 impl Prog {
     fn eval(&self, asg: &[u8], buf: &mut Vec<u8>) -> u8 {
         buf.clear();
@@ -285,52 +227,15 @@ impl Prog {
                     UNKNOWN => UNKNOWN,
                     a => 1 - a,
                 },
-                Op::And(a, b) => {
-                    let (a, b) = (buf[a as usize], buf[b as usize]);
-                    if a == FALSE || b == FALSE {
-                        FALSE
-                    } else if a == TRUE && b == TRUE {
-                        TRUE
-                    } else {
-                        UNKNOWN
-                    }
-                }
-                Op::Or(a, b) => {
-                    let (a, b) = (buf[a as usize], buf[b as usize]);
-                    if a == TRUE || b == TRUE {
-                        TRUE
-                    } else if a == FALSE && b == FALSE {
-                        FALSE
-                    } else {
-                        UNKNOWN
-                    }
-                }
-                Op::Xor(a, b) => {
-                    let (a, b) = (buf[a as usize], buf[b as usize]);
-                    if a == UNKNOWN || b == UNKNOWN {
-                        UNKNOWN
-                    } else {
-                        a ^ b
-                    }
-                }
-                Op::Iff(a, b) => {
-                    let (a, b) = (buf[a as usize], buf[b as usize]);
-                    if a == UNKNOWN || b == UNKNOWN {
-                        UNKNOWN
-                    } else {
-                        (a == b) as u8
-                    }
-                }
-                Op::Implies(a, b) => {
-                    let (a, b) = (buf[a as usize], buf[b as usize]);
-                    if a == FALSE || b == TRUE {
-                        TRUE
-                    } else if a == TRUE && b == FALSE {
-                        FALSE
-                    } else {
-                        UNKNOWN
-                    }
-                }
+                Op::And(a, b) => lattice(buf[a as usize], buf[b as usize], FALSE),
+                Op::Or(a, b) => lattice(buf[a as usize], buf[b as usize], TRUE),
+                Op::Xor(a, b) => parity(buf[a as usize], buf[b as usize], 0),
+                Op::Iff(a, b) => parity(buf[a as usize], buf[b as usize], 1),
+                // a → b is ¬a ∨ b.
+                Op::Implies(a, b) => match buf[a as usize] {
+                    UNKNOWN => lattice(UNKNOWN, buf[b as usize], TRUE),
+                    a => lattice(1 - a, buf[b as usize], TRUE),
+                },
             };
             buf.push(v);
         }
@@ -423,6 +328,29 @@ impl Conj {
         (0..self.clauses.len())
             .find(|&k| self.clauses[k].eval(asg, buf) == FALSE)
             .map(|k| self.names[k].as_str())
+    }
+
+    /// The first assignment of the `slots` of `asg` (made unknown; no clause may read another
+    /// unknown slot) that satisfies all clauses and is not in `have`; counts the assignments
+    /// enumerated.
+    fn unanswered(
+        &self,
+        asg: &mut [u8],
+        slots: std::ops::Range<usize>,
+        have: &HashSet<&[bool]>,
+        report: &mut CheckReport,
+    ) -> Option<Vec<bool>> {
+        asg[slots.clone()].fill(UNKNOWN);
+        let mut missing = None;
+        let free = Game::slots(slots.clone());
+        self.for_each_model(asg, &free, &mut Vec::new(), &mut |a| {
+            report.moves_enumerated += 1;
+            let values = Game::read(a, slots.clone());
+            let found = have.contains(&values[..]);
+            missing = (!found).then_some(values);
+            found
+        });
+        missing
     }
 
     /// Calls `visit` on every total assignment of the `free` slots (set to [`UNKNOWN`] by the
@@ -544,6 +472,8 @@ struct Game<'a> {
     env_init: Conj,
     sys_init: Conj,
     both_init: Conj,
+    /// No clause: what the system picks when the environment picked everything.
+    none: Conj,
     env_trans: Conj,
     sys_trans: Conj,
     assumptions: Vec<Liveness>,
@@ -592,6 +522,7 @@ impl<'a> Game<'a> {
             env_init: Conj::new(&mut compiler, &[Section::EnvInit]),
             sys_init: Conj::new(&mut compiler, &[Section::SysInit]),
             both_init: Conj::new(&mut compiler, &[Section::EnvInit, Section::SysInit]),
+            none: Conj::new(&mut compiler, &[]),
             env_trans: Conj::new(&mut compiler, &[Section::EnvTrans]),
             sys_trans: Conj::new(&mut compiler, &[Section::SysTrans]),
             assumptions,
@@ -599,13 +530,12 @@ impl<'a> Game<'a> {
         })
     }
 
-    fn check_shape(
+    fn check_shape<N>(
         &self,
-        variables: &[String],
-        num_inputs: usize,
+        m: &Machine<N>,
         nodes: &[(&[bool], &[usize])],
-        initial: &[usize],
     ) -> Result<(), CheckFailure> {
+        let (variables, num_inputs, initial) = (&m.variables, m.num_inputs, &m.initial);
         let shape = |m: String| Err(CheckFailure::Shape(m));
         if variables.len() != self.n || variables.iter().zip(&self.names).any(|(a, b)| a != b) {
             return shape(format!(
@@ -661,10 +591,6 @@ impl<'a> Game<'a> {
 
     fn show(&self, state: &[bool]) -> String {
         self.show_part(state, 0)
-    }
-
-    fn inputs_of<'s>(&self, state: &'s [bool]) -> &'s [bool] {
-        &state[..self.ni]
     }
 
     /// A fresh assignment: current state `state` (or unknown), next state unknown.
@@ -757,448 +683,339 @@ impl<'a> Game<'a> {
         out
     }
 
-    // --- strategies ---------------------------------------------------------------------------
+    // --- moves --------------------------------------------------------------------------------
 
-    fn check_strategy_initial(
+    /// The initial nodes, as one round of play from nothing: the environment picks the
+    /// initial inputs (θe), then the system the outputs (θs); under robotics semantics the
+    /// environment picks the whole state (θe ∧ θs).
+    fn check_initial(
         &self,
         nodes: &[(&[bool], &[usize])],
         initial: &[usize],
+        player: Player,
         semantics: InitSemantics,
         report: &mut CheckReport,
     ) -> Result<(), CheckFailure> {
-        let mut buf = Vec::new();
-        for &i in initial {
-            let state = nodes[i].0;
-            let asg = self.assignment(Some(state));
-            for conj in [&self.env_init, &self.sys_init] {
-                if let Some(c) = conj.first_false(&asg, &mut buf) {
-                    return Err(CheckFailure::Initial {
-                        node: Some(i),
-                        message: format!("initial node {i} ({}) violates {c}", self.show(state)),
-                    });
-                }
-            }
-        }
-        let mut missing = None;
-        let mut count = 0;
-        match semantics {
-            InitSemantics::Default => {
-                let have: HashSet<&[bool]> = initial
-                    .iter()
-                    .map(|&i| self.inputs_of(nodes[i].0))
-                    .collect();
-                let mut asg = self.assignment(None);
-                self.env_init.for_each_model(
-                    &mut asg,
-                    &Self::slots(0..self.ni),
-                    &mut buf,
-                    &mut |a| {
-                        count += 1;
-                        let x = Self::read(a, 0..self.ni);
-                        if have.contains(&x[..]) {
-                            return true;
-                        }
-                        missing = Some(format!(
-                            "the environment may start with {} (allowed by ENV_INIT), but no \
-                             initial node has these inputs",
-                            self.show_part(&x, 0)
-                        ));
-                        false
-                    },
-                );
-            }
-            InitSemantics::Robotics => {
-                let have: HashSet<&[bool]> = initial.iter().map(|&i| nodes[i].0).collect();
-                let mut asg = self.assignment(None);
-                self.both_init.for_each_model(
-                    &mut asg,
-                    &Self::slots(0..self.n),
-                    &mut buf,
-                    &mut |a| {
-                        count += 1;
-                        let s = Self::read(a, 0..self.n);
-                        if have.contains(&s[..]) {
-                            return true;
-                        }
-                        missing = Some(format!(
-                            "the state {} is allowed by ENV_INIT and SYS_INIT, but no initial \
-                             node has it (robotics semantics: every such state must be covered)",
-                            self.show(&s)
-                        ));
-                        false
-                    },
-                );
-            }
-        }
-        report.moves_enumerated += count;
-        match missing {
-            Some(message) => Err(CheckFailure::Initial {
-                node: None,
-                message,
-            }),
-            None => Ok(()),
-        }
+        let (split, env, sys, no_target) = match semantics {
+            InitSemantics::Default => (
+                self.ni,
+                (&self.env_init, "ENV_INIT"),
+                (&self.sys_init, "SYS_INIT"),
+                "every initial input allowed by ENV_INIT admits an initial output allowed by \
+                 SYS_INIT",
+            ),
+            InitSemantics::Robotics => (
+                self.n,
+                (&self.both_init, "ENV_INIT and SYS_INIT"),
+                (&self.none, "nothing"),
+                "the environment must show an initial state allowed by ENV_INIT and SYS_INIT \
+                 that it wins (robotics semantics)",
+            ),
+        };
+        let round = Round {
+            from: None,
+            at: 0,
+            split,
+            n: self.n,
+            env,
+            sys,
+            verbs: ["start with", "start with"],
+            no_target,
+        };
+        let mut asg = self.assignment(None);
+        self.check_round(&round, &mut asg, initial, nodes, player, report)
     }
 
-    fn check_strategy_moves(
+    /// The successors of every reachable node before the frontier `expanded`, each node's as
+    /// one round of play: the environment picks the next inputs (ρe), then the system the
+    /// next outputs (ρs).
+    fn check_moves(
         &self,
         nodes: &[(&[bool], &[usize])],
         graph: &Graph,
-        expanded: &dyn Fn(&usize) -> bool,
+        player: Player,
+        expanded: usize,
         report: &mut CheckReport,
     ) -> Result<(), CheckFailure> {
-        let (n, ni) = (self.n, self.ni);
-        let mut buf = Vec::new();
-        let next_inputs = Self::slots(n..n + ni);
-        for &u in graph.order.iter().filter(|u| expanded(u)) {
+        for &u in graph.order.iter().filter(|&&u| u < expanded) {
             let (state, succ) = nodes[u];
-            let mut asg = self.assignment(Some(state));
-            let fail = |message: String| Err(CheckFailure::Transition { node: u, message });
-            let mut inputs = HashSet::new();
-            for &v in succ {
-                let next = nodes[v].0;
-                self.set(&mut asg, n, next);
-                if let Some(c) = self.env_trans.first_false(&asg, &mut buf) {
-                    return fail(format!(
-                        "({}) has successor {v} ({}) whose inputs violate {c}: the environment \
-                         cannot make that move",
-                        self.show(state),
-                        self.show(next)
-                    ));
-                }
-                if let Some(c) = self.sys_trans.first_false(&asg, &mut buf) {
-                    return fail(format!(
-                        "({}) has successor {v} ({}), a move that violates {c}",
-                        self.show(state),
-                        self.show(next)
-                    ));
-                }
-                inputs.insert(self.inputs_of(next));
-            }
-            // Every environment move allowed by ρe must be answered.
-            asg[n..].fill(FALSE);
-            asg[n..n + ni].fill(UNKNOWN);
-            let mut missing = None;
-            self.env_trans
-                .for_each_model(&mut asg, &next_inputs, &mut buf, &mut |a| {
-                    report.moves_enumerated += 1;
-                    let x = Self::read(a, n..n + ni);
-                    if inputs.contains(&x[..]) {
-                        return true;
-                    }
-                    missing = Some(x);
-                    false
-                });
-            if let Some(x) = missing {
-                return fail(format!(
-                    "({}) has no successor for the environment's move to {} (allowed by \
-                     ENV_TRANS)",
-                    self.show(state),
-                    self.show_part(&x, 0)
-                ));
-            }
-        }
-        Ok(())
-    }
-
-    fn check_strategy_liveness(
-        &self,
-        nodes: &[(&[bool], &[usize])],
-        graph: &Graph,
-        report: &mut CheckReport,
-    ) -> Result<(), CheckFailure> {
-        let env = self.edge_labels(nodes, graph, &self.assumptions);
-        let sys = self.edge_labels(nodes, graph, &self.guarantees);
-        for (j, guarantee) in self.guarantees.iter().enumerate() {
-            // Plays that never satisfy guarantee j stay in edges where it is false.
-            let keep = |e: usize| !sys[j][e];
-            let comp = sccs(&graph.adj, &keep);
-            for summary in summarize(graph, &comp, &keep, &env) {
-                report.cyclic_components += 1;
-                // One internal edge per assumption, if the component has them all.
-                let witnesses: Option<Vec<usize>> = summary.labelled.iter().copied().collect();
-                if let Some(witnesses) = witnesses {
-                    let cycle = witness_cycle(graph, &comp, &keep, &witnesses);
-                    let cycle: Vec<usize> = cycle.iter().map(|&l| graph.order[l]).collect();
-                    let message = format!(
-                        "{} is never satisfied on the reachable cycle {}, on which every \
-                         environment assumption holds infinitely often",
-                        guarantee.name,
-                        self.describe_nodes(nodes, &cycle)
-                    );
-                    return Err(CheckFailure::Liveness { cycle, message });
-                }
-            }
-        }
-        Ok(())
-    }
-
-    // --- counter-strategies -------------------------------------------------------------------
-
-    fn check_counter_initial(
-        &self,
-        nodes: &[(&[bool], &[usize])],
-        initial: &[usize],
-        semantics: InitSemantics,
-        report: &mut CheckReport,
-    ) -> Result<(), CheckFailure> {
-        let (n, ni) = (self.n, self.ni);
-        let mut buf = Vec::new();
-        for &i in initial {
-            let state = nodes[i].0;
-            let asg = self.assignment(Some(state));
-            if let Some(c) = self.env_init.first_false(&asg, &mut buf) {
-                return Err(CheckFailure::Initial {
-                    node: Some(i),
-                    message: format!(
-                        "initial node {i} ({}): the environment may not start with these \
-                         inputs, they violate {c}",
-                        self.show(state)
-                    ),
-                });
-            }
-            if let Some(c) = self.sys_init.first_false(&asg, &mut buf) {
-                return Err(CheckFailure::Initial {
-                    node: Some(i),
-                    message: format!(
-                        "initial node {i} ({}) violates {c}: the system cannot start there",
-                        self.show(state)
-                    ),
-                });
-            }
-        }
-        match semantics {
-            InitSemantics::Robotics if initial.is_empty() => Err(CheckFailure::Initial {
-                node: None,
-                message: "there is no initial node (robotics semantics: the environment must \
-                          show an initial state allowed by ENV_INIT and SYS_INIT that it wins)"
-                    .into(),
-            }),
-            InitSemantics::Robotics => Ok(()),
-            InitSemantics::Default if initial.is_empty() => {
-                // The environment wins at once iff some θe input admits no θs output.
-                let mut asg = self.assignment(None);
-                let mut found = false;
-                self.env_init
-                    .for_each_model(&mut asg, &Self::slots(0..ni), &mut buf, &mut |a| {
-                        report.moves_enumerated += 1;
-                        let mut inner = a.to_vec();
-                        let complete_run = self.sys_init.for_each_model(
-                            &mut inner,
-                            &Self::slots(ni..n),
-                            &mut Vec::new(),
-                            &mut |_| false,
-                        );
-                        found = complete_run;
-                        !found
-                    });
-                if found {
-                    Ok(())
-                } else {
-                    Err(CheckFailure::Initial {
-                        node: None,
-                        message: "there is no initial node, but every initial input allowed \
-                                  by ENV_INIT admits an initial output allowed by SYS_INIT"
-                            .into(),
-                    })
-                }
-            }
-            InitSemantics::Default => {
-                let mut groups: HashMap<&[bool], HashSet<&[bool]>> = HashMap::new();
-                for &i in initial {
-                    let state = nodes[i].0;
-                    groups.entry(&state[..ni]).or_default().insert(&state[ni..]);
-                }
-                let mut groups: Vec<_> = groups.into_iter().collect();
-                groups.sort_by(|a, b| a.0.cmp(b.0));
-                for (x, ys) in groups {
-                    let mut asg = self.assignment(None);
-                    self.set(&mut asg, 0, x);
-                    let mut missing = None;
-                    self.sys_init.for_each_model(
-                        &mut asg,
-                        &Self::slots(ni..n),
-                        &mut buf,
-                        &mut |a| {
-                            report.moves_enumerated += 1;
-                            let y = Self::read(a, ni..n);
-                            if ys.contains(&y[..]) {
-                                return true;
-                            }
-                            missing = Some(y);
-                            false
-                        },
-                    );
-                    if let Some(y) = missing {
-                        return Err(CheckFailure::Initial {
-                            node: None,
-                            message: format!(
-                                "when the environment starts with {}, the system may start \
-                                 with {} (allowed by SYS_INIT), but no initial node has this \
-                                 state",
-                                self.show_part(x, 0),
-                                self.show_part(&y, ni)
-                            ),
-                        });
-                    }
-                }
-                Ok(())
-            }
-        }
-    }
-
-    fn check_counter_moves(
-        &self,
-        nodes: &[(&[bool], &[usize])],
-        graph: &Graph,
-        expanded: &dyn Fn(&usize) -> bool,
-        report: &mut CheckReport,
-    ) -> Result<(), CheckFailure> {
-        let (n, ni) = (self.n, self.ni);
-        let mut buf = Vec::new();
-        let next_outputs = Self::slots(n + ni..2 * n);
-        for &u in graph.order.iter().filter(|u| expanded(u)) {
-            let (state, succ) = nodes[u];
-            let mut asg = self.assignment(Some(state));
-            let fail = |message: String| Err(CheckFailure::Transition { node: u, message });
-            let Some(&first) = succ.first() else {
-                if self.env_can_trap(&asg) {
-                    continue;
-                }
-                return fail(format!(
-                    "({}) has no successor, but after every environment move allowed by \
-                     ENV_TRANS the system has a response allowed by SYS_TRANS (or the \
-                     environment has no move at all)",
-                    self.show(state)
-                ));
+            let round = Round {
+                from: Some((u, state)),
+                at: self.n,
+                split: self.ni,
+                n: self.n,
+                env: (&self.env_trans, "ENV_TRANS"),
+                sys: (&self.sys_trans, "SYS_TRANS"),
+                verbs: ["move to", "respond with"],
+                no_target: "after every move allowed by ENV_TRANS the system has a response \
+                            allowed by SYS_TRANS (or the environment has no move at all)",
             };
-            let x = self.inputs_of(nodes[first].0);
-            let mut outputs = HashSet::new();
-            for &v in succ {
-                let next = nodes[v].0;
-                if self.inputs_of(next) != x {
-                    return fail(format!(
-                        "({}) has successors {first} ({}) and {v} ({}) with different inputs: \
-                         the environment must fix one move",
-                        self.show(state),
-                        self.show(nodes[first].0),
-                        self.show(next)
-                    ));
-                }
-                self.set(&mut asg, n, next);
-                if let Some(c) = self.env_trans.first_false(&asg, &mut buf) {
-                    return fail(format!(
-                        "({}): the environment's move to {} violates {c}",
-                        self.show(state),
-                        self.show_part(x, 0)
-                    ));
-                }
-                if let Some(c) = self.sys_trans.first_false(&asg, &mut buf) {
-                    return fail(format!(
-                        "({}) has successor {v} ({}), a system response that violates {c}",
-                        self.show(state),
-                        self.show(next)
-                    ));
-                }
-                outputs.insert(&next[ni..]);
+            let mut asg = self.assignment(Some(state));
+            self.check_round(&round, &mut asg, succ, nodes, player, report)?;
+        }
+        Ok(())
+    }
+
+    /// Checks that `targets` are legal outcomes of `round` and answer every pick of the
+    /// opponent of `player`.
+    fn check_round(
+        &self,
+        round: &Round,
+        asg: &mut [u8],
+        targets: &[usize],
+        nodes: &[(&[bool], &[usize])],
+        player: Player,
+        report: &mut CheckReport,
+    ) -> Result<(), CheckFailure> {
+        let mut buf = Vec::new();
+        for &v in targets {
+            self.set(asg, round.at, nodes[v].0);
+            let conjs = [round.env.0, round.sys.0];
+            if let Some(c) = conjs.iter().find_map(|c| c.first_false(asg, &mut buf)) {
+                let what = format!("{} violates {c}", round.name(self, v, nodes));
+                return Err(round.fail(self, Some(v), what));
             }
-            asg[n + ni..].fill(UNKNOWN);
-            let mut missing = None;
-            self.sys_trans
-                .for_each_model(&mut asg, &next_outputs, &mut buf, &mut |a| {
-                    report.moves_enumerated += 1;
-                    let y = Self::read(a, n + ni..2 * n);
-                    if outputs.contains(&y[..]) {
-                        return true;
-                    }
-                    missing = Some(y);
-                    false
-                });
-            if let Some(y) = missing {
-                return fail(format!(
-                    "({}): after the environment's move to {}, the system may respond with {} \
-                     (allowed by SYS_TRANS), but no successor has these outputs",
-                    self.show(state),
+        }
+        match player {
+            Player::System => self.check_env_answered(round, asg, targets, nodes, report),
+            Player::Environment => self.check_sys_answered(round, asg, targets, nodes, report),
+        }
+    }
+
+    /// The system's machine: every pick of the environment is the start of some target.
+    fn check_env_answered(
+        &self,
+        round: &Round,
+        asg: &mut [u8],
+        targets: &[usize],
+        nodes: &[(&[bool], &[usize])],
+        report: &mut CheckReport,
+    ) -> Result<(), CheckFailure> {
+        let have: HashSet<&[bool]> = targets
+            .iter()
+            .map(|&v| &nodes[v].0[..round.split])
+            .collect();
+        asg[round.sys_slots()].fill(FALSE);
+        let Some(x) = round
+            .env
+            .0
+            .unanswered(asg, round.env_slots(), &have, report)
+        else {
+            return Ok(());
+        };
+        let what = format!(
+            "the environment may {} {} (allowed by {}), but no {} has these values",
+            round.verbs[0],
+            self.show_part(&x, 0),
+            round.env.1,
+            round.target()
+        );
+        Err(round.fail(self, None, what))
+    }
+
+    /// The environment's machine: the targets make one pick of the environment (or several,
+    /// for the initial nodes), and for each every response of the system is a target; without
+    /// targets, some pick of the environment must leave the system no response.
+    fn check_sys_answered(
+        &self,
+        round: &Round,
+        asg: &mut [u8],
+        targets: &[usize],
+        nodes: &[(&[bool], &[usize])],
+        report: &mut CheckReport,
+    ) -> Result<(), CheckFailure> {
+        if targets.is_empty() && !self.env_can_trap(round, asg) {
+            let what = format!("there is no {}, but {}", round.target(), round.no_target);
+            return Err(round.fail(self, None, what));
+        }
+        let mut picks: BTreeMap<&[bool], HashSet<&[bool]>> = BTreeMap::new();
+        for &v in targets {
+            let (x, y) = nodes[v].0.split_at(round.split);
+            picks.entry(x).or_default().insert(y);
+            if round.from.is_some() && picks.len() > 1 {
+                let (a, b) = (
+                    round.name(self, targets[0], nodes),
+                    round.name(self, v, nodes),
+                );
+                let what =
+                    format!("{a} and {b} have different inputs: the environment must fix one move");
+                return Err(round.fail(self, None, what));
+            }
+        }
+        for (x, ys) in picks {
+            self.set(asg, round.at, x);
+            if let Some(y) = round.sys.0.unanswered(asg, round.sys_slots(), &ys, report) {
+                let what = format!(
+                    "when the environment picks {}, the system may {} {} (allowed by {}), but \
+                     no {} has these values",
                     self.show_part(x, 0),
-                    self.show_part(&y, ni)
-                ));
+                    round.verbs[1],
+                    self.show_part(&y, round.split),
+                    round.sys.1,
+                    round.target()
+                );
+                return Err(round.fail(self, None, what));
             }
         }
         Ok(())
     }
 
-    /// Whether, from the current state of `asg`, the environment has a move allowed by ρe
-    /// after which ρs allows no response.
-    fn env_can_trap(&self, asg: &[u8]) -> bool {
-        let (n, ni) = (self.n, self.ni);
-        let mut asg = asg.to_vec();
-        asg[n..].fill(FALSE);
-        asg[n..n + ni].fill(UNKNOWN);
-        let outputs = Self::slots(n + ni..2 * n);
-        let mut trapped = false;
-        self.env_trans.for_each_model(
-            &mut asg,
-            &Self::slots(n..n + ni),
-            &mut Vec::new(),
-            &mut |a| {
-                let mut inner = a.to_vec();
-                inner[n + ni..].fill(UNKNOWN);
-                trapped = self.sys_trans.for_each_model(
-                    &mut inner,
-                    &outputs,
-                    &mut Vec::new(),
-                    &mut |_| false,
-                );
-                !trapped
-            },
+    /// Whether some pick of the environment in `round` leaves the system no response.
+    fn env_can_trap(&self, round: &Round, asg: &mut [u8]) -> bool {
+        asg[round.sys_slots()].fill(FALSE);
+        asg[round.env_slots()].fill(UNKNOWN);
+        let (env_free, sys_free) = (
+            Self::slots(round.env_slots()),
+            Self::slots(round.sys_slots()),
         );
+        let mut trapped = false;
+        round
+            .env
+            .0
+            .for_each_model(asg, &env_free, &mut Vec::new(), &mut |a| {
+                let mut inner = a.to_vec();
+                inner[round.sys_slots()].fill(UNKNOWN);
+                trapped =
+                    round
+                        .sys
+                        .0
+                        .for_each_model(&mut inner, &sys_free, &mut Vec::new(), &mut |_| false);
+                !trapped
+            });
         trapped
     }
 
-    fn check_counter_liveness(
+    // --- liveness -----------------------------------------------------------------------------
+
+    /// No reachable cycle is won by the opponent of `player`: for the system, none misses a
+    /// guarantee while it hits every assumption; for the environment, none hits every
+    /// guarantee, and none misses an assumption.
+    fn check_liveness(
         &self,
         nodes: &[(&[bool], &[usize])],
         graph: &Graph,
+        player: Player,
         report: &mut CheckReport,
     ) -> Result<(), CheckFailure> {
         let env = self.edge_labels(nodes, graph, &self.assumptions);
         let sys = self.edge_labels(nodes, graph, &self.guarantees);
-        // (1) A cycle that satisfies every guarantee: the union of a component's internal
-        // edges is itself a cycle, so look for a component with an edge for each guarantee.
-        let all = |_: usize| true;
-        let comp = sccs(&graph.adj, &all);
-        for summary in summarize(graph, &comp, &all, &sys) {
-            report.cyclic_components += 1;
-            let witnesses: Option<Vec<usize>> = summary.labelled.iter().copied().collect();
-            if let Some(witnesses) = witnesses {
-                let cycle = witness_cycle(graph, &comp, &all, &witnesses);
-                let cycle: Vec<usize> = cycle.iter().map(|&l| graph.order[l]).collect();
+        let count = &mut report.cyclic_components;
+        let show = |cycle: &[usize]| self.describe_nodes(nodes, cycle);
+        let failure = match player {
+            Player::System => self.guarantees.iter().zip(&sys).find_map(|(g, missed)| {
+                let cycle = find_cycle(graph, Some(missed), &env, count)?;
                 let message = format!(
-                    "the system can satisfy every guarantee by looping through {}",
-                    self.describe_nodes(nodes, &cycle)
+                    "{} is never satisfied on the reachable cycle {}, on which every environment \
+                     assumption holds infinitely often",
+                    g.name,
+                    show(&cycle)
                 );
-                return Err(CheckFailure::Liveness { cycle, message });
-            }
+                Some((cycle, message))
+            }),
+            Player::Environment => find_cycle(graph, None, &sys, count)
+                .map(|cycle| {
+                    let message = format!(
+                        "the system can satisfy every guarantee by looping through {}",
+                        show(&cycle)
+                    );
+                    (cycle, message)
+                })
+                .or_else(|| {
+                    self.assumptions.iter().zip(&env).find_map(|(a, missed)| {
+                        let cycle = find_cycle(graph, Some(missed), &[], count)?;
+                        let message = format!(
+                            "the environment violates {} forever on the reachable cycle {}",
+                            a.name,
+                            show(&cycle)
+                        );
+                        Some((cycle, message))
+                    })
+                }),
+        };
+        match failure {
+            Some((cycle, message)) => Err(CheckFailure::Liveness { cycle, message }),
+            None => Ok(()),
         }
-        // (2) A cycle on which some assumption never holds.
-        for (i, assumption) in self.assumptions.iter().enumerate() {
-            let keep = |e: usize| !env[i][e];
-            let comp = sccs(&graph.adj, &keep);
-            if let Some(summary) = summarize(graph, &comp, &keep, &[]).first() {
-                report.cyclic_components += 1;
-                let first = summary.first_edge;
-                let cycle = witness_cycle(graph, &comp, &keep, &[first]);
-                let cycle: Vec<usize> = cycle.iter().map(|&l| graph.order[l]).collect();
-                let message = format!(
-                    "the environment violates {} forever on the reachable cycle {}",
-                    assumption.name,
-                    self.describe_nodes(nodes, &cycle)
-                );
-                return Err(CheckFailure::Liveness { cycle, message });
-            }
-        }
-        Ok(())
     }
+}
+
+/// One round of play: from a node's state (its successors) or from nothing (the initial
+/// nodes), the environment picks its part of the new state, then the system the rest.
+struct Round<'g> {
+    /// The node and its state, or none for the initial nodes.
+    from: Option<(usize, &'g [bool])>,
+    /// Where the new state sits in the assignment: 0 (initial) or n (next state).
+    at: usize,
+    /// How many of the new state's `n` variables the environment picks.
+    split: usize,
+    n: usize,
+    /// What the environment's and the system's picks must satisfy, with the rules' names.
+    env: (&'g Conj, &'static str),
+    sys: (&'g Conj, &'static str),
+    /// The environment's and the system's picks in messages.
+    verbs: [&'static str; 2],
+    /// Why a machine of the environment without targets fails.
+    no_target: &'static str,
+}
+
+impl Round<'_> {
+    fn env_slots(&self) -> std::ops::Range<usize> {
+        self.at..self.at + self.split
+    }
+
+    fn sys_slots(&self) -> std::ops::Range<usize> {
+        self.at + self.split..self.at + self.n
+    }
+
+    fn target(&self) -> &'static str {
+        match self.from {
+            Some(_) => "successor",
+            None => "initial node",
+        }
+    }
+
+    /// `successor 2 (r=1, g=0)`.
+    fn name(&self, game: &Game, v: usize, nodes: &[(&[bool], &[usize])]) -> String {
+        format!("{} {v} ({})", self.target(), game.show(nodes[v].0))
+    }
+
+    /// The failure `what`, blaming node `from` (a move) or the initial node `culprit`.
+    fn fail(&self, game: &Game, culprit: Option<usize>, what: String) -> CheckFailure {
+        match self.from {
+            Some((node, state)) => CheckFailure::Transition {
+                node,
+                message: format!("at ({}), {what}", game.show(state)),
+            },
+            None => CheckFailure::Initial {
+                node: culprit,
+                message: what,
+            },
+        }
+    }
+}
+
+/// A cycle (node ids, first = last) of the graph restricted to the edges without the label
+/// `avoid`, with an edge for each of `hits`, if there is one; counts the components examined.
+fn find_cycle(
+    graph: &Graph,
+    avoid: Option<&[bool]>,
+    hits: &[Vec<bool>],
+    components: &mut usize,
+) -> Option<Vec<usize>> {
+    let keep = |e: usize| avoid.is_none_or(|a| !a[e]);
+    let comp = sccs(&graph.adj, &keep);
+    for summary in summarize(graph, &comp, &keep, hits) {
+        *components += 1;
+        let witnesses: Option<Vec<usize>> = summary.labelled.iter().copied().collect();
+        if let Some(mut through) = witnesses {
+            if through.is_empty() {
+                through.push(summary.first_edge);
+            }
+            let cycle = witness_cycle(graph, &comp, &keep, &through);
+            return Some(cycle.iter().map(|&l| graph.order[l]).collect());
+        }
+    }
+    None
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1376,7 +1193,7 @@ fn path(
 mod tests {
     use super::*;
     use crate::parse::slugsin::parse_str;
-    use crate::strategy::{CounterNode, StrategyNode};
+    use crate::strategy::{CounterNode, CounterStrategy, Strategy, StrategyNode};
 
     fn spec(text: &str) -> Spec {
         parse_str("test.slugsin", text).expect("test spec parses")
@@ -1437,7 +1254,7 @@ mod tests {
     #[test]
     fn accepts_a_winning_strategy() {
         let s = spec(FOLLOW);
-        let report = check_strategy(&s, &follow(), InitSemantics::Default).unwrap();
+        let report = check(&s, &follow(), InitSemantics::Default).unwrap();
         assert_eq!(report.nodes, 2);
         assert_eq!(report.reachable_nodes, 2);
         assert_eq!(report.edges, 4);
@@ -1455,17 +1272,17 @@ mod tests {
         // Node 1 is the frontier: no successors yet. Its missing moves are not an error.
         let mut st = follow();
         st.nodes[1].successors.clear();
-        let report = check_strategy_prefix(&s, &st, InitSemantics::Default, 1).unwrap();
+        let report = check_prefix(&s, &st, InitSemantics::Default, 1).unwrap();
         assert!(!report.liveness_checked);
         assert_eq!(report.reachable_nodes, 2);
         // The same machine, claimed complete, is rejected.
-        assert!(check_strategy(&s, &st, InitSemantics::Default).is_err());
+        assert!(check(&s, &st, InitSemantics::Default).is_err());
         // A wrong move before the frontier is still caught.
         st.nodes[0].successors = vec![0];
-        let e = check_strategy_prefix(&s, &st, InitSemantics::Default, 1).unwrap_err();
+        let e = check_prefix(&s, &st, InitSemantics::Default, 1).unwrap_err();
         assert!(matches!(e, CheckFailure::Transition { node: 0, .. }), "{e}");
         // Complete machines are checked for liveness.
-        let full = check_strategy_prefix(&s, &follow(), InitSemantics::Default, 2).unwrap();
+        let full = check_prefix(&s, &follow(), InitSemantics::Default, 2).unwrap();
         assert!(full.liveness_checked);
     }
 
@@ -1473,9 +1290,13 @@ mod tests {
     fn rejects_a_dropped_successor() {
         let mut st = follow();
         st.nodes[0].successors = vec![0];
-        let e = check_strategy(&spec(FOLLOW), &st, InitSemantics::Default).unwrap_err();
+        let e = check(&spec(FOLLOW), &st, InitSemantics::Default).unwrap_err();
         assert!(matches!(e, CheckFailure::Transition { node: 0, .. }), "{e}");
-        assert!(message(e).contains("no successor for the environment's move to r=1"));
+        assert_eq!(
+            message(e),
+            "node 0: at (r=0, g=0), the environment may move to r=1 (allowed by ENV_TRANS), but \
+             no successor has these values"
+        );
     }
 
     #[test]
@@ -1485,7 +1306,7 @@ mod tests {
             &[("00", &[0, 2]), ("11", &[0, 1]), ("10", &[0, 1])],
             &[0, 1],
         );
-        let e = check_strategy(&spec(FOLLOW), &st, InitSemantics::Default).unwrap_err();
+        let e = check(&spec(FOLLOW), &st, InitSemantics::Default).unwrap_err();
         assert!(matches!(e, CheckFailure::Transition { node: 0, .. }), "{e}");
         let m = message(e);
         assert!(m.contains("successor 2 (r=1, g=0)"), "{m}");
@@ -1497,18 +1318,18 @@ mod tests {
         // The environment must drop a request right after making it.
         let text = format!("{FOLLOW}[ENV_TRANS]\n| ! r ! r'\n");
         let s = spec(&text);
-        let e = check_strategy(&s, &follow(), InitSemantics::Default).unwrap_err();
+        let e = check(&s, &follow(), InitSemantics::Default).unwrap_err();
         assert!(matches!(e, CheckFailure::Transition { node: 1, .. }), "{e}");
         assert!(message(e).contains("ENV_TRANS clause #1 (line 12)"));
         let fixed = strategy(&[("00", &[0, 1]), ("11", &[0])], &[0, 1]);
-        check_strategy(&s, &fixed, InitSemantics::Default).unwrap();
+        check(&s, &fixed, InitSemantics::Default).unwrap();
     }
 
     #[test]
     fn rejects_a_cycle_that_avoids_a_guarantee() {
         // Always grant: the guarantee ¬g' never holds although ¬r' does.
         let st = strategy(&[("01", &[0, 1]), ("11", &[0, 1])], &[0, 1]);
-        let e = check_strategy(&spec(FOLLOW), &st, InitSemantics::Default).unwrap_err();
+        let e = check(&spec(FOLLOW), &st, InitSemantics::Default).unwrap_err();
         let CheckFailure::Liveness { cycle, message } = e else {
             panic!("expected a liveness failure, got {e}");
         };
@@ -1528,12 +1349,12 @@ mod tests {
         let s = spec(FOLLOW);
         let mut st = follow();
         st.initial = vec![0];
-        let e = check_strategy(&s, &st, InitSemantics::Default).unwrap_err();
+        let e = check(&s, &st, InitSemantics::Default).unwrap_err();
         assert!(matches!(e, CheckFailure::Initial { node: None, .. }), "{e}");
         assert!(message(e).contains("start with r=1"));
         // Robotics semantics needs every state, e.g. (r=1, g=0), as an initial node.
-        let e = check_strategy(&s, &follow(), InitSemantics::Robotics).unwrap_err();
-        assert!(message(e).contains("the state r=0, g=1"));
+        let e = check(&s, &follow(), InitSemantics::Robotics).unwrap_err();
+        assert!(message(e).contains("may start with r=0, g=1 (allowed by ENV_INIT and SYS_INIT)"));
         let all = strategy(
             &[
                 ("00", &[0, 1]),
@@ -1543,10 +1364,10 @@ mod tests {
             ],
             &[0, 1, 2, 3],
         );
-        check_strategy(&s, &all, InitSemantics::Robotics).unwrap();
+        check(&s, &all, InitSemantics::Robotics).unwrap();
         // An initial node must satisfy SYS_INIT.
         let init = spec(&format!("{FOLLOW}[SYS_INIT]\n! g\n"));
-        let e = check_strategy(&init, &all, InitSemantics::Robotics).unwrap_err();
+        let e = check(&init, &all, InitSemantics::Robotics).unwrap_err();
         assert!(
             matches!(e, CheckFailure::Initial { node: Some(1), .. }),
             "{e}"
@@ -1560,19 +1381,19 @@ mod tests {
         let mut st = follow();
         st.variables.swap(0, 1);
         assert!(matches!(
-            check_strategy(&s, &st, InitSemantics::Default),
+            check(&s, &st, InitSemantics::Default),
             Err(CheckFailure::Shape(_))
         ));
         let mut st = follow();
         st.nodes[1].successors.push(7);
         assert!(matches!(
-            check_strategy(&s, &st, InitSemantics::Default),
+            check(&s, &st, InitSemantics::Default),
             Err(CheckFailure::Shape(_))
         ));
         let mut st = follow();
         st.num_inputs = 2;
         assert!(matches!(
-            check_strategy(&s, &st, InitSemantics::Default),
+            check(&s, &st, InitSemantics::Default),
             Err(CheckFailure::Shape(_))
         ));
     }
@@ -1583,10 +1404,10 @@ mod tests {
         let s = spec("[INPUT]\nr\n[OUTPUT]\ng\n[ENV_TRANS]\n0\n[SYS_LIVENESS]\n0\n");
         // Node 2 is unreachable garbage and is not checked.
         let st = strategy(&[("00", &[]), ("10", &[]), ("11", &[2])], &[0, 1]);
-        let report = check_strategy(&s, &st, InitSemantics::Default).unwrap();
+        let report = check(&s, &st, InitSemantics::Default).unwrap();
         assert_eq!((report.reachable_nodes, report.edges), (2, 0));
         // With legal moves, a node without successors misses them.
-        let e = check_strategy(&spec(FOLLOW), &st, InitSemantics::Default).unwrap_err();
+        let e = check(&spec(FOLLOW), &st, InitSemantics::Default).unwrap_err();
         assert!(matches!(e, CheckFailure::Transition { node: 0, .. }), "{e}");
     }
 
@@ -1628,12 +1449,12 @@ mod tests {
             ],
             initial: vec![0],
         };
-        let e = check_strategy(&s, &st, InitSemantics::Default).unwrap_err();
+        let e = check(&s, &st, InitSemantics::Default).unwrap_err();
         assert!(matches!(e, CheckFailure::Transition { node: 2, .. }), "{e}");
         assert!(message(e).contains("SYS_TRANS"));
         let mut fixed = st.clone();
         fixed.nodes[2].successors = vec![1];
-        let report = check_strategy(&s, &fixed, InitSemantics::Default).unwrap();
+        let report = check(&s, &fixed, InitSemantics::Default).unwrap();
         // One initial input and one move per node, out of 2^40 assignments.
         assert_eq!(report.moves_enumerated, 1 + 3);
     }
@@ -1651,15 +1472,15 @@ mod tests {
     #[test]
     fn accepts_a_winning_counterstrategy() {
         let s = spec(GREEDY);
-        let report = check_counterstrategy(&s, &request_forever(), InitSemantics::Default).unwrap();
+        let report = check(&s, &request_forever(), InitSemantics::Default).unwrap();
         assert_eq!((report.reachable_nodes, report.edges), (2, 2));
         assert!(!crate::explicit::solve(&s, InitSemantics::Default).unwrap());
         // Robotics semantics: one losing initial state suffices.
         let mut one = request_forever();
         one.initial = vec![1];
-        check_counterstrategy(&s, &one, InitSemantics::Robotics).unwrap();
+        check(&s, &one, InitSemantics::Robotics).unwrap();
         // Default semantics: the system picks the initial output, so both must be there.
-        let e = check_counterstrategy(&s, &one, InitSemantics::Default).unwrap_err();
+        let e = check(&s, &one, InitSemantics::Default).unwrap_err();
         assert!(message(e).contains("may start with g=0"));
     }
 
@@ -1670,7 +1491,7 @@ mod tests {
             &[("10", &[1]), ("11", &[2, 3]), ("00", &[1]), ("01", &[1])],
             &[0, 1],
         );
-        let e = check_counterstrategy(&spec(GREEDY), &cs, InitSemantics::Default).unwrap_err();
+        let e = check(&spec(GREEDY), &cs, InitSemantics::Default).unwrap_err();
         let CheckFailure::Liveness { cycle, message } = e else {
             panic!("expected a liveness failure, got {e}");
         };
@@ -1681,7 +1502,7 @@ mod tests {
     #[test]
     fn rejects_a_counterstrategy_violating_an_assumption() {
         let s = spec(&format!("{GREEDY}[ENV_LIVENESS]\n! r'\n"));
-        let e = check_counterstrategy(&s, &request_forever(), InitSemantics::Default).unwrap_err();
+        let e = check(&s, &request_forever(), InitSemantics::Default).unwrap_err();
         let CheckFailure::Liveness { message, .. } = e else {
             panic!("expected a liveness failure, got {e}");
         };
@@ -1697,23 +1518,23 @@ mod tests {
         let s = spec(GREEDY);
         // After r' = 0 the system may answer g' = 0 or g' = 1: both must be successors.
         let cs = counter(&[("10", &[1]), ("11", &[2]), ("00", &[1])], &[0, 1]);
-        let e = check_counterstrategy(&s, &cs, InitSemantics::Default).unwrap_err();
+        let e = check(&s, &cs, InitSemantics::Default).unwrap_err();
         assert!(matches!(e, CheckFailure::Transition { node: 1, .. }), "{e}");
         assert!(message(e).contains("respond with g=1"));
         // Successors with different inputs.
         let cs = counter(&[("10", &[1]), ("11", &[1, 2]), ("01", &[1])], &[0, 1]);
-        let e = check_counterstrategy(&s, &cs, InitSemantics::Default).unwrap_err();
+        let e = check(&s, &cs, InitSemantics::Default).unwrap_err();
         assert!(message(e).contains("different inputs"));
         // A successor the system may not choose.
         let cs = counter(&[("10", &[0, 1]), ("11", &[1])], &[0, 1]);
-        let e = check_counterstrategy(&s, &cs, InitSemantics::Default).unwrap_err();
+        let e = check(&s, &cs, InitSemantics::Default).unwrap_err();
         assert!(matches!(e, CheckFailure::Transition { node: 0, .. }), "{e}");
         assert!(message(e).contains("violates SYS_TRANS clause #1 (line 6)"));
         // A node without successors is only fine if the system can be trapped.
         let cs = counter(&[("10", &[]), ("11", &[])], &[0, 1]);
-        assert!(check_counterstrategy(&s, &cs, InitSemantics::Default).is_err());
+        assert!(check(&s, &cs, InitSemantics::Default).is_err());
         let trap = spec("[INPUT]\nr\n[OUTPUT]\ng\n[SYS_TRANS]\n! r'\n");
-        check_counterstrategy(&trap, &cs, InitSemantics::Default).unwrap();
+        check(&trap, &cs, InitSemantics::Default).unwrap();
         assert!(!crate::explicit::solve(&trap, InitSemantics::Default).unwrap());
     }
 
@@ -1722,17 +1543,118 @@ mod tests {
         // No initial output exists: the environment wins without moving.
         let s = spec("[INPUT]\nr\n[OUTPUT]\ng\n[SYS_INIT]\n& g ! r\n");
         let empty = counter(&[], &[]);
-        check_counterstrategy(&s, &empty, InitSemantics::Default).unwrap();
-        assert!(check_counterstrategy(&spec(GREEDY), &empty, InitSemantics::Default).is_err());
-        assert!(check_counterstrategy(&s, &empty, InitSemantics::Robotics).is_err());
+        check(&s, &empty, InitSemantics::Default).unwrap();
+        assert!(check(&spec(GREEDY), &empty, InitSemantics::Default).is_err());
+        assert!(check(&s, &empty, InitSemantics::Robotics).is_err());
         // The environment's initial input must satisfy ENV_INIT.
         let s = spec(&format!("{GREEDY}[ENV_INIT]\n! r\n"));
-        let e = check_counterstrategy(&s, &request_forever(), InitSemantics::Default).unwrap_err();
+        let e = check(&s, &request_forever(), InitSemantics::Default).unwrap_err();
         assert!(
             matches!(e, CheckFailure::Initial { node: Some(0), .. }),
             "{e}"
         );
         assert!(message(e).contains("ENV_INIT clause #1 (line 10)"));
+    }
+
+    // --- tampered machines, either player ------------------------------------------------
+
+    /// `m` with a new node of state `state` (a copy of `from`'s memory) as the first successor
+    /// of node `from`.
+    fn redirect<N: MachineNode + Clone>(m: &Machine<N>, from: usize, state: &str) -> Machine<N> {
+        let mut m = m.clone();
+        let memory = m.nodes[from].memory();
+        m.nodes.push(N::new(&memory, bits(state), vec![from]));
+        m.nodes[from].successors_mut()[0] = m.nodes.len() - 1;
+        m
+    }
+
+    /// The explicit solver's strategy for FOLLOW and counter-strategy for GREEDY.
+    fn built() -> (Strategy, CounterStrategy) {
+        let semantics = InitSemantics::Default;
+        let st = crate::explicit::synthesize(&spec(FOLLOW), semantics).unwrap();
+        let cs = crate::explicit::counter_synthesize(&spec(GREEDY), semantics).unwrap();
+        (
+            st.expect("FOLLOW is realizable"),
+            cs.expect("GREEDY is not"),
+        )
+    }
+
+    /// An edge to a state that breaks ρs (r'=1, g'=0), or ρe, is caught for both players.
+    #[test]
+    fn rejects_an_edge_changed_to_an_illegal_move() {
+        fn illegal<N: MachineNode + Clone>(s: &Spec, m: &Machine<N>, state: &str) -> String {
+            check(s, m, InitSemantics::Default).unwrap();
+            let from = m.initial[0];
+            let e = check(s, &redirect(m, from, state), InitSemantics::Default).unwrap_err();
+            assert!(
+                matches!(e, CheckFailure::Transition { node, .. } if node == from),
+                "{e}"
+            );
+            message(e)
+        }
+        let (st, cs) = built();
+        assert!(illegal(&spec(FOLLOW), &st, "10").contains("violates SYS_TRANS clause #1"));
+        assert!(illegal(&spec(GREEDY), &cs, "10").contains("violates SYS_TRANS clause #1"));
+        // ρe: the environment may not raise the request twice in a row.
+        let no_repeat = "[ENV_TRANS]\n| ! r ! r'\n";
+        let s = spec(&format!("{FOLLOW}{no_repeat}"));
+        let st = crate::explicit::synthesize(&s, InitSemantics::Default)
+            .unwrap()
+            .unwrap();
+        let from = st
+            .initial
+            .iter()
+            .copied()
+            .find(|&i| st.nodes[i].state[0])
+            .unwrap();
+        let e = check(&s, &redirect(&st, from, "11"), InitSemantics::Default).unwrap_err();
+        assert!(message(e).contains("violates ENV_TRANS clause #1"));
+        let s = spec(&format!("{GREEDY}{no_repeat}"));
+        let e = check(&s, &cs, InitSemantics::Default).unwrap_err();
+        assert!(
+            message(e).contains("violates ENV_TRANS clause #1"),
+            "{cs:?}"
+        );
+    }
+
+    /// A built strategy whose loop misses the guarantee (it always grants) is rejected.
+    #[test]
+    fn rejects_a_built_strategy_whose_loop_misses_a_goal() {
+        let (mut st, _) = built();
+        st.nodes.iter_mut().for_each(|n| n.state[1] = true);
+        let e = check(&spec(FOLLOW), &st, InitSemantics::Default).unwrap_err();
+        let CheckFailure::Liveness { cycle, message } = e else {
+            panic!("expected a liveness failure, got {e}");
+        };
+        assert!(
+            message.contains("guarantee SYS_LIVENESS clause #1"),
+            "{message}"
+        );
+        assert!(
+            cycle.len() >= 2 && cycle.first() == cycle.last(),
+            "{cycle:?}"
+        );
+    }
+
+    /// A built counter-strategy that lets the system win is rejected: on a loop that
+    /// satisfies every guarantee, or that breaks an assumption.
+    #[test]
+    fn rejects_a_built_counterstrategy_that_lets_the_system_win() {
+        let (_, cs) = built();
+        // Without SYS_TRANS the system may drop the grant: the same moves now miss responses,
+        // and once they are added (g'=0 answered too) the system satisfies its guarantee.
+        let free = spec("[INPUT]\nr\n[OUTPUT]\ng\n[SYS_LIVENESS]\n! g'\n");
+        assert!(matches!(
+            check(&free, &cs, InitSemantics::Default),
+            Err(CheckFailure::Transition { .. })
+        ));
+        let answered = counter(&[("10", &[0, 1]), ("11", &[0, 1])], &[0, 1]);
+        let e = check(&free, &answered, InitSemantics::Default).unwrap_err();
+        assert!(message(e).contains("satisfy every guarantee"));
+        // The environment must drop the request infinitely often: requesting forever loses.
+        let assumed = spec(&format!("{GREEDY}[ENV_LIVENESS]\n! r'\n"));
+        let e = check(&assumed, &cs, InitSemantics::Default).unwrap_err();
+        assert!(message(e).contains("violates assumption ENV_LIVENESS clause #1"));
     }
 
     #[test]
@@ -1742,7 +1664,7 @@ mod tests {
         let bad = s.exprs.var(g, true);
         s.push(Section::EnvTrans, bad, SourceLoc { line: 3, col: 1 });
         assert!(matches!(
-            check_strategy(&s, &follow(), InitSemantics::Default),
+            check(&s, &follow(), InitSemantics::Default),
             Err(CheckFailure::Spec(_))
         ));
     }
@@ -1785,7 +1707,7 @@ mod tests {
             initial: vec![0],
         };
         let start = std::time::Instant::now();
-        let report = check_strategy(&s, &st, InitSemantics::Default).unwrap();
+        let report = check(&s, &st, InitSemantics::Default).unwrap();
         eprintln!("{report:?} in {:?}", start.elapsed());
         assert_eq!(report.edges, 1 << (shifted + 1));
     }

@@ -27,7 +27,8 @@
 //! parsers enforce this).
 
 use crate::spec::{InitSemantics, Node, NodeId, Spec};
-use crate::strategy::{CounterNode, CounterStrategy, Strategy, StrategyNode};
+use crate::strategy::{CounterStrategy, Machine, MachineNode, Strategy};
+use std::collections::HashMap;
 
 /// The largest number of Boolean variables [`solve`] accepts.
 pub const MAX_VARIABLES: usize = 16;
@@ -68,7 +69,7 @@ pub fn winning_states(spec: &Spec) -> Result<Vec<bool>, TooLarge> {
 /// A winning strategy of the environment (a proof of unrealizability), built from the dual
 /// fixpoint μZ̄. ∨ⱼ νȲ. ∧ᵢ μX̄. epre((¬Jˢⱼ ∨ Z̄') ∧ Ȳ' ∧ (Jᵉᵢ ∨ X̄')) (memory: the guarantee
 /// kept false and the assumption pursued), or `None` if `spec` is realizable under
-/// `semantics`. Meant to cross-check [`crate::check::check_counterstrategy`].
+/// `semantics`. Meant to cross-check [`crate::check::check`].
 pub fn counter_synthesize(
     spec: &Spec,
     semantics: InitSemantics,
@@ -87,8 +88,8 @@ pub fn losing_states(spec: &Spec) -> Result<Vec<bool>, TooLarge> {
 }
 
 /// A winning strategy of the system, built from the fixpoint's layers (memory: the index of
-/// the guarantee pursued, in [`StrategyNode::rank`]), or `None` if `spec` is unrealizable
-/// under `semantics`. Meant to cross-check [`crate::check::check_strategy`].
+/// the guarantee pursued, in [`crate::strategy::StrategyNode::rank`]), or `None` if `spec` is unrealizable
+/// under `semantics`. Meant to cross-check [`crate::check::check`].
 pub fn synthesize(spec: &Spec, semantics: InitSemantics) -> Result<Option<Strategy>, TooLarge> {
     Ok(Game::build(spec)?.extract(spec, semantics))
 }
@@ -382,28 +383,11 @@ impl Game {
     /// A counter-strategy built from the dual fixpoint, or `None` if the system wins.
     /// Memory: the guarantee j kept false at the current level, the assumption i pursued.
     fn extract_counter(&self, spec: &Spec, semantics: InitSemantics) -> Option<CounterStrategy> {
-        use std::collections::{HashMap, VecDeque};
         let levels = self.env_levels();
         let lost: Vec<bool> = (0..self.states)
             .map(|s| levels.last().is_some_and(|ys| ys.iter().any(|y| y[s])))
             .collect();
-        let ni = self.ni;
-        let outputs = 1usize << (self.n - ni);
-        let initial_states: Vec<usize> = match semantics {
-            InitSemantics::Default => {
-                let x = (0..1usize << ni).find(|&x| {
-                    self.env_init[x]
-                        && (0..outputs).all(|y| !self.sys_init[x | y << ni] || lost[x | y << ni])
-                })?;
-                (0..outputs)
-                    .map(|y| x | y << ni)
-                    .filter(|&s| self.sys_init[s])
-                    .collect()
-            }
-            InitSemantics::Robotics => {
-                vec![(0..self.states).find(|&s| self.env_init[s] && self.sys_init[s] && lost[s])?]
-            }
-        };
+        let initial_states = self.losing_initial_states(&lost, semantics)?;
         let rank = |s: usize| levels.iter().position(|ys| ys.iter().any(|y| y[s]));
         let fresh_goal = |s: usize, k: usize| {
             levels[k]
@@ -417,36 +401,12 @@ impl Game {
                 .collect()
         };
         let mut cache: HashMap<(usize, usize, usize), Vec<Vec<bool>>> = HashMap::new();
-        let mut id: HashMap<(usize, usize, usize), usize> = HashMap::new();
-        let mut nodes: Vec<CounterNode> = Vec::new();
-        let mut queue = VecDeque::new();
-        let mut node_of = |s: usize,
-                           j: usize,
-                           i: usize,
-                           nodes: &mut Vec<CounterNode>,
-                           queue: &mut VecDeque<usize>|
-         -> usize {
-            *id.entry((s, j, i)).or_insert_with(|| {
-                nodes.push(CounterNode {
-                    goal: j,
-                    assumption: i,
-                    state: (0..self.n).map(|k| s >> k & 1 == 1).collect(),
-                    successors: Vec::new(),
-                });
-                queue.push_back(nodes.len() - 1);
-                nodes.len() - 1
-            })
-        };
-        let initial: Vec<usize> = initial_states
-            .iter()
-            .map(|&s| {
-                let k = rank(s).expect("initial states are lost");
-                node_of(s, fresh_goal(s, k), 0, &mut nodes, &mut queue)
-            })
-            .collect();
-        while let Some(u) = queue.pop_front() {
-            let (j, i) = (nodes[u].goal, nodes[u].assumption);
-            let s = (0..self.n).fold(0, |acc, k| acc | (nodes[u].state[k] as usize) << k);
+        let initial = initial_states.iter().map(|&s| {
+            let k = rank(s).expect("initial states are lost");
+            (s, vec![fresh_goal(s, k), 0])
+        });
+        let expand = |s: usize, memory: &[usize]| {
+            let (j, i) = (memory[0], memory[1]);
             let k = rank(s).expect("counter-strategy states are lost");
             let zbar = zbar_below(k);
             let ybar = &levels[k][j];
@@ -466,29 +426,38 @@ impl Game {
             let responses = self.moves[s]
                 .iter()
                 .find(|responses| responses.iter().all(step))
-                .expect("the layer's states can force the step")
-                .clone();
-            let mut successors = Vec::new();
-            for t in responses {
-                let key = match rank(t.target) {
-                    Some(k2) if k2 < k => (fresh_goal(t.target, k2), 0),
-                    _ if t.env >> i & 1 == 1 => (j, (i + 1) % self.assumptions),
-                    _ => (j, i),
-                };
-                successors.push(node_of(t.target, key.0, key.1, &mut nodes, &mut queue));
+                .expect("the layer's states can force the step");
+            let next = |t: &Transition| match rank(t.target) {
+                Some(k2) if k2 < k => vec![fresh_goal(t.target, k2), 0],
+                _ if t.env >> i & 1 == 1 => vec![j, (i + 1) % self.assumptions],
+                _ => vec![j, i],
+            };
+            responses.iter().map(|t| (t.target, next(t))).collect()
+        };
+        Some(self.machine(spec, initial, expand))
+    }
+
+    /// The initial states of a counter-strategy, or `None` if the environment does not win
+    /// from the initial conditions: under default semantics every output allowed by θs with
+    /// the first input whose outputs are all lost, under robotics semantics the first lost
+    /// state allowed by θe ∧ θs.
+    fn losing_initial_states(&self, lost: &[bool], semantics: InitSemantics) -> Option<Vec<usize>> {
+        let ni = self.ni;
+        let outputs = 1usize << (self.n - ni);
+        match semantics {
+            InitSemantics::Default => {
+                let x = (0..1usize << ni).find(|&x| {
+                    self.env_init[x]
+                        && (0..outputs).all(|y| !self.sys_init[x | y << ni] || lost[x | y << ni])
+                })?;
+                let states = (0..outputs).map(|y| x | y << ni);
+                Some(states.filter(|&s| self.sys_init[s]).collect())
             }
-            nodes[u].successors = successors;
+            InitSemantics::Robotics => {
+                let s = (0..self.states).find(|&s| self.env_init[s] && self.sys_init[s] && lost[s]);
+                Some(vec![s?])
+            }
         }
-        Some(CounterStrategy {
-            variables: spec
-                .state_order()
-                .into_iter()
-                .map(|v| spec.variables[v].name.clone())
-                .collect(),
-            num_inputs: self.ni,
-            nodes,
-            initial,
-        })
     }
 
     /// The classic memory-j strategy: at a state of rank r for guarantee j (in X for the
@@ -498,31 +467,8 @@ impl Game {
         let z = self.winning();
         let initial_states = self.initial_states(&z, semantics)?;
         let layers: Vec<_> = (0..self.guarantees).map(|j| self.layers(&z, j)).collect();
-        let mut id = std::collections::HashMap::new();
-        let mut nodes: Vec<StrategyNode> = Vec::new();
-        let mut queue = std::collections::VecDeque::new();
-        let mut node_of = |s: usize,
-                           j: usize,
-                           nodes: &mut Vec<StrategyNode>,
-                           queue: &mut std::collections::VecDeque<usize>|
-         -> usize {
-            *id.entry((s, j)).or_insert_with(|| {
-                nodes.push(StrategyNode {
-                    rank: j,
-                    state: (0..self.n).map(|k| s >> k & 1 == 1).collect(),
-                    successors: Vec::new(),
-                });
-                queue.push_back(nodes.len() - 1);
-                nodes.len() - 1
-            })
-        };
-        let initial: Vec<usize> = initial_states
-            .iter()
-            .map(|&s| node_of(s, 0, &mut nodes, &mut queue))
-            .collect();
-        while let Some(u) = queue.pop_front() {
-            let j = nodes[u].rank;
-            let s = (0..self.n).fold(0, |acc, k| acc | (nodes[u].state[k] as usize) << k);
+        let expand = |s: usize, memory: &[usize]| {
+            let j = memory[0];
             let r = layers[j]
                 .iter()
                 .position(|xs| xs.iter().any(|x| x[s]))
@@ -533,32 +479,64 @@ impl Game {
                 .expect("the rank's layer contains the state");
             let below = r.checked_sub(1).map(|q| &layers[j][q]);
             let x = &layers[j][r][i];
-            let mut successors = Vec::new();
-            for responses in &self.moves[s] {
+            let respond = |responses: &Vec<Transition>| {
                 let pick = |good: &dyn Fn(&Transition) -> bool| responses.iter().find(|t| good(t));
-                let (t, next_j) = if let Some(t) = pick(&|t| t.sys >> j & 1 == 1 && z[t.target]) {
-                    (t, (j + 1) % self.guarantees)
+                if let Some(t) = pick(&|t| t.sys >> j & 1 == 1 && z[t.target]) {
+                    (t.target, vec![(j + 1) % self.guarantees])
                 } else if let Some(t) = pick(&|t| Self::union(below, t.target)) {
-                    (t, j)
+                    (t.target, vec![j])
                 } else {
                     let t = pick(&|t| t.env >> i & 1 == 0 && x[t.target])
                         .expect("a state of the layer can force one of the three cases");
-                    (t, j)
-                };
-                successors.push(node_of(t.target, next_j, &mut nodes, &mut queue));
-            }
-            nodes[u].successors = successors;
+                    (t.target, vec![j])
+                }
+            };
+            self.moves[s].iter().map(respond).collect()
+        };
+        let initial = initial_states.iter().map(|&s| (s, vec![0]));
+        Some(self.machine(spec, initial, expand))
+    }
+
+    /// The machine of the nodes (state, memory) met breadth-first from `initial`, numbered in
+    /// the order they are met; `expand` lists a node's successors.
+    fn machine<N: MachineNode>(
+        &self,
+        spec: &Spec,
+        initial: impl Iterator<Item = (usize, Vec<usize>)>,
+        mut expand: impl FnMut(usize, &[usize]) -> Vec<(usize, Vec<usize>)>,
+    ) -> Machine<N> {
+        let mut id: HashMap<(usize, Vec<usize>), usize> = HashMap::new();
+        let mut keys: Vec<(usize, Vec<usize>)> = Vec::new();
+        let mut number = |key: (usize, Vec<usize>), keys: &mut Vec<_>| {
+            *id.entry(key.clone()).or_insert_with(|| {
+                keys.push(key);
+                keys.len() - 1
+            })
+        };
+        let initial = initial.map(|key| number(key, &mut keys)).collect();
+        // Nodes are expanded in the order they are numbered: breadth-first.
+        let mut successors: Vec<Vec<usize>> = Vec::new();
+        while let Some((s, memory)) = keys.get(successors.len()).cloned() {
+            let next = expand(s, &memory).into_iter();
+            successors.push(next.map(|key| number(key, &mut keys)).collect());
         }
-        Some(Strategy {
+        let nodes = keys.into_iter().zip(successors).map(|((s, memory), succ)| {
+            N::new(
+                &memory,
+                (0..self.n).map(|k| s >> k & 1 == 1).collect(),
+                succ,
+            )
+        });
+        Machine {
             variables: spec
                 .state_order()
                 .into_iter()
                 .map(|v| spec.variables[v].name.clone())
                 .collect(),
             num_inputs: self.ni,
-            nodes,
+            nodes: nodes.collect(),
             initial,
-        })
+        }
     }
 }
 
@@ -812,22 +790,22 @@ mod tests {
                 proptest::prop_assert_eq!(realizable, strategy.is_some());
                 proptest::prop_assert_eq!(realizable, counter.is_none());
                 if let Some(strategy) = strategy {
-                    let checked = crate::check::check_strategy(&spec, &strategy, semantics);
+                    let checked = crate::check::check(&spec, &strategy, semantics);
                     proptest::prop_assert!(checked.is_ok(), "{:?}: {}", semantics, checked.unwrap_err());
                     if let Some(u) = (0..strategy.nodes.len()).find(|&u| !strategy.nodes[u].successors.is_empty()) {
                         let mut broken = strategy.clone();
                         broken.nodes[u].successors.pop();
-                        proptest::prop_assert!(crate::check::check_strategy(&spec, &broken, semantics).is_err());
+                        proptest::prop_assert!(crate::check::check(&spec, &broken, semantics).is_err());
                     }
                 }
                 if let Some(counter) = counter {
-                    let checked = crate::check::check_counterstrategy(&spec, &counter, semantics);
+                    let checked = crate::check::check(&spec, &counter, semantics);
                     proptest::prop_assert!(checked.is_ok(), "{:?}: {}\n{}", semantics, checked.unwrap_err(), counter.to_text());
                     // (Removing a node's only response could leave a legitimate trap.)
                     if let Some(u) = (0..counter.nodes.len()).find(|&u| counter.nodes[u].successors.len() > 1) {
                         let mut broken = counter.clone();
                         broken.nodes[u].successors.pop();
-                        proptest::prop_assert!(crate::check::check_counterstrategy(&spec, &broken, semantics).is_err());
+                        proptest::prop_assert!(crate::check::check(&spec, &broken, semantics).is_err());
                     }
                 }
             }
@@ -854,11 +832,11 @@ mod tests {
                     proptest::prop_assert_eq!(solver.is_winning(&values), w, "state {}", index);
                 }
                 if let Some(strategy) = solver.strategy(&spec).unwrap() {
-                    let checked = crate::check::check_strategy(&spec, &strategy, semantics);
+                    let checked = crate::check::check(&spec, &strategy, semantics);
                     proptest::prop_assert!(checked.is_ok(), "{:?}: {}", semantics, checked.unwrap_err());
                 }
                 if let Some(counter) = solver.counter_strategy(&spec).unwrap() {
-                    let checked = crate::check::check_counterstrategy(&spec, &counter, semantics);
+                    let checked = crate::check::check(&spec, &counter, semantics);
                     proptest::prop_assert!(checked.is_ok(), "{:?}: {}\n{}", semantics, checked.unwrap_err(), counter.to_text());
                 }
             }

@@ -103,8 +103,7 @@ fn run(select: impl Fn(&Row) -> bool) {
         }
         match solver.strategy_prefix(&spec, CHECK_LIMIT) {
             Ok(Some(s)) => {
-                let report =
-                    gr1::check::check_strategy_prefix(&spec, &s.machine, row.semantics, s.expanded);
+                let report = gr1::check::check_prefix(&spec, &s.machine, row.semantics, s.expanded);
                 tally(&mut tallies, &row.file, s.complete, report.map(|_| ())).unwrap_or_else(
                     |e| {
                         failures.push(format!(
@@ -119,12 +118,7 @@ fn run(select: impl Fn(&Row) -> bool) {
         }
         match solver.counter_strategy_prefix(&spec, CHECK_LIMIT) {
             Ok(Some(c)) => {
-                let report = gr1::check::check_counterstrategy_prefix(
-                    &spec,
-                    &c.machine,
-                    row.semantics,
-                    c.expanded,
-                );
+                let report = gr1::check::check_prefix(&spec, &c.machine, row.semantics, c.expanded);
                 tally(&mut tallies, &row.file, c.complete, report.map(|_| ())).unwrap_or_else(
                     |e| {
                         failures.push(format!(

@@ -5,27 +5,17 @@
 //! layer in `dynabs run`, a table in tests) and how the abstraction is encoded (a closure:
 //! the mission compiler), so Algorithm 1 itself is tested without geometry.
 
-use crate::walk::{used_switches, used_transitions, RegionId, Switch, UsedTransition};
-use abstraction::{Adaptation, ControlledAbstraction};
+use crate::walk::{used_switches, used_transitions, RegionId, Switch, Transition};
+use abstraction::{Adaptation, ControlledAbstraction, Layout};
 use gr1::spec::Spec;
 use gr1::strategy::Strategy;
 use gr1::symbolic::{Options, Solver, SynthError};
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
-/// Reads a region (or an action's target region) off a strategy state.
-pub type StateReader = Box<dyn Fn(&[bool]) -> Option<RegionId>>;
-
-/// The encoding of an abstraction: the spec φ' and how to read its strategy states.
-pub type Encoder<'a> = &'a dyn Fn(&ControlledAbstraction) -> Result<(Spec, Propositions), String>;
-
-/// Where the robot is and which controller is active in a strategy state.
-pub struct Propositions {
-    /// π_j of a state (inputs then outputs, as in [`Strategy`] nodes).
-    pub region_of: StateReader,
-    /// π_ak of a state.
-    pub action_of: StateReader,
-}
+/// The encoding of an abstraction: the spec φ' and where its propositions sit in a strategy
+/// state.
+pub type Encoder<'a> = &'a dyn Fn(&ControlledAbstraction) -> Result<(Spec, Layout), String>;
 
 /// How atomic controllers are built.
 pub trait Implementer {
@@ -34,7 +24,7 @@ pub trait Implementer {
     /// κ_jk for `t`, staying in `allowed` (Π_inv or Π̂_inv); `Err(reason)` when none is found.
     fn implement(
         &mut self,
-        t: &UsedTransition,
+        t: &Transition,
         allowed: &[RegionId],
     ) -> Result<Self::Controller, String>;
     /// [`Implementer::implement`] for several transitions, given in walk order; the results
@@ -42,7 +32,7 @@ pub trait Implementer {
     /// independent ones in parallel).
     fn implement_all(
         &mut self,
-        jobs: &[(UsedTransition, Vec<RegionId>)],
+        jobs: &[(Transition, Vec<RegionId>)],
     ) -> Vec<Result<Self::Controller, String>> {
         jobs.iter().map(|(t, a)| self.implement(t, a)).collect()
     }
@@ -54,7 +44,7 @@ pub trait Implementer {
     /// Problem (5): the smallest controller for `t` that ignores the invariant and stays in the
     /// free workspace; `Some((controller, regions it touches))` gives Π̂_inv by (6), `None`
     /// means infeasible.
-    fn minimal(&mut self, t: &UsedTransition) -> Option<(Self::Controller, Vec<RegionId>)>;
+    fn minimal(&mut self, t: &Transition) -> Option<(Self::Controller, Vec<RegionId>)>;
     /// Reactive composition (Definition 4.2): for each mid-flight switch of the final
     /// strategy (with the invariant of the transition that takes over), the bridges that let
     /// the robot leave the active controller for the new one, and where none could be built.
@@ -64,7 +54,7 @@ pub trait Implementer {
     fn bridges(
         &mut self,
         switches: &[(Switch, Vec<RegionId>)],
-        controllers: &BTreeMap<UsedTransition, Self::Controller>,
+        controllers: &BTreeMap<Transition, Self::Controller>,
     ) -> BTreeMap<Switch, Bridges<Self::Controller>> {
         let _ = controllers;
         switches
@@ -110,7 +100,7 @@ pub struct Iteration {
     /// Controllers taken from an earlier run's cache (re-validated), not built.
     pub funnels_cached: usize,
     /// P_fail: the transitions that could not be implemented.
-    pub p_fail: Vec<UsedTransition>,
+    pub p_fail: Vec<Transition>,
     /// What was changed in the abstraction.
     pub adaptations: Vec<Adaptation>,
     /// Memory propositions in the encoded spec.
@@ -139,7 +129,7 @@ pub struct Outcome<C> {
     /// The final strategy (when realizable).
     pub strategy: Option<Strategy>,
     /// The controller library: one per used transition, keyed by it.
-    pub controllers: BTreeMap<UsedTransition, C>,
+    pub controllers: BTreeMap<Transition, C>,
     /// Per-iteration log.
     pub iterations: Vec<Iteration>,
     /// Number of realizability checks.
@@ -202,7 +192,7 @@ pub fn run<I: Implementer>(
     on_iteration: OnIteration<'_>,
 ) -> Result<Outcome<I::Controller>, PlanError> {
     // Verified controllers are kept across iterations, keyed by transition and invariant.
-    let mut library: BTreeMap<(UsedTransition, Vec<RegionId>), I::Controller> = BTreeMap::new();
+    let mut library: BTreeMap<(Transition, Vec<RegionId>), I::Controller> = BTreeMap::new();
     let mut iterations = Vec::new();
     let mut calls = 0;
     let (mut synthesis_time, mut funnel_time) = (Duration::ZERO, Duration::ZERO);
@@ -210,7 +200,7 @@ pub fn run<I: Implementer>(
     let mut bridge_time = Duration::ZERO;
     loop {
         let mut it = Iteration::default();
-        let (spec, props) = encode(&abstraction).map_err(PlanError::Encode)?;
+        let (spec, layout) = encode(&abstraction).map_err(PlanError::Encode)?;
         it.memory_propositions = abstraction.memories().len();
         let t0 = Instant::now();
         let solver = Solver::new(&spec, &settings.synthesis)?;
@@ -223,7 +213,7 @@ pub fn run<I: Implementer>(
             None => Some(Verdict::Unrealizable),
             Some(strategy) => {
                 it.strategy_states = strategy.nodes.len();
-                let used = used_transitions(strategy, &*props.region_of, &*props.action_of)?;
+                let used = used_transitions(strategy, &layout)?;
                 it.transitions = used.len();
                 let t1 = Instant::now();
                 let mut jobs = Vec::new();
@@ -259,11 +249,10 @@ pub fn run<I: Implementer>(
                     // active controller's completion stays inside verified funnels; the
                     // missing bridges are reported.
                     let t2 = Instant::now();
-                    let switches: Vec<(Switch, Vec<RegionId>)> =
-                        used_switches(strategy, &*props.region_of, &*props.action_of)?
-                            .into_iter()
-                            .map(|s| (s, invariant_of(&abstraction, &s.target())))
-                            .collect();
+                    let switches: Vec<(Switch, Vec<RegionId>)> = used_switches(strategy, &layout)?
+                        .into_iter()
+                        .map(|s| (s, invariant_of(&abstraction, &s.target())))
+                        .collect();
                     bridges = implementer.bridges(&switches, &controllers);
                     bridge_time = t2.elapsed();
                     funnel_time += t1.elapsed();
@@ -298,7 +287,7 @@ pub fn run<I: Implementer>(
 }
 
 /// The invariant in force for `t` (Π̂_inv if conditioned, else Π_inv), as sorted region ids.
-fn invariant_of(abstraction: &ControlledAbstraction, t: &UsedTransition) -> Vec<RegionId> {
+fn invariant_of(abstraction: &ControlledAbstraction, t: &Transition) -> Vec<RegionId> {
     abstraction
         .effective_invariant(t.pred, t.region, t.action)
         .map(|s| s.iter().copied().collect())
@@ -310,16 +299,14 @@ fn invariant_of(abstraction: &ControlledAbstraction, t: &UsedTransition) -> Vec<
 fn adapt<I: Implementer>(
     abstraction: &mut ControlledAbstraction,
     implementer: &mut I,
-    library: &mut BTreeMap<(UsedTransition, Vec<RegionId>), I::Controller>,
+    library: &mut BTreeMap<(Transition, Vec<RegionId>), I::Controller>,
     it: &mut Iteration,
 ) -> Result<(), PlanError> {
     for t in it.p_fail.clone() {
         let undefined = abstraction
             .conditioned_invariant(t.pred, t.region, t.action)
             .is_none()
-            && !abstraction
-                .removed_transitions()
-                .any(|r| r == (t.pred, t.region, t.action));
+            && !abstraction.removed_transitions().any(|r| r == t);
         if !undefined {
             continue;
         }

@@ -24,8 +24,8 @@
 //! the report's figures.
 
 use crate::algorithm::{Bridges, Implementer};
-use crate::walk::{RegionId, Switch, UsedTransition};
-use funnels::{Ellipsoid, Funnel, FunnelBuilder, McReport, Start, Tube};
+use crate::walk::{RegionId, Switch, Transition};
+use funnels::{Ellipsoid, Funnel, FunnelBuilder, FunnelJob, McReport, RegionIdx, Start, Tube};
 use rayon::prelude::*;
 use std::collections::{BTreeMap, BTreeSet};
 use workspace::RegionSet;
@@ -38,7 +38,7 @@ type ContractKey = (Option<RegionId>, RegionId);
 #[derive(Clone, Debug, PartialEq)]
 pub struct Attempt {
     /// The transition.
-    pub transition: UsedTransition,
+    pub transition: Transition,
     /// The invariant it was built in.
     pub allowed: Vec<RegionId>,
     /// The start contract (None: anywhere in the region).
@@ -54,7 +54,7 @@ pub struct Attempt {
 #[derive(Clone, Debug, PartialEq)]
 pub struct MinimalAttempt {
     /// The transition.
-    pub transition: UsedTransition,
+    pub transition: Transition,
     /// The start contract.
     pub start: Option<Ellipsoid>,
     /// The goal contract.
@@ -68,7 +68,7 @@ pub struct MinimalAttempt {
 #[derive(Clone, Debug, PartialEq)]
 pub struct TubeAttempt {
     /// The transition of the funnel.
-    pub transition: UsedTransition,
+    pub transition: Transition,
     /// The funnel's start contract.
     pub start: Option<Ellipsoid>,
     /// The funnel's goal contract.
@@ -132,13 +132,13 @@ pub struct Memo {
 pub struct FunnelImplementer<'a> {
     builder: FunnelBuilder<'a>,
     map: &'a workspace::Map,
-    /// Map index of each abstraction region.
-    to_map: Vec<usize>,
+    /// Map index of each abstraction region (by [`RegionId::index`]).
+    to_map: Vec<RegionIdx>,
     /// E_ij by (π_i, π_j): where funnels of the move π_i → π_j end and funnels from π_j
     /// after π_i start.
     contracts: BTreeMap<ContractKey, Ellipsoid>,
     /// Failure messages, by transition (for the report).
-    pub failures: BTreeMap<UsedTransition, String>,
+    pub failures: BTreeMap<Transition, String>,
     /// Results of an earlier run (same map, robot and settings).
     preloaded: Memo,
     /// Everything computed or reused in this run.
@@ -252,7 +252,7 @@ impl<'a> FunnelImplementer<'a> {
         let (map, robot) = (self.map, *self.builder.robot());
         let settings = self.builder.settings().clone();
         let recheck = |f: &Funnel| crate::library::check_funnel(map, &robot, &settings, f);
-        let name = |t: &UsedTransition| self.describe(t);
+        let name = |t: &Transition| self.describe(t);
         let mut warnings = Vec::new();
         keep_proved(
             &mut memo.attempts,
@@ -294,10 +294,10 @@ impl<'a> FunnelImplementer<'a> {
     }
 
     /// "(π_i, π_j, π_ak)" with region names.
-    fn describe(&self, t: &UsedTransition) -> String {
+    fn describe(&self, t: &Transition) -> String {
         let name = |r: RegionId| {
             self.to_map
-                .get(r)
+                .get(r.index())
                 .and_then(|&m| self.map.regions().get(m))
                 .map_or_else(|| format!("region {r}"), |g| g.name.clone())
         };
@@ -319,12 +319,12 @@ impl<'a> FunnelImplementer<'a> {
         self.builder.fingerprint()
     }
 
-    fn start_key(t: &UsedTransition) -> ContractKey {
+    fn start_key(t: &Transition) -> ContractKey {
         (t.pred, t.region)
     }
 
     /// The contract the funnel of `t` ends in (a self-loop returns into its own start one).
-    fn goal_key(t: &UsedTransition) -> ContractKey {
+    fn goal_key(t: &Transition) -> ContractKey {
         if t.action == t.region {
             (t.pred, t.region)
         } else {
@@ -333,23 +333,23 @@ impl<'a> FunnelImplementer<'a> {
     }
 
     /// The contract the funnels of `t` start from, once fixed (None: anywhere in its region).
-    pub fn start_contract(&self, t: &UsedTransition) -> Option<Ellipsoid> {
+    pub fn start_contract(&self, t: &Transition) -> Option<Ellipsoid> {
         self.contracts.get(&Self::start_key(t)).cloned()
     }
 
-    fn goal_contract(&self, t: &UsedTransition) -> Option<Ellipsoid> {
+    fn goal_contract(&self, t: &Transition) -> Option<Ellipsoid> {
         self.contracts.get(&Self::goal_key(t)).cloned()
     }
 
-    fn start(&self, contract: &Option<Ellipsoid>, t: &UsedTransition) -> Start {
+    fn start(&self, contract: &Option<Ellipsoid>, t: &Transition) -> Start {
         match contract {
             Some(e) => Start::Outlet(e.clone()),
-            None => Start::Region(self.to_map[t.region]),
+            None => Start::Region(self.map_index(t.region)),
         }
     }
 
     /// The contracts that implementing `t` now would fix.
-    fn would_fix(&self, t: &UsedTransition) -> Vec<ContractKey> {
+    fn would_fix(&self, t: &Transition) -> Vec<ContractKey> {
         let mut keys = vec![Self::start_key(t)];
         if t.action != t.region {
             keys.push(Self::goal_key(t));
@@ -359,7 +359,7 @@ impl<'a> FunnelImplementer<'a> {
     }
 
     /// Fixes the contracts a verified funnel of `t` defines (its inlet contract, its outlet).
-    fn record(&mut self, t: &UsedTransition, f: &Funnel) {
+    fn record(&mut self, t: &Transition, f: &Funnel) {
         if let Some(c) = &f.inlet_contract {
             self.contracts
                 .entry(Self::start_key(t))
@@ -372,18 +372,23 @@ impl<'a> FunnelImplementer<'a> {
         }
     }
 
-    fn to_map_set(&self, regions: &[RegionId]) -> RegionSet {
-        RegionSet::from_indices(regions.iter().map(|&r| self.to_map[r]))
+    /// The map index of abstraction region `r`.
+    fn map_index(&self, r: RegionId) -> RegionIdx {
+        self.to_map[r.index()]
     }
 
-    fn abstraction_id(&self, m: usize) -> Option<RegionId> {
-        self.to_map.iter().position(|&x| x == m)
+    fn to_map_set(&self, regions: &[RegionId]) -> RegionSet {
+        RegionSet::from_indices(regions.iter().map(|&r| self.map_index(r)))
+    }
+
+    fn abstraction_id(&self, m: RegionIdx) -> Option<RegionId> {
+        self.to_map.iter().position(|&x| x == m).map(RegionId::new)
     }
 
     /// A preloaded attempt for `t` in `allowed` with the current contracts.
     fn recall(
         &self,
-        t: &UsedTransition,
+        t: &Transition,
         allowed: &[RegionId],
         start: &Option<Ellipsoid>,
         goal: &Option<Ellipsoid>,
@@ -403,7 +408,7 @@ impl<'a> FunnelImplementer<'a> {
     /// Takes the result of one attempt: contracts, failures, memo.
     fn settle(
         &mut self,
-        t: &UsedTransition,
+        t: &Transition,
         allowed: &[RegionId],
         start: Option<Ellipsoid>,
         goal: Option<Ellipsoid>,
@@ -433,7 +438,7 @@ impl Implementer for FunnelImplementer<'_> {
         self.cache_hits
     }
 
-    fn implement(&mut self, t: &UsedTransition, allowed: &[RegionId]) -> Result<Funnel, String> {
+    fn implement(&mut self, t: &Transition, allowed: &[RegionId]) -> Result<Funnel, String> {
         self.implement_all(&[(*t, allowed.to_vec())])
             .pop()
             .expect("one job, one result")
@@ -441,7 +446,7 @@ impl Implementer for FunnelImplementer<'_> {
 
     fn implement_all(
         &mut self,
-        jobs: &[(UsedTransition, Vec<RegionId>)],
+        jobs: &[(Transition, Vec<RegionId>)],
     ) -> Vec<Result<Funnel, String>> {
         let mut results: Vec<Option<Result<Funnel, String>>> = vec![None; jobs.len()];
         let mut pending: Vec<usize> = (0..jobs.len()).collect();
@@ -481,15 +486,13 @@ impl Implementer for FunnelImplementer<'_> {
                 .par_iter()
                 .map(|(j, start, goal)| {
                     let (t, allowed) = &jobs[*j];
-                    let r = self
-                        .builder
-                        .build_tree_to(
-                            &self.start(start, t),
-                            goal.as_ref(),
-                            self.to_map[t.action],
-                            &self.to_map_set(allowed),
-                        )
-                        .map_err(|e| e.to_string());
+                    let job = FunnelJob {
+                        start: self.start(start, t),
+                        goal: goal.clone(),
+                        target: self.map_index(t.action),
+                        allowed: allowed.iter().map(|&r| self.map_index(r)).collect(),
+                    };
+                    let r = job.run(&self.builder);
                     self.emit(Record::Attempt(&Attempt {
                         transition: *t,
                         allowed: allowed.clone(),
@@ -523,10 +526,10 @@ impl Implementer for FunnelImplementer<'_> {
     fn bridges(
         &mut self,
         switches: &[(Switch, Vec<RegionId>)],
-        controllers: &BTreeMap<UsedTransition, Funnel>,
+        controllers: &BTreeMap<Transition, Funnel>,
     ) -> BTreeMap<Switch, Bridges<Funnel>> {
         let mut out: BTreeMap<Switch, Bridges<Funnel>> = BTreeMap::new();
-        let mut sources: Vec<(UsedTransition, &Funnel)> = Vec::new();
+        let mut sources: Vec<(Transition, &Funnel)> = Vec::new();
         for (s, _) in switches {
             match controllers.get(&s.from) {
                 Some(f) if !sources.iter().any(|(t, _)| *t == s.from) => sources.push((s.from, f)),
@@ -581,7 +584,7 @@ impl Implementer for FunnelImplementer<'_> {
         out
     }
 
-    fn minimal(&mut self, t: &UsedTransition) -> Option<(Funnel, Vec<RegionId>)> {
+    fn minimal(&mut self, t: &Transition) -> Option<(Funnel, Vec<RegionId>)> {
         let (start, goal) = (self.start_contract(t), self.goal_contract(t));
         let remembered = self.preloaded.minimal.iter().find(|m| {
             m.transition == *t
@@ -636,7 +639,7 @@ type JobsOf = (
 
 impl FunnelImplementer<'_> {
     /// The inner tubes of the funnels of `sources` (recalled, or certified in parallel).
-    fn tubes(&mut self, sources: &[(UsedTransition, &Funnel)]) -> Vec<Result<Tube, String>> {
+    fn tubes(&mut self, sources: &[(Transition, &Funnel)]) -> Vec<Result<Tube, String>> {
         let keys: Vec<(Option<Ellipsoid>, Option<Ellipsoid>)> = sources
             .iter()
             .map(|(t, _)| (self.start_contract(t), self.goal_contract(t)))
@@ -808,7 +811,7 @@ impl FunnelImplementer<'_> {
                         .build_to(
                             &Start::Outlet(start.clone()),
                             goal.as_ref(),
-                            self.to_map[s.to],
+                            self.map_index(s.to),
                             &self.to_map_set(allowed),
                         )
                         .map_err(|e| e.to_string())
@@ -847,11 +850,11 @@ impl FunnelImplementer<'_> {
     /// Problem (5) for `t` from its start contract (or, initially, its whole region).
     fn solve_minimal(
         &self,
-        t: &UsedTransition,
+        t: &Transition,
         start: &Option<Ellipsoid>,
         goal: &Option<Ellipsoid>,
     ) -> Option<(Funnel, Vec<RegionId>)> {
-        let target = self.to_map[t.action];
+        let target = self.map_index(t.action);
         // W: the abstraction's regions minus obstacles.
         let all = RegionSet::from_indices(self.to_map.iter().copied());
         let minimal = match self.start(start, t) {

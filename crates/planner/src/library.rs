@@ -4,7 +4,7 @@
 //! consecutive funnels (Definition 4.1: the outlet of every funnel of π_i → π_j lies in the start
 //! contract of every funnel that leaves π_j after π_i, whose entry window covers it).
 
-use crate::walk::{RegionId, UsedTransition};
+use crate::walk::{RegionId, Transition};
 use funnels::{Funnel, Settings, Unicycle};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -14,14 +14,14 @@ use workspace::Map;
 #[derive(Debug, Clone, PartialEq)]
 pub struct LibraryFailure {
     /// The transition whose funnel failed.
-    pub transition: UsedTransition,
+    pub transition: Transition,
     /// What failed.
     pub reason: String,
 }
 
 /// Where the funnels of `t` end: the start contract of their successors, keyed by the arrival
 /// (π_i, π_j) (a stay returns into its own start contract).
-pub fn goal_key(t: &UsedTransition) -> (Option<RegionId>, RegionId) {
+pub fn goal_key(t: &Transition) -> (Option<RegionId>, RegionId) {
     if t.action == t.region {
         (t.pred, t.region)
     } else {
@@ -30,7 +30,7 @@ pub fn goal_key(t: &UsedTransition) -> (Option<RegionId>, RegionId) {
 }
 
 /// Where the funnels of `t` start.
-pub fn start_key(t: &UsedTransition) -> (Option<RegionId>, RegionId) {
+pub fn start_key(t: &Transition) -> (Option<RegionId>, RegionId) {
     (t.pred, t.region)
 }
 
@@ -41,9 +41,9 @@ pub fn check_library(
     map: &Map,
     robot: &Unicycle,
     settings: &Settings,
-    library: &BTreeMap<UsedTransition, Funnel>,
+    library: &BTreeMap<Transition, Funnel>,
 ) -> Vec<LibraryFailure> {
-    let entries: Vec<(&UsedTransition, &Funnel)> = library.iter().collect();
+    let entries: Vec<(&Transition, &Funnel)> = library.iter().collect();
     let mut failures: Vec<LibraryFailure> = entries
         .par_iter()
         .filter_map(|(t, f)| {

@@ -8,7 +8,7 @@
 //!
 //! ```
 //! use gr1::strategy::{Strategy, StrategyNode};
-//! use planner::walk::{used_transitions, UsedTransition};
+//! use planner::walk::{used_transitions, RegionId, Transition};
 //! // Two regions: state bits are [in0, in1, go0, go1].
 //! let node = |s: [bool; 4], succ: Vec<usize>| StrategyNode { rank: 0, state: s.to_vec(), successors: succ };
 //! let strategy = Strategy {
@@ -20,30 +20,28 @@
 //!     ],
 //!     initial: vec![0],
 //! };
-//! let region = |s: &[bool]| s[..2].iter().position(|&b| b);
-//! let action = |s: &[bool]| s[2..].iter().position(|&b| b);
-//! let used = used_transitions(&strategy, &region, &action).unwrap();
-//! assert!(used.contains(&UsedTransition { pred: None, region: 0, action: 1 }));
-//! assert!(used.contains(&UsedTransition { pred: Some(0), region: 1, action: 0 }));
-//! assert!(used.contains(&UsedTransition { pred: Some(1), region: 0, action: 1 }));
+//! let layout = abstraction::Layout {
+//!     completion: vec![0, 1],
+//!     activation: vec![Some(2), Some(3)],
+//!     sensors: Vec::new(),
+//!     num_inputs: 2,
+//! };
+//! let used = used_transitions(&strategy, &layout).unwrap();
+//! let (r0, r1) = (RegionId::new(0), RegionId::new(1));
+//! assert!(used.contains(&Transition::new(None, r0, r1)));
+//! assert!(used.contains(&Transition::new(Some(r0), r1, r0)));
+//! assert!(used.contains(&Transition::new(Some(r1), r0, r1)));
 //! ```
 
+use abstraction::Layout;
 use gr1::strategy::Strategy;
 use std::collections::{BTreeSet, VecDeque};
 
 /// A region or action index (the abstraction's region numbering).
-pub type RegionId = usize;
+pub use abstraction::RegionId;
 
-/// One transition δ_r(π_j, π_ak) as met after arriving from π_i.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub struct UsedTransition {
-    /// π_i: where the robot came from (`None` for initial states).
-    pub pred: Option<RegionId>,
-    /// π_j: where the robot is.
-    pub region: RegionId,
-    /// π_ak: the region the active controller heads for (`region` itself: stay).
-    pub action: RegionId,
-}
+/// The transition type: (π_i, π_j, π_ak), owned by the abstraction.
+pub use abstraction::Transition;
 
 /// A strategy node that names no region or no action.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
@@ -62,15 +60,15 @@ pub struct WalkError {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct Switch {
     /// The transition whose controller is active when the sensors change.
-    pub from: UsedTransition,
+    pub from: Transition,
     /// The action the strategy activates instead (`from.region`: stay).
     pub to: RegionId,
 }
 
 impl Switch {
     /// The transition that takes over: (π_i, π_j, `to`).
-    pub fn target(&self) -> UsedTransition {
-        UsedTransition {
+    pub fn target(&self) -> Transition {
+        Transition {
             action: self.to,
             ..self.from
         }
@@ -81,10 +79,9 @@ impl Switch {
 /// initial nodes (so controllers are built from the start of the mission outward).
 pub fn used_transitions(
     strategy: &Strategy,
-    region_of: &dyn Fn(&[bool]) -> Option<RegionId>,
-    action_of: &dyn Fn(&[bool]) -> Option<RegionId>,
-) -> Result<Vec<UsedTransition>, WalkError> {
-    Ok(walk(strategy, region_of, action_of)?.0)
+    layout: &Layout,
+) -> Result<Vec<Transition>, WalkError> {
+    Ok(walk(strategy, layout)?.0)
 }
 
 /// Every mid-flight switch of the reachable part of `strategy`: for each edge u → v between
@@ -93,7 +90,7 @@ pub fn used_transitions(
 ///
 /// ```
 /// use gr1::strategy::{Strategy, StrategyNode};
-/// use planner::walk::{used_switches, Switch, UsedTransition};
+/// use planner::walk::{used_switches, RegionId, Switch, Transition};
 /// // Three regions; bits [in0, in1, in2, go0, go1, go2]. In r0 the strategy heads for r1, and
 /// // switches to r2 (same region: no completion) when a sensor changes.
 /// let node = |s: [bool; 6], succ: Vec<usize>| StrategyNode { rank: 0, state: s.to_vec(), successors: succ };
@@ -107,18 +104,19 @@ pub fn used_transitions(
 ///     ],
 ///     initial: vec![0],
 /// };
-/// let region = |s: &[bool]| s[..3].iter().position(|&b| b);
-/// let action = |s: &[bool]| s[3..].iter().position(|&b| b);
-/// let switches = used_switches(&strategy, &region, &action).unwrap();
-/// let from = UsedTransition { pred: None, region: 0, action: 1 };
-/// assert_eq!(switches, vec![Switch { from, to: 2 }]);
+/// let layout = abstraction::Layout {
+///     completion: vec![0, 1, 2],
+///     activation: vec![Some(3), Some(4), Some(5)],
+///     sensors: Vec::new(),
+///     num_inputs: 3,
+/// };
+/// let switches = used_switches(&strategy, &layout).unwrap();
+/// let r = RegionId::new;
+/// let from = Transition::new(None, r(0), r(1));
+/// assert_eq!(switches, vec![Switch { from, to: r(2) }]);
 /// ```
-pub fn used_switches(
-    strategy: &Strategy,
-    region_of: &dyn Fn(&[bool]) -> Option<RegionId>,
-    action_of: &dyn Fn(&[bool]) -> Option<RegionId>,
-) -> Result<Vec<Switch>, WalkError> {
-    let (_, preds, region, action) = walk(strategy, region_of, action_of)?;
+pub fn used_switches(strategy: &Strategy, layout: &Layout) -> Result<Vec<Switch>, WalkError> {
+    let (_, preds, region, action) = walk(strategy, layout)?;
     let mut out = BTreeSet::new();
     for (u, node) in strategy.nodes.iter().enumerate() {
         for &v in &node.successors {
@@ -127,7 +125,7 @@ pub fn used_switches(
             }
             for &pred in &preds[u] {
                 out.insert(Switch {
-                    from: UsedTransition {
+                    from: Transition {
                         pred,
                         region: region[u],
                         action: action[u],
@@ -143,7 +141,7 @@ pub fn used_switches(
 /// What the walk finds: used transitions in order, the predecessors of every node (empty:
 /// unreachable), and every node's region and action.
 type Walked = (
-    Vec<UsedTransition>,
+    Vec<Transition>,
     Vec<BTreeSet<Option<RegionId>>>,
     Vec<RegionId>,
     Vec<RegionId>,
@@ -151,20 +149,16 @@ type Walked = (
 
 /// The breadth-first walk: used transitions in order, the predecessors of every node (empty:
 /// unreachable), and every node's region and action.
-fn walk(
-    strategy: &Strategy,
-    region_of: &dyn Fn(&[bool]) -> Option<RegionId>,
-    action_of: &dyn Fn(&[bool]) -> Option<RegionId>,
-) -> Result<Walked, WalkError> {
+fn walk(strategy: &Strategy, layout: &Layout) -> Result<Walked, WalkError> {
     let n = strategy.nodes.len();
     let mut region = Vec::with_capacity(n);
     let mut action = Vec::with_capacity(n);
     for (i, node) in strategy.nodes.iter().enumerate() {
-        region.push(region_of(&node.state).ok_or(WalkError {
+        region.push(layout.region_of(&node.state).ok_or(WalkError {
             node: i,
             what: "no completion proposition",
         })?);
-        action.push(action_of(&node.state).ok_or(WalkError {
+        action.push(layout.action_of(&node.state).ok_or(WalkError {
             node: i,
             what: "no activation proposition",
         })?);
@@ -172,15 +166,15 @@ fn walk(
     // preds[v]: the possible predecessor regions of node v (None = started there).
     let mut preds: Vec<BTreeSet<Option<RegionId>>> = vec![BTreeSet::new(); n];
     let mut queue: VecDeque<usize> = VecDeque::new();
-    let mut order: Vec<UsedTransition> = Vec::new();
-    let mut seen: BTreeSet<UsedTransition> = BTreeSet::new();
+    let mut order: Vec<Transition> = Vec::new();
+    let mut seen: BTreeSet<Transition> = BTreeSet::new();
     let mut note = |v: usize,
                     p: Option<RegionId>,
                     preds: &mut Vec<BTreeSet<Option<RegionId>>>,
                     queue: &mut VecDeque<usize>| {
         if preds[v].insert(p) {
             queue.push_back(v);
-            let t = UsedTransition {
+            let t = Transition {
                 pred: p,
                 region: region[v],
                 action: action[v],

@@ -3,9 +3,9 @@
 //! through the neighbours, the invariant is relaxed (eq. 7) and the re-synthesized strategy is
 //! implementable.
 
-use abstraction::{ControlledAbstraction, MissionSpec};
-use planner::algorithm::{run, Implementer, Propositions, Settings, Verdict};
-use planner::walk::{RegionId, UsedTransition};
+use abstraction::{ControlledAbstraction, Layout, MissionSpec};
+use planner::algorithm::{run, Implementer, Settings, Verdict};
+use planner::walk::{RegionId, Transition};
 
 const MISSION: &str = "\
 sensors: person
@@ -25,28 +25,25 @@ guarantees:
 struct Table {
     small: Vec<RegionId>,
     infeasible: bool,
-    built: Vec<(UsedTransition, Vec<RegionId>)>,
+    built: Vec<(Transition, Vec<RegionId>)>,
 }
 
 impl Implementer for Table {
     type Controller = Vec<RegionId>;
-    fn implement(
-        &mut self,
-        t: &UsedTransition,
-        allowed: &[RegionId],
-    ) -> Result<Vec<RegionId>, String> {
+    fn implement(&mut self, t: &Transition, allowed: &[RegionId]) -> Result<Vec<RegionId>, String> {
         if self.small.contains(&t.region) && t.action == t.region && allowed.len() < 2 {
             return Err("cannot turn inside a small region".into());
         }
         self.built.push((*t, allowed.to_vec()));
         Ok(allowed.to_vec())
     }
-    fn minimal(&mut self, t: &UsedTransition) -> Option<(Vec<RegionId>, Vec<RegionId>)> {
+    fn minimal(&mut self, t: &Transition) -> Option<(Vec<RegionId>, Vec<RegionId>)> {
         if self.infeasible || !self.small.contains(&t.region) {
             return None;
         }
-        let touched: Vec<RegionId> = (0..3usize)
-            .filter(|r: &usize| r.abs_diff(t.region) <= 1)
+        let touched: Vec<RegionId> = (0..3)
+            .filter(|r: &usize| r.abs_diff(t.region.index()) <= 1)
+            .map(RegionId::new)
             .collect();
         Some((touched.clone(), touched))
     }
@@ -54,27 +51,16 @@ impl Implementer for Table {
 
 fn setup() -> (
     ControlledAbstraction,
-    impl Fn(&ControlledAbstraction) -> Result<(gr1::Spec, Propositions), String>,
+    impl Fn(&ControlledAbstraction) -> Result<(gr1::Spec, Layout), String>,
 ) {
-    let abs = ControlledAbstraction::topology(["r1", "r2", "r3"], &[(0, 1), (1, 2)]).unwrap();
+    let r = RegionId::new;
+    let edges = [(r(0), r(1)), (r(1), r(2))];
+    let abs = ControlledAbstraction::topology(["r1", "r2", "r3"], &edges).unwrap();
     let encode = |abs: &ControlledAbstraction| {
         let mission = MissionSpec::parse("fig1.spec", MISSION, abs).map_err(|e| e.to_string())?;
         let spec = abs.encode(&mission).map_err(|e| e.to_string())?;
-        let order = spec.state_order();
-        let index = |name: &str| order.iter().position(|&v| spec.variables[v].name == name);
-        let completion: Vec<usize> = abs.regions().iter().map(|r| index(r).unwrap()).collect();
-        let activation: Vec<Option<usize>> = abs
-            .regions()
-            .iter()
-            .map(|r| index(&format!("a_{r}")))
-            .collect();
-        let props = Propositions {
-            region_of: Box::new(move |s: &[bool]| completion.iter().position(|&k| s[k])),
-            action_of: Box::new(move |s: &[bool]| {
-                activation.iter().position(|k| k.is_some_and(|k| s[k]))
-            }),
-        };
-        Ok((spec, props))
+        let layout = Layout::of(&spec, abs.regions())?;
+        Ok((spec, layout))
     };
     (abs, encode)
 }
@@ -83,7 +69,7 @@ fn setup() -> (
 fn run_table(infeasible: bool) -> planner::algorithm::Outcome<Vec<RegionId>> {
     let (abs, encode) = setup();
     let mut table = Table {
-        small: vec![1, 2],
+        small: vec![RegionId::new(1), RegionId::new(2)],
         infeasible,
         built: Vec::new(),
     };
@@ -110,7 +96,7 @@ fn failed_self_loop_is_adapted_and_the_result_is_implementable() {
         first
             .p_fail
             .iter()
-            .all(|t| t.action == t.region && t.region != 0),
+            .all(|t| t.action == t.region && t.region != RegionId::new(0)),
         "{:?}",
         first.p_fail
     );
@@ -125,7 +111,7 @@ fn failed_self_loop_is_adapted_and_the_result_is_implementable() {
     assert_eq!(outcome.controllers.len(), last.transitions);
     assert!(last.funnels_reused > 0);
     let strategy = outcome.strategy.as_ref().unwrap();
-    gr1::check::check_strategy(&outcome.spec, strategy, gr1::InitSemantics::Default).unwrap();
+    gr1::check::check(&outcome.spec, strategy, gr1::InitSemantics::Default).unwrap();
 }
 #[test]
 fn infeasible_self_loop_removes_the_transition() {

@@ -1,6 +1,6 @@
-//! Verified funnels as atomic controllers of the executor: the saturated TVLQR law
-//! u = sat(u₀(t) − K(t)(x − x₀(t))) (K by the body-frame interpolation of the proof,
-//! [`Funnel::gain_at`]) integrated with RK4 on the unicycle. A funnel tree
+//! Verified funnels as atomic controllers of the executor: the command is the robot's speed
+//! and the saturated TVLQR law ω = sat(u₀(t) − K(t)(x − x₀(t))) (K by the body-frame
+//! interpolation of the proof, [`Funnel::gain_at`]). A funnel tree
 //! (`funnels::tree`) is one controller: on entry it takes the branch whose start contract (or
 //! else entry window) contains the robot's state ([`Funnel::tree_entry`]) and follows it.
 
@@ -63,7 +63,7 @@ impl AtomicController for FunnelController<'_> {
         self.active().trajectory.duration()
     }
 
-    fn step(&self, t: f64, x: &[f64], dt: f64, w: [f64; 3]) -> Vec<f64> {
+    fn command(&self, t: f64, x: &[f64]) -> [f64; 2] {
         let f = self.active();
         let traj = &f.trajectory;
         let i = self.index(t);
@@ -71,20 +71,12 @@ impl AtomicController for FunnelController<'_> {
         let u0 = traj.input(i);
         let x0 = self.robot.step(&traj.state(i), &u0, tau);
         let k = f.gain_at(i, tau);
-        let xv = DVector::from_column_slice(x);
-        let e = self.robot.state_error(&xv, &x0);
-        let mut u = u0.clone();
-        u[0] -= k[0] * e[0] + k[1] * e[1] + k[2] * e[2];
-        let (lo, hi) = self.robot.input_bounds();
-        for j in 0..u.len() {
-            u[j] = u[j].clamp(lo[j], hi[j]);
-        }
-        // Exact for inputs held over the step: the turn rate u + w_ω, the drift (w_x, w_y).
-        u[0] += w[2];
-        let mut next: Vec<f64> = self.robot.step(&xv, &u, dt).iter().copied().collect();
-        next[0] += w[0] * dt;
-        next[1] += w[1] * dt;
-        next
+        let e = self.robot.state_error(&DVector::from_column_slice(x), &x0);
+        let omega = u0[0] - (k[0] * e[0] + k[1] * e[1] + k[2] * e[2]);
+        [
+            self.robot.v,
+            omega.clamp(-self.robot.omega_max, self.robot.omega_max),
+        ]
     }
 
     fn in_funnel(&self, t: f64, x: &[f64]) -> bool {

@@ -1,16 +1,25 @@
 //! The executor on two unit-square regions with straight-line controllers: the strategy's
-//! patrol is followed, the monitor stays silent; a drifting controller is caught.
+//! patrol is followed, the monitor stays silent; a drifting controller is caught. The executor
+//! alone, driven by a hand-written Euler integration of the unicycle: its commands stay within
+//! the controllers' bounds, it completes transitions, and with `Reaction::Immediate` a sensor
+//! change takes a bridge at once (or at the bridge's time, the step cut to land on it).
 
 use abstraction::{ControlledAbstraction, MissionSpec};
 use gr1::symbolic::{Options, Solver};
-use planner::walk::{RegionId, UsedTransition};
+use planner::walk::{RegionId, Switch, Transition};
 use sim::events::Script;
+use sim::executor::{Command, Event, Executor};
 use sim::run::{
-    covering_initial, simulate, AtomicController, Environment, Layout, Reaction, Setup,
-    ViolationKind,
+    covering_initial, simulate_into, AtomicController, Closures, Environment, Layout, Reaction,
+    Setup, ViolationKind,
 };
 
-/// Moves along the segment between two region centres at 1 m/s (a loop: out and back).
+/// Speed and turn-rate bounds of the line controllers.
+const V_MAX: f64 = 1.5;
+const OMEGA_MAX: f64 = 2.0;
+
+/// Follows the segment between two region centres at 1 m/s with heading 0 (driving forwards
+/// out, backwards back; a self-loop moves 0.1 m out and back), holding the heading `drift`.
 struct Line {
     from: [f64; 2],
     to: [f64; 2],
@@ -35,6 +44,16 @@ impl Line {
             ]
         }
     }
+
+    /// The nominal's speed along x.
+    fn speed(&self, t: f64) -> f64 {
+        let d = self.duration();
+        if self.from == self.to {
+            0.1 * std::f64::consts::PI / d * (t / d * std::f64::consts::PI).cos()
+        } else {
+            (self.to[0] - self.from[0]) / d
+        }
+    }
 }
 
 impl AtomicController for Line {
@@ -46,10 +65,11 @@ impl AtomicController for Line {
             d
         }
     }
-    fn step(&self, t: f64, x: &[f64], dt: f64, _w: [f64; 3]) -> Vec<f64> {
-        // Tracks the nominal exactly, except for an accumulating sideways drift.
-        let (p, q) = (self.nominal(t + dt), self.nominal(t));
-        vec![p[0], x[1] + (p[1] - q[1]) + self.drift * dt, x[2]]
+    fn command(&self, t: f64, x: &[f64]) -> [f64; 2] {
+        let p = self.nominal(t);
+        let v = self.speed(t) + 2.0 * (p[0] - x[0]);
+        let omega = 3.0 * (self.drift - x[2]);
+        [v.clamp(-V_MAX, V_MAX), omega.clamp(-OMEGA_MAX, OMEGA_MAX)]
     }
     fn in_funnel(&self, t: f64, x: &[f64]) -> bool {
         let p = self.nominal(t);
@@ -69,14 +89,74 @@ guarantees:
   always eventually r1
 ";
 
+/// An alarm (which stays on) forbids heading for r1: raised on the way to r1, it forces a
+/// mid-flight switch back to r0.
+const ALARM_MISSION: &str = "sensors: alarm
+assumptions:
+  initially r0 and not alarm
+  always alarm -> next(alarm)
+guarantees:
+  initially heading(r1)
+  always eventually alarm or r1
+  always eventually r0
+  always next(alarm) -> next(not heading(r1))
+";
+
+/// The left unit square.
+const R0: RegionId = RegionId::new(0);
+/// The right unit square.
+const R1: RegionId = RegionId::new(1);
+
 fn centre(r: RegionId) -> [f64; 2] {
-    [0.5 + r as f64, 0.5]
+    [0.5 + r.index() as f64, 0.5]
 }
 
-/// Builds the two-square setup (lines drifting sideways at `drift` m/s) and hands it to `f`.
-fn with_setup<R>(drift: f64, f: impl FnOnce(&Setup<'_>) -> R) -> R {
-    let abs = ControlledAbstraction::topology(["r0", "r1"], &[(0, 1)]).unwrap();
-    let mission = MissionSpec::parse("m.spec", MISSION, &abs).unwrap();
+/// The bridges of a setup: one line back to the centre of r0, for every switch to r0.
+#[derive(Clone, Copy)]
+enum Bridges {
+    None,
+    /// Starting at this point, offered at every controller time.
+    Anytime([f64; 2]),
+    /// Starting at this point, at this controller time.
+    At(f64, [f64; 2]),
+}
+
+impl Bridges {
+    fn start(self) -> [f64; 2] {
+        match self {
+            Bridges::None => centre(R0),
+            Bridges::Anytime(p) | Bridges::At(_, p) => p,
+        }
+    }
+}
+
+/// The line controllers between every two region centres, by (region, action).
+fn lines(drift: f64) -> std::collections::BTreeMap<(RegionId, RegionId), Line> {
+    let mut lines = std::collections::BTreeMap::new();
+    for j in [R0, R1] {
+        for k in [R0, R1] {
+            let line = Line {
+                from: centre(j),
+                to: centre(k),
+                drift,
+                allowed: vec![j, k],
+            };
+            lines.insert((j, k), line);
+        }
+    }
+    lines
+}
+
+/// Builds the two-square setup for `mission` (lines drifting to the heading `drift`) with
+/// `bridges` and hands it to `f`.
+fn with_setup_for<R>(
+    mission: &str,
+    drift: f64,
+    bridges: Bridges,
+    f: impl FnOnce(&Setup<'_>) -> R,
+) -> R {
+    let abs = ControlledAbstraction::topology(["r0", "r1"], &[(R0, R1)]).unwrap();
+    let mission = MissionSpec::parse("m.spec", mission, &abs).unwrap();
     let spec = abs.encode(&mission).unwrap();
     let solver = Solver::new(&spec, &Options::default()).unwrap();
     let strategy = solver.strategy(&spec).unwrap().expect("realizable");
@@ -88,36 +168,41 @@ fn with_setup<R>(drift: f64, f: impl FnOnce(&Setup<'_>) -> R) -> R {
         sensors: vec![("alarm".into(), index("alarm").unwrap())],
         num_inputs: spec.inputs().len(),
     };
-    let mut lines = std::collections::BTreeMap::new();
-    for j in 0..2 {
-        for k in 0..2 {
-            lines.insert(
-                (j, k),
-                Line {
-                    from: centre(j),
-                    to: centre(k),
-                    drift,
-                    allowed: vec![j, k],
-                },
-            );
-        }
-    }
+    let lines = lines(drift);
+    let back = Line {
+        from: bridges.start(),
+        to: centre(R0),
+        drift,
+        allowed: vec![R0, R1],
+    };
     let region_at = |x: &[f64]| -> Option<RegionId> {
         (x[1] >= 0.0 && x[1] <= 1.0 && x[0] >= 0.0 && x[0] <= 2.0)
-            .then(|| (x[0].min(1.999)) as usize)
+            .then(|| RegionId::new(x[0].min(1.999) as usize))
     };
-    let controller = |t: &UsedTransition| -> Option<&dyn AtomicController> {
+    let controller = |t: &Transition| -> Option<&dyn AtomicController> {
         lines
             .get(&(t.region, t.action))
             .map(|l| l as &dyn AtomicController)
+    };
+    let bridge = |s: &Switch, tau: f64| -> Option<(f64, &dyn AtomicController)> {
+        let back = &back as &dyn AtomicController;
+        match bridges {
+            _ if s.to != R0 => None,
+            Bridges::None => None,
+            Bridges::Anytime(_) => Some((tau, back)),
+            Bridges::At(tb, _) => (tau <= tb).then_some((tb, back)),
+        }
+    };
+    let library = Closures {
+        region_at,
+        controller,
+        bridge,
     };
     let setup = Setup {
         spec: &spec,
         strategy: &strategy,
         layout,
-        region_at: &region_at,
-        controller: &controller,
-        bridge: &sim::run::no_bridges,
+        library: &library,
         reaction: Reaction::Immediate,
         disturbance: [0.0, 0.0],
         region_names: &[],
@@ -125,9 +210,44 @@ fn with_setup<R>(drift: f64, f: impl FnOnce(&Setup<'_>) -> R) -> R {
     f(&setup)
 }
 
+/// Builds the two-square patrol setup (lines holding the heading `drift`) and hands it to `f`.
+fn with_setup<R>(drift: f64, f: impl FnOnce(&Setup<'_>) -> R) -> R {
+    with_setup_for(MISSION, drift, Bridges::None, f)
+}
+
+/// One explicit Euler step of the unicycle under `c`.
+fn euler(x: [f64; 3], c: Command) -> [f64; 3] {
+    [
+        x[0] + c.v * x[2].cos() * c.dt,
+        x[1] + c.v * x[2].sin() * c.dt,
+        x[2] + c.omega * c.dt,
+    ]
+}
+
+/// Drives the executor with Euler steps of `dt` while `go` holds, with the sensor values
+/// `alarm(t)`; returns the last pose.
+fn drive(
+    ex: &mut Executor<'_, '_>,
+    mut x: [f64; 3],
+    dt: f64,
+    alarm: impl Fn(f64) -> bool,
+    mut go: impl FnMut(&Executor<'_, '_>, &Command) -> bool,
+) -> [f64; 3] {
+    for _ in 0..10_000 {
+        let c = ex
+            .step(x, &[alarm(ex.time())], dt)
+            .expect("the executor goes on");
+        x = euler(x, c);
+        if !go(ex, &c) {
+            return x;
+        }
+    }
+    panic!("the executor never stopped at t = {}", ex.time());
+}
+
 fn run_with(drift: f64, env: Environment<'_>) -> sim::run::Run {
     with_setup(drift, |setup| {
-        simulate(setup, vec![0.5, 0.5, 0.0], env, 30.0, 0.01, 10)
+        simulate_into(setup, vec![0.5, 0.5, 0.0], env, 30.0, 0.01, 10, &mut |_| {})
     })
 }
 
@@ -155,7 +275,7 @@ fn patrol_follows_the_strategy_without_violations() {
         },
     );
     assert!(run.violations.is_empty(), "{:?}", run.violations);
-    let r1_visits = run.visits.iter().filter(|&&r| r == 1).count();
+    let r1_visits = run.visits.iter().filter(|&&r| r == R1).count();
     assert!(r1_visits >= 5, "visits {:?}", run.visits);
     assert!(run.samples.len() > 100);
 }
@@ -175,7 +295,7 @@ fn scripted_events_are_applied() {
 #[test]
 fn a_drifting_controller_is_caught_by_the_monitor() {
     let run = run_with(
-        0.05,
+        0.5,
         Environment::Random {
             seed: 3,
             mean_interval: 5.0,
@@ -188,4 +308,141 @@ fn a_drifting_controller_is_caught_by_the_monitor() {
         "{:?}",
         run.violations
     );
+}
+
+#[test]
+fn executor_alone_commands_within_bounds_and_completes() {
+    with_setup(0.0, |setup| {
+        let x0 = [0.5, 0.5, 0.0];
+        let mut ex = Executor::new(setup, x0).expect("a covered start");
+        assert_eq!(ex.start_pose(), x0);
+        assert_eq!(ex.region(), Some(R0));
+        let first = ex.transition().expect("a controller");
+        assert_eq!((first.pred, first.region), (None, R0));
+        let mut completions = Vec::new();
+        let mut moved = false;
+        drive(
+            &mut ex,
+            x0,
+            0.01,
+            |_| false,
+            |ex, c| {
+                assert!(c.v.abs() <= V_MAX && c.omega.abs() <= OMEGA_MAX, "{c:?}");
+                assert!(c.dt > 0.0 && c.dt <= 0.01 + 1e-15, "{c:?}");
+                for e in &ex.report().events {
+                    if let Event::Completed(t) = e {
+                        completions.push((*t, ex.report().t, ex.region()));
+                    }
+                    moved |= matches!(e, Event::Moved { .. });
+                }
+                // Until the robot has completed a transition into r1.
+                !completions.iter().any(|(t, _, _)| t.action == R1)
+            },
+        );
+        assert!(moved);
+        let (done, t, here) = completions[0];
+        assert_eq!(done, first);
+        assert_eq!(here, Some(done.action), "the robot ended in its target");
+        // Every line lasts 1 s (a self-loop too).
+        assert!((t - 1.0).abs() < 1e-6, "completed at {t} s");
+        let (into_r1, _, here) = *completions.last().unwrap();
+        assert_eq!((into_r1.region, into_r1.action, here), (R0, R1, Some(R1)));
+        let t = ex.transition().unwrap();
+        assert_eq!(
+            (t.pred, t.region),
+            (Some(R0), R1),
+            "the next transition leaves r1: {t:?}"
+        );
+    })
+}
+
+/// The executor at the first step, on the way from r0 to r1, at which the controller's time
+/// reaches `tau` (Euler steps of `dt`, no alarm), and the robot's pose.
+fn heading_r1_at<'s, 'a>(setup: &'s Setup<'a>, tau: f64, dt: f64) -> (Executor<'s, 'a>, [f64; 3]) {
+    let x0 = [0.5, 0.5, 0.0];
+    let mut ex = Executor::new(setup, x0).expect("a covered start");
+    assert_eq!(ex.transition().map(|t| t.action), Some(R1), "heads for r1");
+    let x = drive(
+        &mut ex,
+        x0,
+        dt,
+        |_| false,
+        |ex, _| ex.controller_time().unwrap() < tau,
+    );
+    (ex, x)
+}
+
+#[test]
+fn a_sensor_change_takes_an_available_bridge_at_once() {
+    with_setup_for(ALARM_MISSION, 0.0, Bridges::Anytime([0.8, 0.5]), |setup| {
+        let (mut ex, x) = heading_r1_at(setup, 0.3, 0.01);
+        let before = ex.transition().unwrap();
+        let c = ex.step(x, &[true], 0.01).unwrap();
+        let after = ex.transition().unwrap();
+        assert_eq!((before.region, before.action), (R0, R1));
+        assert_eq!((after.region, after.action), (R0, R0), "switched at once");
+        assert!(ex.on_bridge());
+        assert_eq!(ex.sensors(), [true]);
+        assert!(ex
+            .report()
+            .events
+            .iter()
+            .any(|e| matches!(e, Event::Switched { latency } if *latency == 0.0)));
+        assert!(c.v < 0.0, "the bridge drives back to r0: {c:?}");
+    });
+    // Without a bridge the change waits for the completion: the strategy has not read it.
+    with_setup_for(ALARM_MISSION, 0.0, Bridges::None, |setup| {
+        let (mut ex, x) = heading_r1_at(setup, 0.3, 0.01);
+        let before = ex.transition().unwrap();
+        let c = ex.step(x, &[true], 0.01).unwrap();
+        assert_eq!(ex.transition(), Some(before));
+        assert!(ex.report().deferred());
+        assert_eq!(ex.sensors(), [false]);
+        assert!(c.v > 0.0, "still heading for r1: {c:?}");
+        let x = euler(x, c);
+        drive(
+            &mut ex,
+            x,
+            0.01,
+            |_| true,
+            |ex, _| {
+                assert!(!ex.on_bridge());
+                ex.transition() == Some(before)
+            },
+        );
+        assert!(ex
+            .report()
+            .events
+            .iter()
+            .any(|e| matches!(e, Event::Completed(t) if *t == before)));
+        assert!(ex
+            .report()
+            .events
+            .iter()
+            .any(|e| matches!(e, Event::DeferredTaken)));
+        assert_eq!(ex.sensors(), [true]);
+        assert_ne!(ex.transition().map(|t| t.action), Some(R1));
+    });
+}
+
+#[test]
+fn a_switch_waits_for_the_bridge_time_with_the_step_cut_to_land_on_it() {
+    with_setup_for(ALARM_MISSION, 0.0, Bridges::At(0.5, [1.0, 0.5]), |setup| {
+        let (mut ex, mut x) = heading_r1_at(setup, 0.3, 0.03);
+        let mut cut = false;
+        for _ in 0..20 {
+            let tau = ex.controller_time().unwrap();
+            let c = ex.step(x, &[true], 0.03).unwrap();
+            x = euler(x, c);
+            if ex.on_bridge() {
+                assert!((tau - 0.5).abs() < 1e-9, "switched at τ = {tau}");
+                assert_eq!(ex.transition().map(|t| t.action), Some(R0));
+                assert!(cut, "a step was cut to land on the bridge time");
+                return;
+            }
+            assert!(ex.report().deferred());
+            cut |= c.dt < 0.03 - 1e-12;
+        }
+        panic!("no switch by τ = {:?}", ex.controller_time());
+    })
 }

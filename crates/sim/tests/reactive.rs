@@ -5,14 +5,16 @@
 //! and offering the same bridges at the wrong time (as soon as the sensor changes, instead of
 //! at their time) must be caught by the monitor.
 
-use abstraction::{activation_name, ControlledAbstraction, MissionSpec};
+use abstraction::{ControlledAbstraction, MissionSpec};
 use funnels::{Funnel, FunnelBuilder, Settings, Unicycle};
-use planner::algorithm::{run, Outcome, Propositions, Settings as PlanSettings, Verdict};
+use planner::algorithm::{run, Outcome, Settings as PlanSettings, Verdict};
 use planner::funnel_impl::FunnelImplementer;
-use planner::walk::{RegionId, Switch, UsedTransition};
+use planner::walk::{RegionId, Switch, Transition};
 use sim::events::Script;
 use sim::funnel::FunnelController;
-use sim::run::{simulate, AtomicController, Environment, Layout, Reaction, Setup, ViolationKind};
+use sim::run::{
+    simulate_into, AtomicController, Closures, Environment, Layout, Reaction, Setup, ViolationKind,
+};
 use std::collections::BTreeMap;
 use workspace::Map;
 
@@ -62,31 +64,10 @@ fn plan() -> Planned {
     // Bridges only (no takeover by the new transition's own funnel): the hasty variant below
     // needs bridges that start somewhere else than that funnel.
     implementer.takeovers = false;
-    let layout_of = |spec: &gr1::Spec, abs: &ControlledAbstraction| {
-        let order = spec.state_order();
-        let index = |name: &str| order.iter().position(|&v| spec.variables[v].name == name);
-        let completion: Vec<usize> = abs.regions().iter().map(|r| index(r).unwrap()).collect();
-        let activation: Vec<Option<usize>> = abs
-            .regions()
-            .iter()
-            .map(|r| index(&activation_name(r)))
-            .collect();
-        Layout {
-            sensors: vec![("alarm".into(), index("alarm").unwrap())],
-            num_inputs: spec.inputs().len(),
-            completion,
-            activation,
-        }
-    };
-    let encode = |a: &ControlledAbstraction| -> Result<(gr1::Spec, Propositions), String> {
+    let encode = |a: &ControlledAbstraction| -> Result<(gr1::Spec, Layout), String> {
         let spec = a.encode(&mission).map_err(|e| e.to_string())?;
-        let l = layout_of(&spec, a);
-        let (c, act) = (l.completion.clone(), l.activation.clone());
-        let props = Propositions {
-            region_of: Box::new(move |s: &[bool]| c.iter().position(|&k| s[k])),
-            action_of: Box::new(move |s: &[bool]| act.iter().position(|k| k.is_some_and(|k| s[k]))),
-        };
-        Ok((spec, props))
+        let layout = Layout::of(&spec, a.regions())?;
+        Ok((spec, layout))
     };
     let outcome = run(
         abs.clone(),
@@ -97,7 +78,7 @@ fn plan() -> Planned {
     )
     .unwrap();
     assert_eq!(outcome.verdict, Verdict::Implementable);
-    let layout = layout_of(&outcome.spec, &outcome.abstraction);
+    let layout = Layout::of(&outcome.spec, outcome.abstraction.regions()).unwrap();
     drop(implementer);
     Planned {
         abs: outcome.abstraction.clone(),
@@ -114,13 +95,13 @@ type Lookup = dyn Fn(&[(f64, FunnelController<'_>)], f64) -> Option<usize>;
 /// bridge moved by `shift` metres along y (0: as verified).
 fn simulate_with(p: &Planned, script: &Script, shift: f64, lookup: &Lookup) -> sim::run::Run {
     let robot = Unicycle::new(0.5, 1.0);
-    let invariant = |t: &UsedTransition| -> Vec<RegionId> {
+    let invariant = |t: &Transition| -> Vec<RegionId> {
         p.abs
             .effective_invariant(t.pred, t.region, t.action)
             .map(|s| s.iter().copied().collect())
             .unwrap_or_else(|| vec![t.region, t.action])
     };
-    let controllers: BTreeMap<UsedTransition, FunnelController<'_>> = p
+    let controllers: BTreeMap<Transition, FunnelController<'_>> = p
         .outcome
         .controllers
         .iter()
@@ -181,7 +162,7 @@ fn simulate_with(p: &Planned, script: &Script, shift: f64, lookup: &Lookup) -> s
             .region_containing([x[0], x[1]])
             .and_then(|m| to_abs[m])
     };
-    let controller = |t: &UsedTransition| -> Option<&dyn AtomicController> {
+    let controller = |t: &Transition| -> Option<&dyn AtomicController> {
         controllers.get(t).map(|c| c as &dyn AtomicController)
     };
     let bridge = |s: &Switch, tau: f64| -> Option<(f64, &dyn AtomicController)> {
@@ -195,25 +176,30 @@ fn simulate_with(p: &Planned, script: &Script, shift: f64, lookup: &Lookup) -> s
         .iter()
         .find(|(t, _)| t.pred.is_none())
         .expect("an initial transition");
+    let library = Closures {
+        region_at,
+        controller,
+        bridge,
+    };
     let setup = Setup {
         spec: &p.outcome.spec,
         strategy: p.outcome.strategy.as_ref().unwrap(),
         layout: p.layout.clone(),
-        region_at: &region_at,
-        controller: &controller,
-        bridge: &bridge,
+        library: &library,
         reaction: Reaction::Immediate,
         disturbance: [0.0, 0.0],
         region_names: &[],
     };
     let x0 = first.trajectory.states[0].clone();
-    simulate(
+    let dt = first.trajectory.dt;
+    simulate_into(
         &setup,
         x0,
         Environment::Script(script),
         300.0,
-        first.trajectory.dt,
+        dt,
         10,
+        &mut |_| {},
     )
 }
 
@@ -239,7 +225,7 @@ fn mid_flight_switches_go_through_bridges_and_stay_in_funnels() {
     let a = p.abs.region_id("a").unwrap();
     let b = p.abs.region_id("b").unwrap();
     let heading_a =
-        |node: usize| p.layout.activation[a].is_some_and(|k| strategy.nodes[node].state[k]);
+        |node: usize| p.layout.activation[a.index()].is_some_and(|k| strategy.nodes[node].state[k]);
     let mut starts = Vec::new();
     for w in quiet.samples.windows(2) {
         if heading_a(w[1].node) && !heading_a(w[0].node) && w[1].region != Some(a) {

@@ -4,7 +4,9 @@
 //! bridges only when it entered the first branch through that branch's contract.
 
 use funnels::{Ellipsoid, FunnelBuilder, Settings, Start, Unicycle};
+use sim::executor::Command;
 use sim::funnel::FunnelController;
+use sim::plant::integrate;
 use sim::run::AtomicController;
 use workspace::{Map, RegionSet};
 
@@ -50,7 +52,9 @@ regions = [
         )
         .unwrap_or_else(|e| panic!("{e}"));
     assert!(!tree.branches.is_empty());
-    let c = FunnelController::new(&tree, robot, vec![0, 1, 2]);
+    // The monitor's regions: the abstraction's, here in the map's order.
+    let allowed = (0..3).map(abstraction::RegionId::new).collect();
+    let c = FunnelController::new(&tree, robot, allowed);
     let mut rng = funnels::funnel::Rng::new(23);
     let mut seen = vec![false; tree.tree().count()];
     let target = map.allowed(&RegionSet::from_indices([2]));
@@ -68,7 +72,9 @@ regions = [
             let (mut t, mut y) = (t0, x.clone());
             let dt = f.trajectory.dt;
             while t + dt <= c.duration() {
-                y = c.step(t, &y, dt, [0.0; 3]);
+                let [v, omega] = c.command(t, &y);
+                let pose = integrate([y[0], y[1], y[2]], Command { v, omega, dt }, [0.0; 3]);
+                y = pose.to_vec();
                 t += dt;
                 assert!(c.in_funnel(t, &y), "left branch {b} at t = {t:.2} s");
             }

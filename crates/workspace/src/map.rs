@@ -359,24 +359,22 @@ impl MapSpec {
             seen.insert(&p.name, p.line);
         }
         // polygons
-        let mut regions = Vec::with_capacity(self.regions.len());
-        for p in &self.regions {
-            let what = format!("region `{}`", p.name);
-            let polygon = cx.polygon(&what, &p.points, &p.holes, scale, p.line)?;
-            regions.push(Region {
-                name: p.name.clone(),
-                polygon,
-            });
-        }
-        let mut obstacles = Vec::with_capacity(self.obstacles.len());
-        for p in &self.obstacles {
-            let what = format!("obstacle `{}`", p.name);
-            let polygon = cx.polygon(&what, &p.points, &p.holes, scale, p.line)?;
-            obstacles.push(Obstacle {
-                name: p.name.clone(),
-                polygon,
-            });
-        }
+        let polygons = |kind: &str, list: &[PolygonSpec]| {
+            let one = |p: &PolygonSpec| {
+                let what = format!("{kind} `{}`", p.name);
+                let polygon = cx.polygon(&what, &p.points, &p.holes, scale, p.line)?;
+                Ok((p.name.clone(), polygon))
+            };
+            list.iter().map(one).collect::<Result<Vec<_>, MapError>>()
+        };
+        let regions: Vec<Region> = polygons("region", &self.regions)?
+            .into_iter()
+            .map(|(name, polygon)| Region { name, polygon })
+            .collect();
+        let obstacles: Vec<Obstacle> = polygons("obstacle", &self.obstacles)?
+            .into_iter()
+            .map(|(name, polygon)| Obstacle { name, polygon })
+            .collect();
         let region_bbox: Vec<BBox> = regions
             .iter()
             .map(|r| BBox::of(geom::rings(&r.polygon)[0].iter().copied()))

@@ -89,112 +89,150 @@ pub fn parse_formula(
     text: &str,
     loc: SourceLoc,
 ) -> Result<NodeId, ParseError> {
-    let tokens = tokenize(text, loc);
-    let mut stack: Vec<Frame> = Vec::new();
+    let mut p = Polish {
+        file,
+        spec,
+        tokens: tokenize(text, loc),
+        next: 0,
+        stack: Vec::new(),
+    };
     let mut result: Option<NodeId> = None;
-    let mut i = 0;
-    while i < tokens.len() {
-        let (tok, tloc) = tokens[i];
-        let err = |m: String| ParseError::new(file, tloc, m);
+    while let Some(&(tok, tloc)) = p.tokens.get(p.next) {
         if result.is_some() {
-            return Err(err(format!("extra token `{tok}` after a complete formula")));
+            let m = format!("extra token `{tok}` after a complete formula");
+            return Err(ParseError::new(file, tloc, m));
         }
-        i += 1;
-        let value = match tok {
-            "!" => {
-                stack.push(Frame::Op {
-                    op: "!",
-                    args: Vec::new(),
-                    arity: 1,
-                });
-                continue;
-            }
-            "&" | "|" | "^" => {
-                let op = match tok {
-                    "&" => "&",
-                    "|" => "|",
-                    _ => "^",
-                };
-                stack.push(Frame::Op {
-                    op,
-                    args: Vec::with_capacity(2),
-                    arity: 2,
-                });
-                continue;
-            }
-            "$" => {
-                let Some(&(n, nloc)) = tokens.get(i) else {
-                    return Err(err("`$` must be followed by the buffer size".into()));
-                };
-                i += 1;
-                let size: usize = n.parse().map_err(|_| {
-                    ParseError::new(file, nloc, format!("`$` needs a buffer size, found `{n}`"))
-                })?;
-                if size == 0 {
-                    return Err(ParseError::new(
-                        file,
-                        nloc,
-                        "a `$` buffer must hold at least one formula",
-                    ));
-                }
-                stack.push(Frame::Memo {
-                    entries: Vec::with_capacity(size.min(1 << 16)),
-                    size,
-                });
-                continue;
-            }
-            "?" => {
-                let Some(&(n, nloc)) = tokens.get(i) else {
-                    return Err(err("`?` must be followed by a buffer index".into()));
-                };
-                i += 1;
-                let idx: usize = n.parse().map_err(|_| {
-                    ParseError::new(file, nloc, format!("`?` needs a buffer index, found `{n}`"))
-                })?;
-                let memo = stack.iter().rev().find_map(|f| match f {
-                    Frame::Memo { entries, .. } => Some(entries),
-                    Frame::Op { .. } => None,
-                });
-                match memo {
-                    None => return Err(err("`?` used outside of a `$` buffer".into())),
-                    Some(entries) if idx >= entries.len() => {
-                        return Err(ParseError::new(
-                            file,
-                            nloc,
-                            format!(
-                                "`? {idx}` refers to a buffer entry that is not defined yet ({} defined)",
-                                entries.len()
-                            ),
-                        ))
-                    }
-                    Some(entries) => entries[idx],
-                }
-            }
-            "1" => spec.exprs.constant(true),
-            "0" => spec.exprs.constant(false),
-            _ => {
-                let (name, primed) = match tok.strip_suffix('\'') {
-                    Some(n) => (n, true),
-                    None => (tok, false),
-                };
-                match spec.variable(name) {
-                    Some(v) => spec.exprs.var(v, primed),
-                    None => return Err(err(format!("unknown variable `{name}`"))),
-                }
-            }
+        p.next += 1;
+        if let Some(value) = p.token(tok, tloc)? {
+            result = p.deliver(value);
+        }
+    }
+    match result {
+        Some(r) if p.stack.is_empty() => Ok(r),
+        _ => Err(p.incomplete(text, loc)),
+    }
+}
+
+/// The state of [`parse_formula`]: the tokens, the next one, the open frames.
+struct Polish<'a, 's> {
+    file: &'a str,
+    spec: &'s mut Spec,
+    tokens: Vec<(&'a str, SourceLoc)>,
+    next: usize,
+    stack: Vec<Frame>,
+}
+
+impl<'a> Polish<'a, '_> {
+    /// Reads one token: an operator or a `$` buffer opens a frame (`None`); a constant, a
+    /// variable or a `?` reference is a value.
+    fn token(&mut self, tok: &str, tloc: SourceLoc) -> Result<Option<NodeId>, ParseError> {
+        let op = |op: &'static str, arity: usize| Frame::Op {
+            op,
+            args: Vec::with_capacity(arity),
+            arity,
         };
-        // Deliver the value to the enclosing frames, completing as many as possible.
-        let mut value = value;
+        let frame = match tok {
+            "!" => op("!", 1),
+            "&" => op("&", 2),
+            "|" => op("|", 2),
+            "^" => op("^", 2),
+            "$" => self.memo(tloc)?,
+            "?" => return self.reference(tloc).map(Some),
+            _ => return self.atom(tok, tloc).map(Some),
+        };
+        self.stack.push(frame);
+        Ok(None)
+    }
+
+    /// The number after `$` or `?`.
+    fn number(
+        &mut self,
+        after: &str,
+        what: &str,
+        tloc: SourceLoc,
+    ) -> Result<(usize, SourceLoc), ParseError> {
+        let Some(&(n, nloc)) = self.tokens.get(self.next) else {
+            let m = format!("`{after}` must be followed by the buffer {what}");
+            return Err(ParseError::new(self.file, tloc, m));
+        };
+        self.next += 1;
+        let value = n.parse().map_err(|_| {
+            let m = format!("`{after}` needs a buffer {what}, found `{n}`");
+            ParseError::new(self.file, nloc, m)
+        })?;
+        Ok((value, nloc))
+    }
+
+    /// `$ n`: a memo buffer of n formulas.
+    fn memo(&mut self, tloc: SourceLoc) -> Result<Frame, ParseError> {
+        let (size, nloc) = self.number("$", "size", tloc)?;
+        if size == 0 {
+            let m = "a `$` buffer must hold at least one formula";
+            return Err(ParseError::new(self.file, nloc, m));
+        }
+        Ok(Frame::Memo {
+            entries: Vec::with_capacity(size.min(1 << 16)),
+            size,
+        })
+    }
+
+    /// `? i`: entry i of the innermost memo buffer.
+    fn reference(&mut self, tloc: SourceLoc) -> Result<NodeId, ParseError> {
+        let (idx, nloc) = self.number("?", "index", tloc)?;
+        let memo = self.stack.iter().rev().find_map(|f| match f {
+            Frame::Memo { entries, .. } => Some(entries),
+            Frame::Op { .. } => None,
+        });
+        match memo {
+            None => Err(ParseError::new(
+                self.file,
+                tloc,
+                "`?` used outside of a `$` buffer",
+            )),
+            Some(entries) if idx >= entries.len() => Err(ParseError::new(
+                self.file,
+                nloc,
+                format!(
+                    "`? {idx}` refers to a buffer entry that is not defined yet ({} defined)",
+                    entries.len()
+                ),
+            )),
+            Some(entries) => Ok(entries[idx]),
+        }
+    }
+
+    /// A constant or a (primed) variable.
+    fn atom(&mut self, tok: &str, tloc: SourceLoc) -> Result<NodeId, ParseError> {
+        let exprs = &mut self.spec.exprs;
+        match tok {
+            "1" => return Ok(exprs.constant(true)),
+            "0" => return Ok(exprs.constant(false)),
+            _ => {}
+        }
+        let (name, primed) = match tok.strip_suffix('\'') {
+            Some(n) => (n, true),
+            None => (tok, false),
+        };
+        match self.spec.variable(name) {
+            Some(v) => Ok(self.spec.exprs.var(v, primed)),
+            None => Err(ParseError::new(
+                self.file,
+                tloc,
+                format!("unknown variable `{name}`"),
+            )),
+        }
+    }
+
+    /// Delivers a value to the enclosing frames, completing as many as possible; the whole
+    /// formula once no frame is left.
+    fn deliver(&mut self, mut value: NodeId) -> Option<NodeId> {
         loop {
-            match stack.last_mut() {
-                None => {
-                    result = Some(value);
-                    break;
-                }
+            match self.stack.last_mut() {
+                None => return Some(value),
                 Some(Frame::Op { op, args, arity }) => {
                     args.push(value);
                     if args.len() < *arity {
-                        break;
+                        return None;
                     }
                     let node = match (*op, args.as_slice()) {
                         ("!", [a]) => Node::Not(*a),
@@ -203,41 +241,38 @@ pub fn parse_formula(
                         (_, [a, b]) => Node::Xor(*a, *b),
                         _ => unreachable!("arity matches the operator"),
                     };
-                    stack.pop();
-                    value = spec.exprs.add(node);
+                    self.stack.pop();
+                    value = self.spec.exprs.add(node);
                 }
                 Some(Frame::Memo { entries, size }) => {
                     entries.push(value);
                     if entries.len() < *size {
-                        break;
+                        return None;
                     }
                     value = *entries.last().expect("size > 0");
-                    stack.pop();
+                    self.stack.pop();
                 }
             }
         }
     }
-    match result {
-        Some(r) if stack.is_empty() => Ok(r),
-        _ => {
-            let missing = stack
-                .iter()
-                .map(|f| match f {
-                    Frame::Op { args, arity, .. } => arity - args.len(),
-                    Frame::Memo { entries, size } => size - entries.len(),
-                })
-                .sum::<usize>()
-                .max(1);
-            let end = SourceLoc {
-                line: loc.line,
-                col: loc.col + text.chars().count() as u32,
-            };
-            Err(ParseError::new(
-                file,
-                end,
-                format!("incomplete formula: {missing} more operand(s) expected"),
-            ))
-        }
+
+    /// The error of a formula that ends with frames still open.
+    fn incomplete(&self, text: &str, loc: SourceLoc) -> ParseError {
+        let missing = self
+            .stack
+            .iter()
+            .map(|f| match f {
+                Frame::Op { args, arity, .. } => arity - args.len(),
+                Frame::Memo { entries, size } => size - entries.len(),
+            })
+            .sum::<usize>()
+            .max(1);
+        let end = SourceLoc {
+            line: loc.line,
+            col: loc.col + text.chars().count() as u32,
+        };
+        let m = format!("incomplete formula: {missing} more operand(s) expected");
+        ParseError::new(self.file, end, m)
     }
 }
 

@@ -879,44 +879,45 @@ fn k_not(a: &mut ExprArena, x: NodeId) -> NodeId {
 }
 
 fn k_and(a: &mut ExprArena, x: NodeId, y: NodeId) -> NodeId {
+    k_lattice(a, x, y, false)
+}
+
+fn k_or(a: &mut ExprArena, x: NodeId, y: NodeId) -> NodeId {
+    k_lattice(a, x, y, true)
+}
+
+/// `x ∧ y` (`dominant` false) or `x ∨ y` (`dominant` true), folding constants: the dominant
+/// constant absorbs, the other one is the identity.
+fn k_lattice(a: &mut ExprArena, x: NodeId, y: NodeId, dominant: bool) -> NodeId {
     match (konst(a, x), konst(a, y)) {
-        (Some(false), _) | (_, Some(false)) => a.constant(false),
-        (Some(true), _) => y,
-        (_, Some(true)) => x,
+        (Some(c), _) | (_, Some(c)) if c == dominant => a.constant(dominant),
+        (Some(_), _) => y,
+        (_, Some(_)) => x,
         _ if x == y => x,
+        _ if dominant => a.or(x, y),
         _ => a.and(x, y),
     }
 }
 
-fn k_or(a: &mut ExprArena, x: NodeId, y: NodeId) -> NodeId {
-    match (konst(a, x), konst(a, y)) {
-        (Some(true), _) | (_, Some(true)) => a.constant(true),
-        (Some(false), _) => y,
-        (_, Some(false)) => x,
-        _ if x == y => x,
-        _ => a.or(x, y),
-    }
-}
-
 fn k_xor(a: &mut ExprArena, x: NodeId, y: NodeId) -> NodeId {
-    match (konst(a, x), konst(a, y)) {
-        (Some(false), _) => y,
-        (_, Some(false)) => x,
-        (Some(true), _) => k_not(a, y),
-        (_, Some(true)) => k_not(a, x),
-        _ if x == y => a.constant(false),
-        _ => a.xor(x, y),
-    }
+    k_parity(a, x, y, false)
 }
 
 fn k_iff(a: &mut ExprArena, x: NodeId, y: NodeId) -> NodeId {
+    k_parity(a, x, y, true)
+}
+
+/// `x ⊕ y` (`iff` false) or `x ↔ y` (`iff` true), folding constants: `iff` is the identity
+/// constant, the other one negates.
+fn k_parity(a: &mut ExprArena, x: NodeId, y: NodeId, iff: bool) -> NodeId {
     match (konst(a, x), konst(a, y)) {
-        (Some(true), _) => y,
-        (_, Some(true)) => x,
-        (Some(false), _) => k_not(a, y),
-        (_, Some(false)) => k_not(a, x),
-        _ if x == y => a.constant(true),
-        _ => a.iff(x, y),
+        (Some(c), _) if c == iff => y,
+        (_, Some(c)) if c == iff => x,
+        (Some(_), _) => k_not(a, y),
+        (_, Some(_)) => k_not(a, x),
+        _ if x == y => a.constant(iff),
+        _ if iff => a.iff(x, y),
+        _ => a.xor(x, y),
     }
 }
 

@@ -9,10 +9,10 @@
 //! kept ring by ring. The memory is the blocked guarantee j and the assumption i that the
 //! environment satisfies next.
 
-use super::encoding::{and_not, is_false, oom, Bdd};
+use super::encoding::{and_not, is_false, oom, Bdd, Encoding};
 use super::{Explored, Solver, Stats, SynthError};
 use crate::spec::{InitSemantics, Spec};
-use crate::strategy::{CounterNode, CounterStrategy, Strategy, StrategyNode};
+use crate::strategy::{CounterStrategy, Machine, MachineNode, Strategy};
 use oxidd::{BooleanFunction, BooleanFunctionQuant};
 use std::collections::hash_map::Entry;
 use std::collections::{HashMap, VecDeque};
@@ -105,9 +105,9 @@ pub(crate) struct Outcome<T> {
 
 /// The nodes a breadth-first exploration has met, numbered in the order it met them, and
 /// the ones whose successors are still to be found (shared by both extractions).
-struct Search<K, N> {
+struct Search<N> {
     nodes: Vec<N>,
-    index: HashMap<K, usize>,
+    index: HashMap<(Vec<bool>, Vec<usize>), usize>,
     queue: VecDeque<usize>,
     /// Bytes taken so far (see [`MAX_STRATEGY_BYTES`]).
     bytes: usize,
@@ -117,7 +117,7 @@ struct Search<K, N> {
     budget: usize,
 }
 
-impl<K: Eq + std::hash::Hash, N> Search<K, N> {
+impl<N: MachineNode> Search<N> {
     fn new(room: &Room) -> Self {
         Search {
             nodes: Vec::new(),
@@ -129,15 +129,15 @@ impl<K: Eq + std::hash::Hash, N> Search<K, N> {
         }
     }
 
-    /// The number of the node under `key`; when there is none yet, `node` makes it and it
-    /// is queued for exploration.
-    fn intern(&mut self, key: K, node: impl FnOnce() -> N) -> usize {
-        match self.index.entry(key) {
+    /// The number of the node of `state` and `memory`; when there is none yet, it is made
+    /// and queued for exploration.
+    fn intern(&mut self, state: Vec<bool>, memory: Vec<usize>) -> usize {
+        match self.index.entry((state.clone(), memory.clone())) {
             Entry::Occupied(e) => *e.get(),
             Entry::Vacant(e) => {
                 let id = self.nodes.len();
                 e.insert(id);
-                self.nodes.push(node());
+                self.nodes.push(N::new(&memory, state, Vec::new()));
                 self.queue.push_back(id);
                 self.bytes += self.state_bytes;
                 id
@@ -157,6 +157,63 @@ impl<K: Eq + std::hash::Hash, N> Search<K, N> {
             None
         }
     }
+
+    /// The state and memory of node `id`.
+    fn node(&self, id: usize) -> (Vec<bool>, Vec<usize>) {
+        (self.nodes[id].state().to_vec(), self.nodes[id].memory())
+    }
+}
+
+/// A node's successors, or `None` when they are more than an exploration may hold.
+type Expansion = Result<Option<Vec<usize>>, SynthError>;
+
+/// `Encoding::enumerate`'s assignments, or `None` when they are more than its limit.
+fn fitting(r: Result<Vec<Vec<bool>>, SynthError>) -> Result<Option<Vec<Vec<bool>>>, SynthError> {
+    match r {
+        Err(SynthError::StrategyTooLarge(_)) => Ok(None),
+        other => other.map(Some),
+    }
+}
+
+/// Expands the queued nodes of `search` breadth-first with `expand`, until none is left or
+/// the exploration is full (the rest are then its frontier): the explored machine.
+fn explore<N: MachineNode>(
+    solver: &Solver,
+    room: &Room,
+    l: &Layout,
+    (mut search, initial): (Search<N>, Vec<usize>),
+    mut expand: impl FnMut(&mut Search<N>, usize) -> Expansion,
+) -> Result<Outcome<Machine<N>>, SynthError> {
+    // The first node not expanded, and whether the memory budget stopped there.
+    let mut stop = None;
+    while let Some(id) = search.queue.pop_front() {
+        solver.check_time()?;
+        if let Some(memory) = search.full(room) {
+            stop = Some((id, memory));
+            break;
+        }
+        let Some(succ) = expand(&mut search, id)? else {
+            stop = Some((id, room.memory_bound()));
+            break;
+        };
+        search.bytes += EDGE_BYTES * succ.len();
+        *search.nodes[id].successors_mut() = succ;
+    }
+    let shortfall = stop.map(|(_, memory)| room.error(search.nodes.len(), memory));
+    let explored = Explored {
+        expanded: stop.map_or(search.nodes.len(), |(id, _)| id),
+        complete: stop.is_none(),
+        machine: Machine {
+            variables: l.names.clone(),
+            num_inputs: l.inputs.len(),
+            nodes: search.nodes,
+            initial,
+        },
+    };
+    Ok(Outcome {
+        explored,
+        shortfall,
+    })
 }
 
 /// Variable bookkeeping shared by both extractions.
@@ -215,6 +272,51 @@ pub(crate) fn strategy(
 ) -> Result<Outcome<Strategy>, SynthError> {
     let enc = &solver.enc;
     let room = Room::new(limit, spec.variables.len(), budget);
+    let positional = positional(solver)?;
+    let l = Layout::new(spec);
+    let mut search = Search::new(&room);
+    let initial = strategy_initial_states(solver, &l, &room)?
+        .into_iter()
+        .map(|s| search.intern(s, vec![0]))
+        .collect();
+    let goals = enc.sys_live.len();
+    // The cubes of the environment's inputs x', shared by every state that allows them.
+    let mut input_cubes: HashMap<Vec<bool>, Bdd> = HashMap::new();
+    explore(solver, &room, &l, (search, initial), |search, id| {
+        let (state, memory) = search.node(id);
+        let rank = memory[0];
+        let cube = enc.minterm(&l.order, &state, false)?;
+        let env_moves = oom(enc.env_trans.restrict(&cube))?;
+        let strat_here = oom(positional[rank].restrict(&cube))?;
+        let goal_here = oom(enc.sys_live[rank].restrict(&cube))?;
+        let Some(moves_x) = fitting(enc.enumerate(&env_moves, &l.inputs, true, room.states))?
+        else {
+            return Ok(None);
+        };
+        let mut succ = Vec::new();
+        for x in moves_x {
+            let cx = input_cube(enc, &l, &mut input_cubes, &x)?;
+            let moves = oom(strat_here.restrict(&cx))?;
+            assert!(
+                !is_false(&moves),
+                "the strategy is total on the winning region"
+            );
+            let reaching = oom(moves.and(&oom(goal_here.restrict(&cx))?))?;
+            // The move satisfies Jˢ exactly when one could: `reaching` holds the moves that do.
+            let reached = !is_false(&reaching);
+            let pick_from = if reached { &reaching } else { &moves };
+            let y = enc.pick(pick_from, &l.outputs, true).expect("satisfiable");
+            let next_rank = if reached { (rank + 1) % goals } else { rank };
+            succ.push(search.intern(l.join(&x, &y), vec![next_rank]));
+        }
+        Ok(Some(succ))
+    })
+}
+
+/// Per goal j, the positional strategy: for each state and input, the moves of the earliest
+/// recorded (Y-iteration, assumption) entry that offers one.
+fn positional(solver: &Solver) -> Result<Vec<Bdd>, SynthError> {
+    let enc = &solver.enc;
     let w = solver.winning_region();
     let mut stats = Stats::default();
     let mut positional = Vec::with_capacity(enc.sys_live.len());
@@ -230,110 +332,55 @@ pub(crate) fn strategy(
         }
         positional.push(strat);
     }
-    let l = Layout::new(spec);
-    let mut search: Search<(Vec<bool>, usize), StrategyNode> = Search::new(&room);
-    let intern = |search: &mut Search<_, _>, state: Vec<bool>, rank: usize| {
-        search.intern((state.clone(), rank), || StrategyNode {
-            rank,
-            state,
-            successors: Vec::new(),
-        })
-    };
-    let mut initial = Vec::new();
+    Ok(positional)
+}
+
+/// The strategy's initial states: a winning output for each initial input, or every
+/// initial state under robotics semantics.
+fn strategy_initial_states(
+    solver: &Solver,
+    l: &Layout,
+    room: &Room,
+) -> Result<Vec<Vec<bool>>, SynthError> {
+    let enc = &solver.enc;
     match solver.semantics {
         InitSemantics::Default => {
-            let good = oom(enc.sys_init.and(w))?;
+            let good = oom(enc.sys_init.and(solver.winning_region()))?;
             let xs = enc.enumerate(&enc.env_init, &l.inputs, false, room.states);
+            let mut states = Vec::new();
             for x in room.enumerated(xs)? {
                 let cx = enc.minterm(&l.inputs, &x, false)?;
                 let choices = oom(good.and(&cx))?;
                 let y = enc
                     .pick(&choices, &l.outputs, false)
                     .expect("realizable: every initial input has a winning output");
-                initial.push(intern(&mut search, l.join(&x, &y), 0));
+                states.push(l.join(&x, &y));
             }
+            Ok(states)
         }
         InitSemantics::Robotics => {
             let init = oom(enc.env_init.and(&enc.sys_init))?;
-            let states = enc.enumerate(&init, &l.order, false, room.states);
-            for s in room.enumerated(states)? {
-                initial.push(intern(&mut search, s, 0));
-            }
+            room.enumerated(enc.enumerate(&init, &l.order, false, room.states))
         }
     }
-    let goals = enc.sys_live.len();
-    // The cubes of the environment's inputs x', shared by every state that allows them.
-    let mut input_cubes: HashMap<Vec<bool>, Bdd> = HashMap::new();
-    let mut frontier = None;
-    let mut out_of_memory = false;
-    while let Some(id) = search.queue.pop_front() {
-        solver.check_time()?;
-        if let Some(memory) = search.full(&room) {
-            (frontier, out_of_memory) = (Some(id), memory);
-            break;
-        }
-        let (state, rank) = (search.nodes[id].state.clone(), search.nodes[id].rank);
-        let cube = enc.minterm(&l.order, &state, false)?;
-        let env_moves = oom(enc.env_trans.restrict(&cube))?;
-        let strat_here = oom(positional[rank].restrict(&cube))?;
-        let goal_here = oom(enc.sys_live[rank].restrict(&cube))?;
-        let moves_x = match enc.enumerate(&env_moves, &l.inputs, true, room.states) {
-            Err(SynthError::StrategyTooLarge(_)) => {
-                (frontier, out_of_memory) = (Some(id), room.memory_bound());
-                break;
-            }
-            other => other?,
-        };
-        let mut succ = Vec::new();
-        for x in moves_x {
-            let cx = match input_cubes.get(&x) {
-                Some(c) => c.clone(),
-                None => {
-                    if input_cubes.len() >= INPUT_CUBES_KEPT {
-                        input_cubes.clear();
-                    }
-                    let c = enc.minterm(&l.inputs, &x, true)?;
-                    input_cubes.insert(x.clone(), c.clone());
-                    c
-                }
-            };
-            let moves = oom(strat_here.restrict(&cx))?;
-            assert!(
-                !is_false(&moves),
-                "the strategy is total on the winning region"
-            );
-            let reaching = oom(moves.and(&oom(goal_here.restrict(&cx))?))?;
-            let pick_from = if is_false(&reaching) {
-                &moves
-            } else {
-                &reaching
-            };
-            let y = enc.pick(pick_from, &l.outputs, true).expect("satisfiable");
-            let next = l.join(&x, &y);
-            // The move satisfies Jˢ exactly when one could: `reaching` holds the moves that do.
-            let reached = !is_false(&reaching);
-            let next_rank = if reached { (rank + 1) % goals } else { rank };
-            succ.push(intern(&mut search, next, next_rank));
-        }
-        search.bytes += EDGE_BYTES * succ.len();
-        search.nodes[id].successors = succ;
+}
+
+/// The cube of the next inputs `x`, from `cubes` when it is there.
+fn input_cube(
+    enc: &Encoding,
+    l: &Layout,
+    cubes: &mut HashMap<Vec<bool>, Bdd>,
+    x: &[bool],
+) -> Result<Bdd, SynthError> {
+    if let Some(c) = cubes.get(x) {
+        return Ok(c.clone());
     }
-    let expanded = frontier.unwrap_or(search.nodes.len());
-    let shortfall = frontier.map(|_| room.error(search.nodes.len(), out_of_memory));
-    let strategy = Strategy {
-        variables: l.names,
-        num_inputs: l.inputs.len(),
-        nodes: search.nodes,
-        initial,
-    };
-    Ok(Outcome {
-        explored: Explored {
-            machine: strategy,
-            expanded,
-            complete: frontier.is_none(),
-        },
-        shortfall,
-    })
+    if cubes.len() >= INPUT_CUBES_KEPT {
+        cubes.clear();
+    }
+    let c = enc.minterm(&l.inputs, x, true)?;
+    cubes.insert(x.to_vec(), c.clone());
+    Ok(c)
 }
 
 /// The input cubes [`strategy`] keeps at most (it starts afresh when full): each state
@@ -416,10 +463,6 @@ pub(crate) fn counter_strategy(
     let enc = &solver.enc;
     let room = Room::new(limit, spec.variables.len(), budget);
     let rings = env_rings(solver)?;
-    let lost = rings
-        .last()
-        .map(|r| r.all.clone())
-        .unwrap_or_else(|| enc.fals());
     let l = Layout::new(spec);
     let holds = |f: &Bdd, s: &[bool]| -> bool {
         f.eval(l.order.iter().zip(s).map(|(&v, &b)| (2 * v as u32, b)))
@@ -427,83 +470,26 @@ pub(crate) fn counter_strategy(
     // The ring of a state and the first guarantee it can block there.
     let ring_of = |s: &[bool]| rings.iter().position(|r| holds(&r.all, s));
     let goal_of = |k: usize, s: &[bool]| rings[k].goals.iter().position(|(y, _)| holds(y, s));
-    let mut search: Search<(Vec<bool>, usize, usize), CounterNode> = Search::new(&room);
-    let intern = |search: &mut Search<_, _>, state: Vec<bool>, goal: usize, assumption: usize| {
-        search.intern((state.clone(), goal, assumption), || CounterNode {
-            goal,
-            assumption,
-            state,
-            successors: Vec::new(),
-        })
-    };
+    let mut search = Search::new(&room);
     let mut initial = Vec::new();
-    let start = |search: &mut Search<_, _>, s: Vec<bool>| -> usize {
+    for s in counter_initial_states(solver, &rings, &l, &room)? {
         let k = ring_of(&s).expect("initial state is losing for the system");
         let j = goal_of(k, &s).expect("a ring state blocks some goal");
-        intern(search, s, j, 0)
-    };
-    match solver.semantics {
-        InitSemantics::Default => {
-            // An input x with θe(x) such that every y with θs(x, y) is lost.
-            let not_lost = oom(lost.not())?;
-            let escape = oom(enc.sys_init.and(&not_lost))?;
-            let some_escape = enc.exists(&escape, &enc.pre_outputs)?;
-            let bad_x = and_not(&enc.env_init, &some_escape)?;
-            if let Some(x) = enc.pick(&bad_x, &l.inputs, false) {
-                let cx = enc.minterm(&l.inputs, &x, false)?;
-                let ys = oom(enc.sys_init.and(&cx))?;
-                let ys = enc.enumerate(&ys, &l.outputs, false, room.states);
-                for y in room.enumerated(ys)? {
-                    initial.push(start(&mut search, l.join(&x, &y)));
-                }
-            }
-        }
-        InitSemantics::Robotics => {
-            let init = oom(enc.env_init.and(&enc.sys_init))?;
-            let bad = oom(init.and(&lost))?;
-            if let Some(s) = enc.pick(&bad, &l.order, false) {
-                initial.push(start(&mut search, s));
-            }
-        }
+        initial.push(search.intern(s, vec![j, 0]));
     }
     let assumptions = enc.env_live.len();
     let mut forcing: HashMap<(usize, usize, usize, usize), Bdd> = HashMap::new();
-    let mut frontier = None;
-    let mut out_of_memory = false;
-    while let Some(id) = search.queue.pop_front() {
-        solver.check_time()?;
-        if let Some(memory) = search.full(&room) {
-            (frontier, out_of_memory) = (Some(id), memory);
-            break;
-        }
-        let node = &search.nodes[id];
-        let (state, goal, assumption) = (node.state.clone(), node.goal, node.assumption);
+    explore(solver, &room, &l, (search, initial), |search, id| {
+        let (state, memory) = search.node(id);
+        let (goal, assumption) = (memory[0], memory[1]);
         let k = ring_of(&state).expect("nodes stay in the losing region");
-        let ring = &rings[k];
-        let (ybar, per_i) = &ring.goals[goal];
-        let xr = &per_i[assumption];
+        let xr = &rings[k].goals[goal].1[assumption];
         let r = xr.iter().position(|x| holds(x, &state)).expect("Ȳ ⊆ X̄ᵢ");
         // The states from which the environment forces (ring k, goal, assumption, step r)
         // closer, as a function of (state, x'): the same for every node there, so built once.
         let forced = match forcing.entry((k, goal, assumption, r)) {
-            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
-            std::collections::hash_map::Entry::Vacant(e) => {
-                // Target: (¬Jˢⱼ ∨ Z̄_{k-1}') ∧ Ȳ' ∧ (Jᵉᵢ ∨ X̄_{r-1}')
-                let escape = oom(enc.sys_live[goal].imp(&enc.prime(&ring.below)?))?;
-                let inner = if r == 0 {
-                    enc.fals()
-                } else {
-                    enc.prime(&xr[r - 1])?
-                };
-                let progress = oom(enc.env_live[assumption].or(&inner))?;
-                let target = oom(oom(escape.and(&enc.prime(ybar)?))?.and(&progress))?;
-                let forced = oom(enc.sys_trans.apply_forall(
-                    oxidd::BooleanOperator::Imp,
-                    &target,
-                    &enc.post_outputs,
-                ))?;
-                e.insert(oom(enc.env_trans.and(&forced))?)
-            }
+            Entry::Occupied(e) => e.into_mut(),
+            Entry::Vacant(e) => e.insert(forcing_moves(solver, &rings[k], goal, assumption, r)?),
         };
         let cube = enc.minterm(&l.order, &state, false)?;
         let choice = oom(forced.restrict(&cube))?;
@@ -512,12 +498,9 @@ pub(crate) fn counter_strategy(
             .expect("the environment has a forcing input");
         let cx = enc.minterm(&l.inputs, &x, true)?;
         let responses = oom(oom(enc.sys_trans.restrict(&cube))?.restrict(&cx))?;
-        let responses_y = match enc.enumerate(&responses, &l.outputs, true, room.states) {
-            Err(SynthError::StrategyTooLarge(_)) => {
-                (frontier, out_of_memory) = (Some(id), room.memory_bound());
-                break;
-            }
-            other => other?,
+        let Some(responses_y) = fitting(enc.enumerate(&responses, &l.outputs, true, room.states))?
+        else {
+            return Ok(None);
         };
         let mut succ = Vec::new();
         for y in responses_y {
@@ -534,25 +517,70 @@ pub(crate) fn counter_strategy(
             } else {
                 goal_of(k2, &next).expect("ring state")
             };
-            succ.push(intern(&mut search, next, next_goal, next_assumption));
+            succ.push(search.intern(next, vec![next_goal, next_assumption]));
         }
-        search.bytes += EDGE_BYTES * succ.len();
-        search.nodes[id].successors = succ;
-    }
-    let expanded = frontier.unwrap_or(search.nodes.len());
-    let shortfall = frontier.map(|_| room.error(search.nodes.len(), out_of_memory));
-    let counter = CounterStrategy {
-        variables: l.names,
-        num_inputs: l.inputs.len(),
-        nodes: search.nodes,
-        initial,
-    };
-    Ok(Outcome {
-        explored: Explored {
-            machine: counter,
-            expanded,
-            complete: frontier.is_none(),
-        },
-        shortfall,
+        Ok(Some(succ))
     })
+}
+
+/// The counter-strategy's initial states: every initial output with an input whose outputs
+/// are all lost, or one lost initial state under robotics semantics; none when the system
+/// wins from the initial states.
+fn counter_initial_states(
+    solver: &Solver,
+    rings: &[Ring],
+    l: &Layout,
+    room: &Room,
+) -> Result<Vec<Vec<bool>>, SynthError> {
+    let enc = &solver.enc;
+    let lost = rings.last().map_or_else(|| enc.fals(), |r| r.all.clone());
+    match solver.semantics {
+        InitSemantics::Default => {
+            // An input x with θe(x) such that every y with θs(x, y) is lost.
+            let not_lost = oom(lost.not())?;
+            let escape = oom(enc.sys_init.and(&not_lost))?;
+            let some_escape = enc.exists(&escape, &enc.pre_outputs)?;
+            let bad_x = and_not(&enc.env_init, &some_escape)?;
+            let Some(x) = enc.pick(&bad_x, &l.inputs, false) else {
+                return Ok(Vec::new());
+            };
+            let cx = enc.minterm(&l.inputs, &x, false)?;
+            let ys = oom(enc.sys_init.and(&cx))?;
+            let ys = enc.enumerate(&ys, &l.outputs, false, room.states);
+            Ok(room.enumerated(ys)?.iter().map(|y| l.join(&x, y)).collect())
+        }
+        InitSemantics::Robotics => {
+            let init = oom(enc.env_init.and(&enc.sys_init))?;
+            let bad = oom(init.and(&lost))?;
+            Ok(enc.pick(&bad, &l.order, false).into_iter().collect())
+        }
+    }
+}
+
+/// The moves (state, x') by which the environment forces the step r of ring `ring`'s X̄ rings
+/// for `goal` and `assumption` closer: ρe ∧ ∀y'. ρs → target, with the target
+/// (¬Jˢⱼ ∨ Z̄_{k-1}') ∧ Ȳ' ∧ (Jᵉᵢ ∨ X̄_{r-1}').
+fn forcing_moves(
+    solver: &Solver,
+    ring: &Ring,
+    goal: usize,
+    assumption: usize,
+    r: usize,
+) -> Result<Bdd, SynthError> {
+    let enc = &solver.enc;
+    let (ybar, per_i) = &ring.goals[goal];
+    let xr = &per_i[assumption];
+    let escape = oom(enc.sys_live[goal].imp(&enc.prime(&ring.below)?))?;
+    let inner = if r == 0 {
+        enc.fals()
+    } else {
+        enc.prime(&xr[r - 1])?
+    };
+    let progress = oom(enc.env_live[assumption].or(&inner))?;
+    let target = oom(oom(escape.and(&enc.prime(ybar)?))?.and(&progress))?;
+    let forced =
+        oom(enc
+            .sys_trans
+            .apply_forall(oxidd::BooleanOperator::Imp, &target, &enc.post_outputs))?;
+    oom(enc.env_trans.and(&forced))
 }

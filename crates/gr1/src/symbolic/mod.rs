@@ -290,7 +290,7 @@ impl Solver {
     /// The system's winning strategy explored breadth-first up to `max_states` states (plus
     /// the successors of the last node expanded), or fewer when more would not fit in
     /// [`MAX_STRATEGY_BYTES`]: the part of a strategy too large to build in full that the
-    /// explicit checker can still verify ([`crate::check::check_strategy_prefix`]).
+    /// explicit checker can still verify ([`crate::check::check_prefix`]).
     /// `None` when unrealizable.
     pub fn strategy_prefix(
         &self,
@@ -578,7 +578,7 @@ pub(crate) mod tests {
         let prefix = solver.strategy_prefix(&spec, 20).unwrap().unwrap();
         assert!(!prefix.complete);
         assert!(prefix.expanded >= 1 && prefix.expanded < prefix.machine.nodes.len());
-        let report = crate::check::check_strategy_prefix(
+        let report = crate::check::check_prefix(
             &spec,
             &prefix.machine,
             InitSemantics::Default,
@@ -590,7 +590,7 @@ pub(crate) mod tests {
         assert!(full.complete);
         assert_eq!(full.machine.nodes.len(), 24);
         assert!(
-            crate::check::check_strategy(&spec, &full.machine, InitSemantics::Default)
+            crate::check::check(&spec, &full.machine, InitSemantics::Default)
                 .unwrap()
                 .liveness_checked
         );

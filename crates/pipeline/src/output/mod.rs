@@ -16,7 +16,7 @@
 
 pub mod interrupt;
 
-use crate::exit::CliError;
+use crate::error::Error;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -28,15 +28,15 @@ const TMP_PREFIX: &str = ".dynabs-";
 const MAX_LINKS: usize = 40;
 
 /// Writes `contents` to `path` (see the module docs).
-pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), CliError> {
+pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), Error> {
     interrupt::begin();
     let result = write(path, contents);
     interrupt::end();
     result
 }
 
-fn bad(path: &Path, what: impl std::fmt::Display) -> CliError {
-    CliError::BadInput(format!("{}: {what}", path.display()))
+fn bad(path: &Path, what: impl std::fmt::Display) -> Error {
+    Error::BadInput(format!("{}: {what}", path.display()))
 }
 
 /// What is at an output path (after following symbolic links).
@@ -50,7 +50,7 @@ enum Kind {
 
 /// `path` with every symbolic link followed, also a dangling one (whose target will be
 /// created).
-fn resolve(path: &Path) -> Result<PathBuf, CliError> {
+fn resolve(path: &Path) -> Result<PathBuf, Error> {
     let mut p = path.to_path_buf();
     for _ in 0..MAX_LINKS {
         match std::fs::symlink_metadata(&p) {
@@ -68,7 +68,7 @@ fn resolve(path: &Path) -> Result<PathBuf, CliError> {
 }
 
 /// The kind of the (resolved) target, or why it cannot be an output.
-fn kind(target: &Path, shown: &Path) -> Result<Kind, CliError> {
+fn kind(target: &Path, shown: &Path) -> Result<Kind, Error> {
     let meta = match std::fs::metadata(target) {
         Ok(m) => m,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Kind::Replace),
@@ -94,7 +94,7 @@ fn kind(target: &Path, shown: &Path) -> Result<Kind, CliError> {
     ))
 }
 
-fn write(path: &Path, contents: &[u8]) -> Result<(), CliError> {
+fn write(path: &Path, contents: &[u8]) -> Result<(), Error> {
     let target = resolve(path)?;
     match kind(&target, path)? {
         Kind::Stream => std::fs::OpenOptions::new()
@@ -114,7 +114,7 @@ fn folder_of(target: &Path) -> &Path {
 }
 
 /// A fresh temporary path beside `target` (after removing stale ones there).
-fn temporary_for(target: &Path, shown: &Path) -> Result<PathBuf, CliError> {
+fn temporary_for(target: &Path, shown: &Path) -> Result<PathBuf, Error> {
     static SEQ: AtomicUsize = AtomicUsize::new(0);
     let dir = folder_of(target);
     if target.file_name().is_none() {
@@ -128,7 +128,7 @@ fn temporary_for(target: &Path, shown: &Path) -> Result<PathBuf, CliError> {
     )))
 }
 
-fn replace(target: &Path, shown: &Path, contents: &[u8]) -> Result<(), CliError> {
+fn replace(target: &Path, shown: &Path, contents: &[u8]) -> Result<(), Error> {
     let tmp = temporary_for(target, shown)?;
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
@@ -160,7 +160,7 @@ pub struct Stream {
 
 impl Stream {
     /// Starts writing `path`.
-    pub fn create(path: &Path) -> Result<Stream, CliError> {
+    pub fn create(path: &Path) -> Result<Stream, Error> {
         let target = resolve(path)?;
         let cannot = |e: std::io::Error| bad(path, format_args!("cannot write: {e}"));
         let (file, rename) = match kind(&target, path)? {
@@ -187,14 +187,14 @@ impl Stream {
     }
 
     /// Appends `bytes`.
-    pub fn write(&mut self, bytes: &[u8]) -> Result<(), CliError> {
+    pub fn write(&mut self, bytes: &[u8]) -> Result<(), Error> {
         let out = self.out.as_mut().expect("a stream is open until finished");
         out.write_all(bytes)
             .map_err(|e| bad(&self.shown, format_args!("cannot write: {e}")))
     }
 
     /// Completes the output (the rename, for a regular file).
-    pub fn finish(mut self) -> Result<(), CliError> {
+    pub fn finish(mut self) -> Result<(), Error> {
         let shown = self.shown.clone();
         let cannot = |e: std::io::Error| bad(&shown, format_args!("cannot write: {e}"));
         let out = self.out.take().expect("a stream is open until finished");
@@ -286,7 +286,7 @@ fn identity(path: &Path) -> Option<PathBuf> {
 
 /// Checks, before any work, that `path` can be an output: not a directory or special file,
 /// in an existing folder, and none of `inputs`.
-pub fn check_output(path: &Path, inputs: &[&Path]) -> Result<(), CliError> {
+pub fn check_output(path: &Path, inputs: &[&Path]) -> Result<(), Error> {
     let target = resolve(path)?;
     kind(&target, path)?;
     if let Some(id) = identity(&target) {
@@ -322,7 +322,7 @@ pub const LOCK_FILE: &str = ".dynabs.lock";
 impl OutDir {
     /// Creates and locks `dir` (waiting, with a message, while another run holds it) and
     /// checks that none of the files `names` it will write is one of `inputs`.
-    pub fn open(dir: &Path, inputs: &[&Path], names: &[&str]) -> Result<OutDir, CliError> {
+    pub fn open(dir: &Path, inputs: &[&Path], names: &[&str]) -> Result<OutDir, Error> {
         std::fs::create_dir_all(dir)
             .map_err(|e| bad(dir, format_args!("cannot create the output folder: {e}")))?;
         let lock_path = dir.join(LOCK_FILE);
@@ -367,12 +367,12 @@ impl OutDir {
     }
 
     /// Starts streaming output `name` (see [`Stream`]).
-    pub fn stream(&self, name: &str) -> Result<Stream, CliError> {
+    pub fn stream(&self, name: &str) -> Result<Stream, Error> {
         Stream::create(&self.path(name))
     }
 
     /// Writes output `name` (see [`write_atomic`]).
-    pub fn write(&self, name: &str, contents: &[u8]) -> Result<(), CliError> {
+    pub fn write(&self, name: &str, contents: &[u8]) -> Result<(), Error> {
         write_atomic(&self.path(name), contents)
     }
 

@@ -192,7 +192,7 @@ impl<'a> Journal<'a> {
 }
 
 /// Adds the entries of the journal at `path` (if it is one of `fingerprint`) to `memo`.
-pub fn replay(
+pub(crate) fn replay(
     path: &Path,
     fingerprint: &str,
     naming: &Naming<'_>,
@@ -250,12 +250,12 @@ mod tests {
     use crate::funnel_file::tests::abstraction;
     use crate::output::tests::scratch;
     use planner::funnel_impl::Attempt;
-    use planner::walk::UsedTransition;
+    use planner::walk::Transition;
 
     fn failed(abs: &ControlledAbstraction, why: &str) -> Attempt {
         let id = |n: &str| abs.region_id(n).unwrap();
         Attempt {
-            transition: UsedTransition {
+            transition: Transition {
                 pred: Some(id("r1")),
                 region: id("r2"),
                 action: id("r2"),

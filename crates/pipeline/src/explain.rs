@@ -2,7 +2,7 @@
 //! the last adapting iteration, and the environment's counter-strategy on the final spec —
 //! checked by the explicit-state checker — with its first moves in region names.
 
-use crate::exit::CliError;
+use crate::error::Error;
 use abstraction::ControlledAbstraction;
 use gr1::strategy::CounterStrategy;
 use gr1::symbolic::{Options, Solver};
@@ -27,7 +27,7 @@ pub fn explain<C>(
     outcome: &Outcome<C>,
     abs: &ControlledAbstraction,
     options: &Options,
-) -> Result<Option<Unrealizability>, CliError> {
+) -> Result<Option<Unrealizability>, Error> {
     if outcome.verdict != Verdict::Unrealizable {
         return Ok(None);
     }
@@ -47,11 +47,7 @@ pub fn explain<C>(
         Err(e) => return Err(e.into()),
     };
     if let Some(c) = &counter {
-        gr1::check::check_counterstrategy(&outcome.spec, c, options.semantics).map_err(|e| {
-            CliError::Internal(format!(
-                "the counter-strategy fails the explicit-state check: {e}"
-            ))
-        })?;
+        crate::error::checked(&outcome.spec, c, options.semantics)?;
     }
     let first_moves = counter
         .as_ref()

@@ -1,9 +1,10 @@
 //! Mission folders and the mission language: the bundled examples, and bad input with clear
 //! errors (file, line, column, the unknown name).
 
-use abstraction::{ControlledAbstraction, Mission, MissionSpec};
+use abstraction::{ControlledAbstraction, MissionSpec, RegionId};
 use gr1::spec::{eval, Section};
 use gr1::symbolic::{Options, Solver};
+use pipeline::Mission;
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {
@@ -11,7 +12,9 @@ fn root() -> PathBuf {
 }
 
 fn three() -> ControlledAbstraction {
-    ControlledAbstraction::topology(["r1", "r2", "r3"], &[(0, 1), (0, 2), (1, 2)]).unwrap()
+    let r = RegionId::new;
+    let edges = [(r(0), r(1)), (r(0), r(2)), (r(1), r(2))];
+    ControlledAbstraction::topology(["r1", "r2", "r3"], &edges).unwrap()
 }
 
 /// The minimum width, over all directions, of the free part of a region (sampled on a grid).
@@ -62,12 +65,12 @@ fn three_regions_example_gives_the_fig1a_controller() {
     let xs: Vec<f64> = r2.exterior().points().map(|p| p.x()).collect();
     let width =
         xs.iter().cloned().fold(f64::MIN, f64::max) - xs.iter().cloned().fold(f64::MAX, f64::min);
-    assert!(width < 2.0 * m.robot.min_turning_radius());
+    assert!(width < 2.0 * (m.robot.v / m.robot.omega_max));
     let spec = m.encode(&m.abstraction).unwrap();
     let solver = Solver::new(&spec, &Options::default()).unwrap();
     assert!(solver.realizable());
     let strategy = solver.strategy(&spec).unwrap().unwrap();
-    gr1::check::check_strategy(&spec, &strategy, m.init).unwrap();
+    gr1::check::check(&spec, &strategy, m.init).unwrap();
     // Fig. 1a: once in r2 the controller stays there (every state reachable from a state in
     // r2 heading r2 is in r2 heading r2).
     let label = |i: usize| {
@@ -94,7 +97,7 @@ fn three_regions_example_gives_the_fig1a_controller() {
 fn inspection_example_loads_with_the_documented_robot() {
     let m = Mission::load(root().join("examples/inspection")).unwrap();
     assert_eq!(m.regions.len(), 8);
-    let r = m.robot.min_turning_radius();
+    let r = m.robot.v / m.robot.omega_max;
     assert!((r - 0.5 / 1.0).abs() < 1e-12);
     // The documented narrowest widths of the free parts of the regions.
     let width = |name: &str| free_min_width(&m.map, name);

@@ -20,7 +20,7 @@
 //! Paths are relative to the folder. Every error names the file and the line.
 //!
 //! ```
-//! let dir = std::env::temp_dir().join(format!("abstraction-doc-{}", std::process::id()));
+//! let dir = std::env::temp_dir().join(format!("pipeline-doc-{}", std::process::id()));
 //! std::fs::create_dir_all(&dir).unwrap();
 //! std::fs::write(dir.join("map.toml"), r#"
 //! [[regions]]
@@ -33,39 +33,16 @@
 //! std::fs::write(dir.join("m.spec"), "guarantees:\n  always eventually b\n").unwrap();
 //! std::fs::write(dir.join("mission.toml"),
 //!     "map = \"map.toml\"\nspec = \"m.spec\"\n[robot]\nmodel = \"unicycle\"\nv = 0.5\nomega_max = 0\n").unwrap();
-//! let err = abstraction::Mission::load(&dir).unwrap_err();
+//! let err = pipeline::mission::Mission::load(&dir).unwrap_err();
 //! assert!(err.to_string().ends_with("mission.toml:6:13: omega_max must be a positive number of rad/s, got 0"));
 //! ```
 
-use crate::error::MissionError;
-use crate::lang::MissionSpec;
-use crate::model::ControlledAbstraction;
+use abstraction::{ControlledAbstraction, MissionError, MissionSpec};
+use funnels::{Disturbance, Unicycle};
 use gr1::spec::{InitSemantics, Spec};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
-
-/// The unicycle robot model: x' = v cos θ, y' = v sin θ, θ' = ω, |ω| ≤ ω_max.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Unicycle {
-    /// Constant forward speed v (m/s), positive.
-    pub v: f64,
-    /// Turn-rate bound ω_max (rad/s), positive.
-    pub omega_max: f64,
-    /// Bound on the norm of an additive disturbance of the planar velocity (m/s), ≥ 0.
-    pub disturbance_velocity: f64,
-    /// Bound on an additive disturbance of the turn rate (rad/s), ≥ 0.
-    pub disturbance_turn_rate: f64,
-}
-
-impl Unicycle {
-    /// The minimum turning radius v / ω_max (m). A U-turn spans at least this much in every
-    /// direction (a half circle: this along the initial heading, twice this across it), so a
-    /// region narrower than this in some direction cannot hold one.
-    pub fn min_turning_radius(&self) -> f64 {
-        self.v / self.omega_max
-    }
-}
 
 /// A loaded mission folder.
 #[derive(Clone, Debug)]
@@ -205,17 +182,16 @@ impl Mission {
             }
         };
         let d = robot.disturbance.as_ref();
-        let robot = Unicycle {
-            v,
-            omega_max,
-            disturbance_velocity: bound(d.and_then(|d| d.velocity.as_ref()), "velocity", "m/s", v)?,
-            disturbance_turn_rate: bound(
+        let disturbance = Disturbance {
+            velocity: bound(d.and_then(|d| d.velocity.as_ref()), "velocity", "m/s", v)?,
+            turn_rate: bound(
                 d.and_then(|d| d.turn_rate.as_ref()),
                 "turn_rate",
                 "rad/s",
                 omega_max,
             )?,
         };
+        let robot = Unicycle::new(v, omega_max).with_disturbance(disturbance);
         let init = match mf.init.as_ref() {
             None => InitSemantics::Default,
             Some(s) => match s.get_ref().as_str() {
@@ -252,7 +228,7 @@ impl Mission {
         })?;
         if let Some((r, clash)) = regions
             .iter()
-            .find_map(|r| Some((r, crate::lang::abstraction_clash(r, &regions)?)))
+            .find_map(|r| Some((r, abstraction::lang::abstraction_clash(r, &regions)?)))
         {
             let span = mf.regions.as_ref().map_or(mf.map.span(), |r| r.span());
             return Err(at(

@@ -9,9 +9,10 @@
 //! mutual exclusions (it constrains only the primed values), so states outside that set are
 //! initial there but not here.
 
-use abstraction::{ControlledAbstraction, Mission};
+use abstraction::ControlledAbstraction;
 use gr1::spec::{eval, Section, Spec};
 use gr1::symbolic::{Options, Solver};
+use pipeline::Mission;
 use std::path::PathBuf;
 
 const CHAIN: [&str; 8] = [
@@ -96,7 +97,8 @@ fn compare(abs: &ControlledAbstraction, ours: &Spec, theirs: &Spec, same_init: b
     let mut compared = 0;
     let mut losing = 0;
     for defects in 0..16u32 {
-        for (i, region) in CHAIN.iter().enumerate() {
+        for i in abs.region_ids() {
+            let region = abs.name(i);
             for &j in abs.actions(i) {
                 let mut init_ours = [false; 2];
                 let mut init_theirs = [false; 2];
@@ -109,7 +111,7 @@ fn compare(abs: &ControlledAbstraction, ours: &Spec, theirs: &Spec, same_init: b
                         vo[var(&format!("defect{}", d + 1))] = defects >> d & 1 == 1;
                     }
                     vo[var(region)] = true;
-                    vo[var(&format!("a_{}", CHAIN[j]))] = true;
+                    vo[var(&format!("a_{}", abs.name(j)))] = true;
                     if let Some(mv) = memory {
                         vo[mv] = m;
                     }
@@ -120,9 +122,10 @@ fn compare(abs: &ControlledAbstraction, ours: &Spec, theirs: &Spec, same_init: b
                     let (wo, wt) = (so.is_winning(&vo), st.is_winning(&vt));
                     losing += usize::from(!wo);
                     assert_eq!(
-                        wo, wt,
+                        wo,
+                        wt,
                         "winning differs at {region}, a_{}, defects {defects:04b}, memory {m}",
-                        CHAIN[j]
+                        abs.name(j)
                     );
                     init_ours[m as usize] = wo && initial(ours, &vo);
                     init_theirs[m as usize] = wt && initial(theirs, &vt);
@@ -134,7 +137,7 @@ fn compare(abs: &ControlledAbstraction, ours: &Spec, theirs: &Spec, same_init: b
                         init_ours.iter().any(|&b| b),
                         init_theirs.iter().any(|&b| b),
                         "initial winning differs at {region}, a_{}, defects {defects:04b}",
-                        CHAIN[j]
+                        abs.name(j)
                     );
                 }
             }

@@ -9,7 +9,7 @@
 use abstraction::ControlledAbstraction;
 use funnels::{Ellipsoid, Funnel, McReport, Tube};
 use planner::funnel_impl::{Attempt, BridgeAttempt, Memo, MinimalAttempt};
-use planner::walk::{RegionId, Switch, UsedTransition};
+use planner::walk::{RegionId, Switch, Transition};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -136,7 +136,7 @@ struct FunnelFile {
 pub(crate) struct Naming<'a>(pub(crate) &'a ControlledAbstraction);
 
 impl Naming<'_> {
-    fn transition(&self, t: &UsedTransition) -> Names {
+    fn transition(&self, t: &Transition) -> Names {
         Names {
             pred: t.pred.map(|p| self.0.name(p).to_string()),
             region: self.0.name(t.region).to_string(),
@@ -241,8 +241,8 @@ impl Naming<'_> {
         })
     }
 
-    fn used(&self, n: &Names) -> Option<UsedTransition> {
-        Some(UsedTransition {
+    fn used(&self, n: &Names) -> Option<Transition> {
+        Some(Transition {
             pred: match &n.pred {
                 Some(p) => Some(self.0.region_id(p)?),
                 None => None,
@@ -259,11 +259,11 @@ pub fn to_json(
     fingerprint: &str,
     mission: StoredMission,
     abs: &ControlledAbstraction,
-    library: &BTreeMap<UsedTransition, Funnel>,
+    library: &BTreeMap<Transition, Funnel>,
     memo: &Memo,
 ) -> String {
     let naming = Naming(abs);
-    let invariant = |t: &UsedTransition| -> Vec<RegionId> {
+    let invariant = |t: &Transition| -> Vec<RegionId> {
         abs.effective_invariant(t.pred, t.region, t.action)
             .map(|s| s.iter().copied().collect())
             .unwrap_or_default()
@@ -279,44 +279,26 @@ pub fn to_json(
     let in_library = |a: &Attempt, f: &Funnel| {
         library.get(&a.transition) == Some(f) && invariant(&a.transition) == a.allowed
     };
-    let attempts = memo
-        .attempts
-        .iter()
-        .map(|a| naming.store_attempt(a, matches!(&a.result, Ok(f) if in_library(a, f))))
-        .collect();
-    let minimal = memo
-        .minimal
-        .iter()
-        .map(|m| naming.store_minimal(m))
-        .collect();
-    let tubes = memo
-        .tubes
-        .iter()
-        .map(|a| StoredTube {
-            transition: naming.transition(&a.transition),
-            start: a.start.clone(),
-            goal: a.goal.clone(),
-            tube: a.result.as_ref().ok().cloned(),
-            failure: a.result.as_ref().err().cloned(),
-        })
-        .collect();
-    let bridges = memo
-        .bridges
-        .iter()
-        .map(|b| naming.store_bridge(b))
-        .collect();
-    let takeovers = memo
-        .takeovers
-        .iter()
-        .map(|a| StoredTakeover {
-            transition: naming.transition(&a.switch.from),
-            to: abs.name(a.switch.to).to_string(),
-            index: a.index,
-            start: a.start.clone(),
-            goal: a.goal.clone(),
-            mc: a.mc.clone(),
-        })
-        .collect();
+    let attempts = stored(&memo.attempts, |a| {
+        naming.store_attempt(a, matches!(&a.result, Ok(f) if in_library(a, f)))
+    });
+    let minimal = stored(&memo.minimal, |m| naming.store_minimal(m));
+    let tubes = stored(&memo.tubes, |a| StoredTube {
+        transition: naming.transition(&a.transition),
+        start: a.start.clone(),
+        goal: a.goal.clone(),
+        tube: a.result.as_ref().ok().cloned(),
+        failure: a.result.as_ref().err().cloned(),
+    });
+    let bridges = stored(&memo.bridges, |b| naming.store_bridge(b));
+    let takeovers = stored(&memo.takeovers, |a| StoredTakeover {
+        transition: naming.transition(&a.switch.from),
+        to: abs.name(a.switch.to).to_string(),
+        index: a.index,
+        start: a.start.clone(),
+        goal: a.goal.clone(),
+        mc: a.mc.clone(),
+    });
     serde_json::to_string(&FunnelFile {
         fingerprint: fingerprint.to_string(),
         mission: Some(mission),
@@ -328,6 +310,11 @@ pub fn to_json(
         takeovers,
     })
     .expect("funnels serialize")
+}
+
+/// Every item of a memo list in its stored form.
+fn stored<T, S>(items: &[T], store: impl Fn(&T) -> S) -> Vec<S> {
+    items.iter().map(store).collect()
 }
 
 /// Library funnels by (transition, invariant) names: attempts that built them refer to them.

@@ -1,0 +1,228 @@
+//! What a run says about itself: report.json and the summary printed at the end.
+
+use crate::mission::Mission;
+use funnels::Funnel;
+use planner::algorithm::{Outcome, Verdict};
+use planner::funnel_impl::FunnelImplementer;
+use planner::walk::{RegionId, Transition};
+use serde_json::json;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The funnel trees of an outcome, (trees, branches in all): among the transitions' funnels,
+/// and among the bridges.
+fn funnel_trees(outcome: &Outcome<Funnel>) -> ((usize, usize), (usize, usize)) {
+    let bridges = outcome
+        .bridges
+        .values()
+        .flat_map(|b| b.bridges.iter().map(|(_, f)| f));
+    (
+        planner::funnel_impl::tree_counts(outcome.controllers.values()),
+        planner::funnel_impl::tree_counts(bridges),
+    )
+}
+
+/// report.json: the verdict, the iterations of Algorithm 1, every funnel with this run's proof
+/// and Monte Carlo figures, failures, reactive composition, the simulation and the times.
+pub fn report_json(
+    outcome: &Outcome<Funnel>,
+    implementer: &FunnelImplementer<'_>,
+    robot: &funnels::Unicycle,
+    run: Option<&sim::run::Run>,
+    why: Option<&crate::explain::Unrealizability>,
+    coverage: Option<&crate::simulate::Coverage>,
+    total: f64,
+) -> serde_json::Value {
+    let abs = &outcome.abstraction;
+    let name = |r: RegionId| abs.name(r).to_string();
+    let triple = |t: &Transition| json!({ "pred": t.pred.map(name), "region": name(t.region), "action": name(t.action) });
+    // Funnel trees (funnels::tree): a single funnel has no branches.
+    let tree_branches = |f: &Funnel| f.tree().count() * usize::from(!f.branches.is_empty());
+    let ((trees, branches), (bridge_trees, bridge_branches)) = funnel_trees(outcome);
+    let trees_json = json!({
+        "transitions": trees,
+        "branches": branches,
+        "bridges": bridge_trees,
+        "bridge_branches": bridge_branches,
+    });
+    json!({
+        "robot": {
+            "v": robot.v,
+            "omega_max": robot.omega_max,
+            "disturbance": { "velocity": robot.disturbance.velocity, "turn_rate": robot.disturbance.turn_rate },
+        },
+        "realizable": outcome.verdict != Verdict::Unrealizable,
+        "implementable": outcome.verdict == Verdict::Implementable,
+        "realizability_calls": outcome.realizability_calls,
+        "memory_propositions": abs.memories().iter().map(|m| m.name.clone()).collect::<Vec<_>>(),
+        "iterations": outcome.iterations.iter().map(|it| json!({
+            "p_fail": it.p_fail.iter().map(triple).collect::<Vec<_>>(),
+            "adaptations": it.adaptations.iter().map(|a| a.to_string()).collect::<Vec<_>>(),
+            "synthesis_time_s": it.synthesis_time.as_secs_f64(),
+            "funnels_computed": it.funnels_computed,
+            "funnels_reused": it.funnels_reused,
+            "strategy_states": it.strategy_states,
+            "memory_propositions": it.memory_propositions,
+        })).collect::<Vec<_>>(),
+        "funnels": outcome.controllers.iter().map(|(t, f)| json!({
+            "transition": triple(t),
+            // Built (proved by construction) or re-proved in this run; this run's Monte Carlo.
+            "verified": f.mc.passed(),
+            "proof": "continuous",
+            "proof_intervals": f.tree().map(|b| b.certificates.len()).sum::<usize>(),
+            "sdp_count": f.sdp_count,
+            "mc_samples": f.mc.samples,
+            "mc_escapes": f.mc.escapes,
+            "inlet_volume": f.inlet_volume(),
+            "duration_s": f.trajectory.duration(),
+            "tree_branches": tree_branches(f),
+        })).collect::<Vec<_>>(),
+        "funnel_trees": trees_json,
+        // Sampled, not proved: the share of start poses in the initial funnels' inlets.
+        "coverage": {
+            "start": coverage.map(|c| json!({ name(c.region): { "fraction": c.fraction, "samples": c.samples } })),
+        },
+        "failures": implementer.failures.iter().map(|(t, why)| json!({ "transition": triple(t), "reason": why })).collect::<Vec<_>>(),
+        "funnels_from_cache": implementer.cache_hits,
+        "reactive_composition": outcome.bridges.iter().map(|(s, b)| json!({
+            "active": triple(&s.from),
+            "switch_to": name(s.to),
+            "bridges_at_s": b.bridges.iter().map(|(t, _)| *t).collect::<Vec<_>>(),
+            "takeovers_at_s": b.bridges.iter().filter(|(_, f)| outcome.controllers.get(&s.target()) == Some(f)).map(|(t, _)| *t).collect::<Vec<_>>(),
+            "bridge_sdp_count": b.bridges.iter().filter(|(_, f)| outcome.controllers.get(&s.target()) != Some(f)).map(|(_, f)| f.sdp_count).sum::<usize>(),
+            "bridge_mc_samples": b.bridges.iter().map(|(_, f)| f.mc.samples).sum::<usize>(),
+            "bridge_mc_escapes": b.bridges.iter().map(|(_, f)| f.mc.escapes).sum::<usize>(),
+            "missing": b.missing.iter().map(|(t, why)| json!({ "at_s": t, "reason": why })).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
+        "bridge_time_s": outcome.bridge_time.as_secs_f64(),
+        "unrealizable": why.map(|w| json!({
+            "after_iteration": w.after_iteration,
+            "adaptations": w.adaptations,
+            "counterstrategy_states": w.counter.as_ref().map(|c| c.nodes.len()),
+            "first_moves": w.first_moves,
+        })),
+        "simulation": run.map(|r| json!({
+            "seconds": r.samples.last().map_or(0.0, |s| s.t),
+            "visits": r.visits.iter().map(|&v| name(v)).collect::<Vec<_>>(),
+            "violations": r.violations.iter().map(|v| format!("{:.2} s {:?}: {}", v.t, v.kind, v.message)).collect::<Vec<_>>(),
+            "mid_flight_switches": r.switches,
+            "deferred_switches": r.deferred,
+        })),
+        "time_s": {
+            "total": total,
+            "synthesis": outcome.synthesis_time.as_secs_f64(),
+            "funnels": outcome.funnel_time.as_secs_f64(),
+        },
+    })
+}
+
+/// The summary `dynabs run` prints: verdict, why it is unrealizable, the iterations, the
+/// funnels, the simulation, the times and the outputs.
+pub fn summary(
+    mission: &Mission,
+    outcome: &Outcome<Funnel>,
+    run: Option<&sim::run::Run>,
+    why: Option<&crate::explain::Unrealizability>,
+    out: &Path,
+) -> String {
+    let mut text = String::new();
+    write_summary(&mut text, mission, outcome, run, why, out).expect("writing to a String");
+    text
+}
+
+fn write_summary(
+    w: &mut String,
+    mission: &Mission,
+    outcome: &Outcome<Funnel>,
+    run: Option<&sim::run::Run>,
+    why: Option<&crate::explain::Unrealizability>,
+    out: &Path,
+) -> std::fmt::Result {
+    writeln!(w, "mission {}: {:?}", mission.name, outcome.verdict)?;
+    if let Some(u) = why {
+        match u.after_iteration {
+            Some(i) => writeln!(
+                w,
+                "unrealizable after the adaptations of iteration {i}:\n  {}",
+                u.adaptations.join("\n  ")
+            )?,
+            None => writeln!(w, "the original specification is unrealizable")?,
+        }
+        match &u.counter {
+            Some(c) if c.nodes.is_empty() => writeln!(
+                w,
+                "the environment wins at once: no initial state of the robot is winning"
+            )?,
+            Some(c) => writeln!(
+                w,
+                "the environment wins ({} counter-strategy states, checked), e.g.:\n  {}",
+                c.nodes.len(),
+                u.first_moves.join("\n  → ")
+            )?,
+            None => writeln!(w, "(the counter-strategy is too large to extract)")?,
+        }
+    }
+    writeln!(w, "realizability calls: {}", outcome.realizability_calls)?;
+    writeln!(w, "\n  memory propositions | synthesis time (s)")?;
+    for it in &outcome.iterations {
+        writeln!(
+            w,
+            "  {:>19} | {:.3}",
+            it.memory_propositions,
+            it.synthesis_time.as_secs_f64()
+        )?;
+    }
+    let escapes: usize = outcome
+        .controllers
+        .values()
+        .flat_map(|f| f.tree())
+        .map(|f| f.mc.escapes)
+        .sum();
+    writeln!(
+        w,
+        "\nfunnels: {} verified, {} Monte Carlo escapes",
+        outcome.controllers.len(),
+        escapes
+    )?;
+    let ((trees, branches), (bridge_trees, bridge_branches)) = funnel_trees(outcome);
+    if trees + bridge_trees > 0 {
+        writeln!(
+    w,
+            "funnel trees: {trees} transitions ({branches} branches), {bridge_trees} bridges ({bridge_branches} branches)"
+        )?;
+    }
+    if let Some(r) = run {
+        writeln!(
+            w,
+            "simulation: {:.0} s, {} regions visited, {} monitor violations",
+            r.samples.last().map_or(0.0, |s| s.t),
+            r.visits.len(),
+            r.violations.len()
+        )?;
+    }
+    writeln!(
+        w,
+        "time: {:.1} s total ({:.1} s synthesis, {:.1} s funnels)",
+        outcome.synthesis_time.as_secs_f64() + outcome.funnel_time.as_secs_f64(),
+        outcome.synthesis_time.as_secs_f64(),
+        outcome.funnel_time.as_secs_f64()
+    )?;
+    let mut files = vec![
+        "report.json",
+        "funnels.json",
+        "abstraction.slugsin",
+        "map.svg",
+        "funnels.svg",
+    ];
+    if outcome.strategy.is_some() {
+        files.extend(["strategy.json", "strategy.dot"]);
+    }
+    if why.is_some_and(|u| u.counter.is_some()) {
+        files.push("counterstrategy.json");
+    }
+    if run.is_some() {
+        files.push("run.svg");
+    }
+    writeln!(w, "outputs in {}: {}", out.display(), files.join(" "))?;
+    Ok(())
+}
