@@ -80,42 +80,238 @@ pub struct Formula {
     pub about: String,
 }
 
+/// How the region completions and activations are encoded (`encoding` in `mission.toml`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Encoding {
+    /// One completion proposition per region (named like the region) and one activation
+    /// proposition per action target (`a_REGION`), with "exactly one" constraints: the
+    /// paper's encoding.
+    OneHot,
+    /// ⌈log₂ n⌉ bits (at least one) for the region the robot is in ([`REGION_BITS`], the code of region
+    /// `r` is [`RegionId::index`]) and as many for the region the active controller heads
+    /// for ([`HEADING_BITS`]); the codes that name no region (and, for the activation, no
+    /// action target) are excluded by an assumption and a guarantee.
+    Binary,
+    /// [`Encoding::Binary`] from [`AUTO_BINARY_FROM`] regions on, else one-hot.
+    #[default]
+    Auto,
+}
+
+/// The smallest number of regions for which [`Encoding::Auto`] is binary (measured on the
+/// grid missions, see ARCHITECTURE.md).
+pub const AUTO_BINARY_FROM: usize = 9;
+
+/// The base name of the completion bits of the binary encoding: `robot.region@0.0.MAX`,
+/// `robot.region@1`, … (slugs' names for the bits of an integer 0…MAX, least significant
+/// first; a `.` cannot occur in a region, sensor or action name, so no name clashes).
+pub const REGION_BITS: &str = "robot.region";
+
+/// The base name of the activation bits of the binary encoding (like [`REGION_BITS`]).
+pub const HEADING_BITS: &str = "robot.heading";
+
+impl Encoding {
+    /// The encoding used for an abstraction of `regions` regions: [`Encoding::OneHot`] or
+    /// [`Encoding::Binary`].
+    pub fn resolve(self, regions: usize) -> Encoding {
+        match self {
+            Encoding::Auto if regions >= AUTO_BINARY_FROM => Encoding::Binary,
+            Encoding::Auto => Encoding::OneHot,
+            e => e,
+        }
+    }
+
+    /// Its name in `mission.toml`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Encoding::OneHot => "one-hot",
+            Encoding::Binary => "binary",
+            Encoding::Auto => "auto",
+        }
+    }
+
+    /// The encoding called `name` in `mission.toml`.
+    pub fn from_name(name: &str) -> Option<Encoding> {
+        [Encoding::OneHot, Encoding::Binary, Encoding::Auto]
+            .into_iter()
+            .find(|e| e.name() == name)
+    }
+}
+
+/// The number of bits of a code for `n` values: ⌈log₂ n⌉, and at least one (so a binary
+/// encoding always has its bits, even for a map of one region).
+pub fn code_width(n: usize) -> usize {
+    ((usize::BITS - n.saturating_sub(1).leading_zeros()) as usize).max(1)
+}
+
+/// The names of the bits of `base` for the codes 0…n−1, least significant first:
+/// `base@0.0.MAX`, `base@1`, … with MAX = n − 1 (slugs' names for an integer 0…MAX; 1 for
+/// one value).
+pub fn code_bit_names(base: &str, n: usize) -> Vec<String> {
+    let max = n.saturating_sub(1).max(1);
+    (0..code_width(n))
+        .map(|i| match i {
+            0 => format!("{base}@0.0.{max}"),
+            _ => format!("{base}@{i}"),
+        })
+        .collect()
+}
+
+/// The bit `name` is of the code `base` (`base@0.0.MAX` is bit 0, `base@i` bit i).
+pub(crate) fn code_bit(name: &str, base: &str) -> Option<usize> {
+    let rest = name.strip_prefix(base)?.strip_prefix('@')?;
+    if rest.starts_with("0.") {
+        return Some(0);
+    }
+    rest.parse().ok().filter(|&i| i > 0)
+}
+
 /// The spec variables of an abstraction (see [`ControlledAbstraction::declare`]).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Vars {
-    /// π_i for each region.
-    pub completion: Vec<VarId>,
-    /// π_ai for each region that some action leads to.
-    pub activation: Vec<Option<VarId>>,
+    /// The completions and activations.
+    pub regions: RegionVars,
     /// y_m for each of [`ControlledAbstraction::memories`].
     pub memory: Vec<VarId>,
 }
 
-impl ControlledAbstraction {
-    /// Declares the completion propositions (inputs), the activation and memory propositions
-    /// (outputs) in `spec`. Fails on a name already declared.
-    pub fn declare(&self, spec: &mut Spec) -> Result<Vars, gr1::spec::DuplicateVariable> {
-        let completion = self
-            .regions()
-            .iter()
-            .map(|r| spec.add_variable(r.clone(), VarKind::Input))
-            .collect::<Result<Vec<_>, _>>()?;
-        let targets = self.action_targets();
-        let mut activation = vec![None; self.regions().len()];
-        for &j in &targets {
-            activation[j.index()] =
-                Some(spec.add_variable(activation_name(self.name(j)), VarKind::Output)?);
+/// The variables of the completions and activations, in one of the two encodings.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum RegionVars {
+    /// [`Encoding::OneHot`].
+    OneHot {
+        /// π_i for each region.
+        completion: Vec<VarId>,
+        /// π_ai for each region that some action leads to.
+        activation: Vec<Option<VarId>>,
+    },
+    /// [`Encoding::Binary`].
+    Binary {
+        /// The bits of the region the robot is in (least significant first).
+        completion: Vec<VarId>,
+        /// The bits of the active controller's target (none when no action exists).
+        activation: Vec<VarId>,
+        /// The number of regions (codes 0…regions−1 name them).
+        regions: usize,
+    },
+}
+
+impl Vars {
+    /// π_i (`○π_i` when `primed`) as a formula.
+    pub fn at(&self, a: &mut ExprArena, i: RegionId, primed: bool) -> NodeId {
+        match &self.regions {
+            RegionVars::OneHot { completion, .. } => a.var(completion[i.index()], primed),
+            RegionVars::Binary { completion, .. } => code_is(a, completion, i.index(), primed),
         }
+    }
+
+    /// π_aj (`○π_aj` when `primed`) as a formula; `j` must be an action target.
+    pub fn heading(&self, a: &mut ExprArena, j: RegionId, primed: bool) -> NodeId {
+        match &self.regions {
+            RegionVars::OneHot { activation, .. } => a.var(
+                activation[j.index()].expect("action target has an activation"),
+                primed,
+            ),
+            RegionVars::Binary { activation, .. } => code_is(a, activation, j.index(), primed),
+        }
+    }
+}
+
+/// `bits` (least significant first) hold `code`.
+fn code_is(a: &mut ExprArena, bits: &[VarId], code: usize, primed: bool) -> NodeId {
+    let lits: Vec<NodeId> = bits
+        .iter()
+        .enumerate()
+        .rev()
+        .map(|(k, &b)| {
+            let x = a.var(b, primed);
+            if code >> k & 1 == 1 {
+                x
+            } else {
+                a.not(x)
+            }
+        })
+        .collect();
+    a.and_all(lits)
+}
+
+/// `bits` (least significant first) hold a code below `n` (`TRUE` when every code is).
+fn code_below(a: &mut ExprArena, bits: &[VarId], n: usize, primed: bool) -> NodeId {
+    if n >= 1usize.checked_shl(bits.len() as u32).unwrap_or(usize::MAX) {
+        return a.constant(true);
+    }
+    // From the least significant bit up: below(k) says bits[..=k] < n's bits[..=k].
+    let mut below = a.constant(false);
+    for (k, &b) in bits.iter().enumerate() {
+        let x = a.var(b, primed);
+        let nx = a.not(x);
+        below = if n >> k & 1 == 1 {
+            a.or(nx, below)
+        } else {
+            a.and(nx, below)
+        };
+    }
+    below
+}
+
+impl ControlledAbstraction {
+    /// Declares the completion variables (inputs), the activation and memory propositions
+    /// (outputs) in `spec`, in the abstraction's [`Encoding`] (see
+    /// [`ControlledAbstraction::encoding`]). Fails on a name already declared.
+    pub fn declare(&self, spec: &mut Spec) -> Result<Vars, gr1::spec::DuplicateVariable> {
+        self.declare_as(spec, self.resolved_encoding())
+    }
+
+    /// [`ControlledAbstraction::declare`] in `encoding`.
+    pub(crate) fn declare_as(
+        &self,
+        spec: &mut Spec,
+        encoding: Encoding,
+    ) -> Result<Vars, gr1::spec::DuplicateVariable> {
+        let n = self.regions().len();
+        let targets = self.action_targets();
+        let regions = match encoding.resolve(n) {
+            Encoding::Binary => {
+                let mut bits = |base: &str, kind| {
+                    code_bit_names(base, n)
+                        .into_iter()
+                        .map(|b| spec.add_variable(b, kind))
+                        .collect::<Result<Vec<_>, _>>()
+                };
+                let completion = bits(REGION_BITS, VarKind::Input)?;
+                let activation = if targets.is_empty() {
+                    Vec::new()
+                } else {
+                    bits(HEADING_BITS, VarKind::Output)?
+                };
+                RegionVars::Binary {
+                    completion,
+                    activation,
+                    regions: n,
+                }
+            }
+            _ => {
+                let completion = self
+                    .regions()
+                    .iter()
+                    .map(|r| spec.add_variable(r.clone(), VarKind::Input))
+                    .collect::<Result<Vec<_>, _>>()?;
+                let mut activation = vec![None; n];
+                for &j in &targets {
+                    activation[j.index()] =
+                        Some(spec.add_variable(activation_name(self.name(j)), VarKind::Output)?);
+                }
+                RegionVars::OneHot {
+                    completion,
+                    activation,
+                }
+            }
+        };
         let memory = self
             .memories()
             .iter()
             .map(|m| spec.add_variable(m.name.clone(), VarKind::Output))
             .collect::<Result<Vec<_>, _>>()?;
-        Ok(Vars {
-            completion,
-            activation,
-            memory,
-        })
+        Ok(Vars { regions, memory })
     }
 
     /// Every formula of the encoding, built in `spec.exprs` (not pushed).
@@ -130,44 +326,75 @@ impl ControlledAbstraction {
                 about,
             })
         };
-        // π_i and π_ai as spec variables.
-        let completion = |i: RegionId| vars.completion[i.index()];
-        let act =
-            |j: RegionId| vars.activation[j.index()].expect("action target has an activation");
-        // Mutual exclusion (exactly one), like the original spec writes it.
-        let completions: Vec<VarId> = vars.completion.clone();
-        let activations: Vec<VarId> = vars.activation.iter().flatten().copied().collect();
-        for (part, vs, init, trans) in [
-            (
-                Part::CompletionMutex,
-                &completions,
-                Section::EnvInit,
-                Section::EnvTrans,
-            ),
-            (
-                Part::ActivationMutex,
-                &activations,
-                Section::SysInit,
-                Section::SysTrans,
-            ),
-        ] {
-            if vs.is_empty() {
-                continue;
+        // Exactly one completion and one activation.
+        match &vars.regions {
+            RegionVars::OneHot {
+                completion,
+                activation,
+            } => {
+                // Mutual exclusion (exactly one), like the original spec writes it.
+                let activations: Vec<VarId> = activation.iter().flatten().copied().collect();
+                for (part, vs, init, trans) in [
+                    (
+                        Part::CompletionMutex,
+                        completion,
+                        Section::EnvInit,
+                        Section::EnvTrans,
+                    ),
+                    (
+                        Part::ActivationMutex,
+                        &activations,
+                        Section::SysInit,
+                        Section::SysTrans,
+                    ),
+                ] {
+                    if vs.is_empty() {
+                        continue;
+                    }
+                    for (section, primed) in [(init, false), (trans, true)] {
+                        for f in exactly_one(a, vs, primed) {
+                            add(part, section, f, String::new());
+                        }
+                    }
+                }
             }
-            for (section, primed) in [(init, false), (trans, true)] {
-                for f in exactly_one(a, vs, primed) {
-                    add(part, section, f, String::new());
+            RegionVars::Binary {
+                completion,
+                activation,
+                regions,
+            } => {
+                // The codes that name no region, or (activations) no action target.
+                let targets = self.action_targets();
+                for (section, primed) in [(Section::EnvInit, false), (Section::EnvTrans, true)] {
+                    let f = code_below(a, completion, *regions, primed);
+                    if a.node(f) != gr1::spec::Node::Const(true) {
+                        add(Part::CompletionMutex, section, f, String::new());
+                    }
+                }
+                if !activation.is_empty() {
+                    for (section, primed) in [(Section::SysInit, false), (Section::SysTrans, true)]
+                    {
+                        let mut parts = vec![code_below(a, activation, *regions, primed)];
+                        for j in self.region_ids().filter(|j| !targets.contains(j)) {
+                            let is = code_is(a, activation, j.index(), primed);
+                            parts.push(a.not(is));
+                        }
+                        let f = a.and_all(parts);
+                        if a.node(f) != gr1::spec::Node::Const(true) {
+                            add(Part::ActivationMutex, section, f, String::new());
+                        }
+                    }
                 }
             }
         }
         // (2) ψ_t, and its first-state copy.
         for i in self.region_ids() {
             for (section, primed) in [(Section::SysTrans, true), (Section::SysInit, false)] {
-                let here = a.var(completion(i), primed);
+                let here = vars.at(a, i, primed);
                 let acts: Vec<NodeId> = self
                     .actions(i)
                     .iter()
-                    .map(|&j| a.var(act(j), primed))
+                    .map(|&j| vars.heading(a, j, primed))
                     .collect();
                 let any = a.or_all(acts);
                 let f = a.implies(here, any);
@@ -196,8 +423,8 @@ impl ControlledAbstraction {
                     a.not(y)
                 })
                 .collect();
-            let here = a.var(completion(i), false);
-            let go = a.var(act(j), false);
+            let here = vars.at(a, i, false);
+            let go = vars.heading(a, j, false);
             let mut lhs = a.and(here, go);
             for g in guards {
                 lhs = a.and(lhs, g);
@@ -228,8 +455,8 @@ impl ControlledAbstraction {
         {
             let Some(p) = p else { continue };
             let y = a.var(vars.memory[self.memory_index(p, j)], false);
-            let here = a.var(completion(j), false);
-            let go = a.var(act(k), false);
+            let here = vars.at(a, j, false);
+            let go = vars.heading(a, k, false);
             let l1 = a.and(y, here);
             let lhs = a.and(l1, go);
             let rhs = next_in(a, vars, &set);
@@ -246,14 +473,14 @@ impl ControlledAbstraction {
         for (m, mem) in self.memories().iter().enumerate() {
             let y = a.var(vars.memory[m], false);
             let y1 = a.var(vars.memory[m], true);
-            let pi1 = a.var(completion(mem.pred), true);
-            let pj1 = a.var(completion(mem.region), true);
+            let pi1 = vars.at(a, mem.pred, true);
+            let pj1 = vars.at(a, mem.region, true);
             let set_or_keep = a.or(pi1, y);
             let stay = a.or(pi1, pj1);
             let body = a.and(set_or_keep, stay);
             let f = a.iff(body, y1);
             add(Part::MemoryUpdate, Section::SysTrans, f, mem.name.clone());
-            let pi = a.var(completion(mem.pred), false);
+            let pi = vars.at(a, mem.pred, false);
             let f0 = a.iff(y, pi);
             add(Part::MemoryUpdate, Section::SysInit, f0, mem.name.clone());
         }
@@ -273,7 +500,7 @@ impl ControlledAbstraction {
                 None => &[(Section::SysTrans, true), (Section::SysInit, false)],
             };
             for &(section, primed) in sections {
-                let here = a.var(completion(j), primed);
+                let here = vars.at(a, j, primed);
                 let cond = match p {
                     Some(p) => {
                         let y = a.var(vars.memory[self.memory_index(p, j)], primed);
@@ -281,7 +508,7 @@ impl ControlledAbstraction {
                     }
                     None => here,
                 };
-                let go = a.var(act(k), primed);
+                let go = vars.heading(a, k, primed);
                 let both = a.and(cond, go);
                 let f = a.not(both);
                 let about = format!(
@@ -297,9 +524,9 @@ impl ControlledAbstraction {
         // (4) restricted by (8).
         let mut disjuncts = Vec::new();
         for k in self.action_targets() {
-            let go = a.var(act(k), false);
-            let go1 = a.var(act(k), true);
-            let done = a.var(completion(k), true);
+            let go = vars.heading(a, k, false);
+            let go1 = vars.heading(a, k, true);
+            let done = vars.at(a, k, true);
             let quit = a.not(go1);
             let progress = a.or(done, quit);
             let mut d = a.and(go, progress);
@@ -310,7 +537,7 @@ impl ControlledAbstraction {
                     |Transition {
                          pred: p, region: j, ..
                      }| {
-                        let here = a.var(completion(j), false);
+                        let here = vars.at(a, j, false);
                         match p {
                             Some(p) => {
                                 let y = a.var(vars.memory[self.memory_index(p, j)], false);
@@ -377,20 +604,42 @@ impl ControlledAbstraction {
     pub fn encode(&self, mission: &MissionSpec) -> Result<Spec, MissionError> {
         let mut spec = Spec::default();
         mission.declare(&mut spec)?;
-        let vars = self.declare(&mut spec).map_err(|e| {
-            let d = mission
-                .sensors
-                .iter()
-                .chain(&mission.actions)
-                .find(|d| d.variable_names().contains(&e.0));
-            let (line, col) = d.map_or((0, 0), |d| (d.loc.line, d.loc.col));
+        // A sensor or action named like an activation clashes in either encoding (the
+        // binary one has no `a_REGION` variable, but the mission would mean something else
+        // in the other encoding).
+        let targets = self.action_targets();
+        let is_activation = |v: &str| {
+            v.strip_prefix("a_")
+                .and_then(|r| self.region_id(r))
+                .is_some_and(|r| targets.contains(&r))
+        };
+        let clash = mission
+            .sensors
+            .iter()
+            .chain(&mission.actions)
+            .find_map(|d| {
+                let v = d.variable_names().into_iter().find(|v| is_activation(v))?;
+                Some((v, (d.loc.line, d.loc.col)))
+            });
+        let declared = match clash {
+            Some((name, at)) => Err((name, Some(at))),
+            None => self.declare(&mut spec).map_err(|e| {
+                let d = mission
+                    .sensors
+                    .iter()
+                    .chain(&mission.actions)
+                    .find(|d| d.variable_names().contains(&e.0));
+                (e.0, d.map(|d| (d.loc.line, d.loc.col)))
+            }),
+        };
+        let vars = declared.map_err(|(name, at)| {
+            let (line, col) = at.unwrap_or((0, 0));
             MissionError::new(
                 &mission.file,
                 line,
                 col,
                 format!(
-                    "`{}` is the name of a proposition of the abstraction (a_REGION is an activation, m_… a memory); rename it",
-                    e.0
+                    "`{name}` is the name of a proposition of the abstraction (a_REGION is an activation, m_… a memory); rename it"
                 ),
             )
         })?;
@@ -406,7 +655,23 @@ impl ControlledAbstraction {
         let mut here = Vec::new();
         let mut heading = Vec::new();
         let mut other = Vec::new();
-        for (name, _) in variables.iter().zip(state).filter(|(_, &b)| b) {
+        // The binary encoding's codes: (value, whether any bit is declared).
+        let mut codes = [(0usize, false); 2];
+        for (name, &b) in variables.iter().zip(state) {
+            let bit = [REGION_BITS, HEADING_BITS]
+                .iter()
+                .enumerate()
+                .find_map(|(q, base)| Some((q, code_bit(name, base)?)));
+            if let Some((q, i)) = bit {
+                codes[q].1 = true;
+                if b && i < usize::BITS as usize {
+                    codes[q].0 |= 1 << i;
+                }
+                continue;
+            }
+            if !b {
+                continue;
+            }
             if self.region_id(name).is_some() {
                 here.push(name.as_str());
             } else if let Some(r) = name
@@ -416,6 +681,13 @@ impl ControlledAbstraction {
                 heading.push(r);
             } else {
                 other.push(name.as_str());
+            }
+        }
+        // The binary encoding's codes.
+        let n = self.regions().len();
+        for ((code, declared), out) in codes.into_iter().zip([&mut here, &mut heading]) {
+            if declared && code < n {
+                out.push(self.name(RegionId::new(code)));
             }
         }
         let join = |v: &[&str]| {
@@ -438,7 +710,7 @@ impl ControlledAbstraction {
 fn next_in(a: &mut ExprArena, vars: &Vars, set: &[RegionId]) -> NodeId {
     let items: Vec<NodeId> = set
         .iter()
-        .map(|&l| a.var(vars.completion[l.index()], true))
+        .map(|&l| vars.at(a, l, true))
         .collect();
     a.or_all(items)
 }

@@ -55,6 +55,7 @@
 //!     "fig1.spec:3:28: unknown name `pesron` (did you mean `person`?): not a region, a sensor or an action");
 //! ```
 
+use crate::encode::{Encoding, HEADING_BITS, REGION_BITS};
 use crate::error::MissionError;
 use crate::model::{is_valid_name, ControlledAbstraction};
 use gr1::spec::{Node, NodeId, Section, SourceLoc, Spec, VarId, VarKind};
@@ -456,29 +457,110 @@ impl MissionSpec {
         spec: &mut Spec,
         abs: &ControlledAbstraction,
     ) -> Result<(), MissionError> {
-        for st in &self.statements {
-            let start = SourceLoc { line: 1, col: 1 };
-            let root = gr1::parse::structured::parse_formula_str(&self.file, spec, &st.text, start)
-                .map_err(|e| {
-                    let i = e.loc.col.saturating_sub(1) as usize;
-                    let at = st
-                        .positions
-                        .get(i)
-                        .or(st.positions.last())
-                        .copied()
-                        .unwrap_or(st.loc);
-                    let message = e
-                        .message
-                        .replace("unknown variable", "unknown name")
-                        .replace("`X(…)` inside `X(…)`", "`next(…)` inside `next(…)`");
-                    MissionError::new(&self.file, at.line, at.col, message)
+        // In the binary encoding, each statement is first checked over the one-hot names, so
+        // that both encodings accept the same missions with the same messages (naming the
+        // regions, not their bits).
+        let mut names = match abs.resolved_encoding() {
+            Encoding::Binary => {
+                let mut names = Spec::default();
+                self.declare(&mut names)?;
+                abs.declare_as(&mut names, Encoding::OneHot).map_err(|e| {
+                    MissionError::new(&self.file, 0, 0, e.to_string())
                 })?;
+                Some(names)
+            }
+            _ => None,
+        };
+        for st in &self.statements {
             let section = st.form.section(st.side);
+            let root = match names.as_mut() {
+                None => self.compile_statement(spec, st, &st.text, &st.positions)?,
+                Some(names) => {
+                    let r = self.compile_statement(names, st, &st.text, &st.positions)?;
+                    check_section(&self.file, names, abs, st, section, r)?;
+                    let (text, positions) = binary_text(&st.text, &st.positions, abs);
+                    self.compile_statement(spec, st, &text, &positions)?
+                }
+            };
             check_section(&self.file, spec, abs, st, section, root)?;
             spec.push(section, root, st.loc);
         }
         Ok(())
     }
+
+    /// Parses one statement's text (`positions`: the source position of each character).
+    fn compile_statement(
+        &self,
+        spec: &mut Spec,
+        st: &Statement,
+        text: &str,
+        positions: &[SourceLoc],
+    ) -> Result<NodeId, MissionError> {
+        let start = SourceLoc { line: 1, col: 1 };
+        gr1::parse::structured::parse_formula_str(&self.file, spec, text, start).map_err(|e| {
+            let i = e.loc.col.saturating_sub(1) as usize;
+            let at = positions
+                .get(i)
+                .or(positions.last())
+                .copied()
+                .unwrap_or(st.loc);
+            let message = e
+                .message
+                .replace("unknown variable", "unknown name")
+                .replace("`X(…)` inside `X(…)`", "`next(…)` inside `next(…)`");
+            MissionError::new(&self.file, at.line, at.col, message)
+        })
+    }
+}
+
+/// A statement's text for the binary encoding: each region name `r` (also `r'`) becomes
+/// `(robot.region = CODE)` and each activation `a_r` becomes `(robot.heading = CODE)`, every
+/// new character at the source position of the name it replaces.
+fn binary_text(
+    text: &str,
+    positions: &[SourceLoc],
+    abs: &ControlledAbstraction,
+) -> (String, Vec<SourceLoc>) {
+    let chars: Vec<char> = text.chars().collect();
+    let targets = abs.action_targets();
+    let mut out = String::with_capacity(text.len());
+    let mut pos = Vec::with_capacity(positions.len());
+    let at = |i: usize| positions.get(i).or(positions.last()).copied().unwrap_or_default();
+    let mut i = 0;
+    while i < chars.len() {
+        let c = chars[i];
+        if !is_ident_start(c) || (i > 0 && is_ident_char(chars[i - 1])) {
+            out.push(c);
+            pos.push(at(i));
+            i += 1;
+            continue;
+        }
+        let mut end = i;
+        while end < chars.len() && is_ident_char(chars[end]) {
+            end += 1;
+        }
+        let word: String = chars[i..end].iter().collect();
+        let code = match abs.region_id(&word) {
+            Some(r) => Some((REGION_BITS, r)),
+            None => word
+                .strip_prefix("a_")
+                .and_then(|r| abs.region_id(r))
+                .filter(|r| targets.contains(r))
+                .map(|r| (HEADING_BITS, r)),
+        };
+        let Some((base, r)) = code else {
+            out.push_str(&word);
+            pos.extend((i..end).map(at));
+            i = end;
+            continue;
+        };
+        let primed = chars.get(end) == Some(&'\'');
+        let with = format!("({base}{} = {})", if primed { "'" } else { "" }, r.index());
+        pos.extend(std::iter::repeat_n(at(i), with.chars().count()));
+        out.push_str(&with);
+        i = end + usize::from(primed);
+    }
+    (out, pos)
 }
 
 /// The user's name for a variable of the encoded spec.

@@ -27,10 +27,13 @@ pub mod lang;
 pub mod layout;
 pub mod model;
 
-pub use encode::{activation_name, Formula, Part, Vars};
+pub use encode::{
+    activation_name, Encoding, Formula, Part, RegionVars, Vars, AUTO_BINARY_FROM, HEADING_BITS,
+    REGION_BITS,
+};
 pub use error::MissionError;
 pub use lang::{Form, MissionSpec, Side};
-pub use layout::Layout;
+pub use layout::{Layout, Slots};
 pub use model::{
     AbstractionError, Adaptation, AdaptationKind, ControlledAbstraction, Memory, RegionId,
     RegionRef, RegionSet, Transition,

@@ -27,6 +27,7 @@
 //! assert_eq!(abs.memories().len(), 2);
 //! ```
 
+use crate::encode::Encoding;
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 
@@ -282,6 +283,8 @@ pub struct ControlledAbstraction {
     /// Failed triples (π_i, π_j, π_ak) whose problem (5) was infeasible.
     removed: BTreeSet<Transition>,
     memories: Vec<Memory>,
+    /// How [`ControlledAbstraction::encode`] writes completions and activations.
+    encoding: Encoding,
 }
 
 impl ControlledAbstraction {
@@ -306,6 +309,7 @@ impl ControlledAbstraction {
             conditioned: BTreeMap::new(),
             removed: BTreeSet::new(),
             memories: Vec::new(),
+            encoding: Encoding::default(),
         })
     }
 
@@ -379,6 +383,29 @@ impl ControlledAbstraction {
         items: impl IntoIterator<Item = R>,
     ) -> Result<RegionSet, AbstractionError> {
         items.into_iter().map(|r| r.resolve(self)).collect()
+    }
+
+    /// How the encoding writes the completions and activations (as chosen; see
+    /// [`Encoding::resolve`] for what [`Encoding::Auto`] becomes).
+    pub fn encoding(&self) -> Encoding {
+        self.encoding
+    }
+
+    /// The encoding actually used for this abstraction: [`Encoding::OneHot`] or
+    /// [`Encoding::Binary`].
+    pub fn resolved_encoding(&self) -> Encoding {
+        self.encoding.resolve(self.regions.len())
+    }
+
+    /// Chooses how the completions and activations are encoded (kept by adaptations).
+    pub fn set_encoding(&mut self, encoding: Encoding) {
+        self.encoding = encoding;
+    }
+
+    /// The abstraction with `encoding`.
+    pub fn with_encoding(mut self, encoding: Encoding) -> Self {
+        self.encoding = encoding;
+        self
     }
 
     /// Region names, by [`RegionId`].

@@ -6,6 +6,8 @@
 //! spec = "three-regions.spec"         # the mission language (see `lang`)
 //! regions = ["r1", "r2", "r3"]        # optional: the map regions the abstraction uses
 //! init = "default"                    # optional: "default" or "robotics" (slugs' semantics)
+//! encoding = "auto"                   # optional: "one-hot", "binary" or "auto" (the default:
+//!                                     # binary from abstraction::AUTO_BINARY_FROM regions on)
 //!
 //! [robot]
 //! model = "unicycle"                  # x' = v cos θ, y' = v sin θ, θ' = ω, |ω| ≤ omega_max
@@ -37,7 +39,7 @@
 //! assert!(err.to_string().ends_with("mission.toml:6:13: omega_max must be a positive number of rad/s, got 0"));
 //! ```
 
-use abstraction::{ControlledAbstraction, MissionError, MissionSpec};
+use abstraction::{ControlledAbstraction, Encoding, MissionError, MissionSpec};
 use funnels::{Disturbance, Unicycle};
 use gr1::spec::{InitSemantics, Spec};
 use serde::Deserialize;
@@ -77,6 +79,7 @@ struct MissionFile {
     spec: Spanned<String>,
     regions: Option<Spanned<Vec<String>>>,
     init: Option<Spanned<String>>,
+    encoding: Option<Spanned<String>>,
     robot: Spanned<RobotFile>,
 }
 
@@ -219,6 +222,18 @@ impl Mission {
             )),
             Some(r) => r.get_ref().clone(),
         };
+        let encoding = match mf.encoding.as_ref() {
+            None => Encoding::Auto,
+            Some(s) => Encoding::from_name(s.get_ref()).ok_or_else(|| {
+                at(
+                    s.span(),
+                    format!(
+                        "unknown encoding `{}` (\"one-hot\", \"binary\" or \"auto\")",
+                        s.get_ref()
+                    ),
+                )
+            })?,
+        };
         let abstraction = ControlledAbstraction::from_map_regions(&map, &regions).map_err(|e| {
             let span = mf.regions.as_ref().map_or(mf.map.span(), |r| r.span());
             at(
@@ -239,6 +254,7 @@ impl Mission {
                 ),
             ));
         }
+        let abstraction = abstraction.with_encoding(encoding);
         let spec_file =
             inside(&dir, mf.spec.get_ref(), "spec").map_err(|m| at(mf.spec.span(), m))?;
         let spec_name = spec_file.display().to_string();

@@ -290,6 +290,15 @@ fn bad_mission_files() {
         e.starts_with("DIR/mission.toml:7:1:") && e.contains("colour"),
         "{e}"
     );
+    let e = load_err(
+        "encoding",
+        &format!("encoding = \"unary\"\n{ok}"),
+        spec,
+    );
+    assert_eq!(
+        e,
+        "DIR/mission.toml:1:12: unknown encoding `unary` (\"one-hot\", \"binary\" or \"auto\")"
+    );
     let e = load_err("norobot", "map = \"map.toml\"\nspec = \"m.spec\"\n", spec);
     assert!(e.contains("robot"), "{e}");
     let e = load_err(

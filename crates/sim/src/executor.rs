@@ -327,9 +327,7 @@ impl<'s, 'a> Executor<'s, 'a> {
             next[idx] = sensors[k];
         }
         if let Some(c) = self.pending_completion() {
-            for (r, &idx) in layout.completion.iter().enumerate() {
-                next[idx] = r == c.index();
-            }
+            layout.set_region(&mut next, c);
         }
         next
     }

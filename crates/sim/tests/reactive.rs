@@ -224,8 +224,7 @@ fn mid_flight_switches_go_through_bridges_and_stay_in_funnels() {
     let strategy = p.outcome.strategy.as_ref().unwrap();
     let a = p.abs.region_id("a").unwrap();
     let b = p.abs.region_id("b").unwrap();
-    let heading_a =
-        |node: usize| p.layout.activation[a.index()].is_some_and(|k| strategy.nodes[node].state[k]);
+    let heading_a = |node: usize| p.layout.action_of(&strategy.nodes[node].state) == Some(a);
     let mut starts = Vec::new();
     for w in quiet.samples.windows(2) {
         if heading_a(w[1].node) && !heading_a(w[0].node) && w[1].region != Some(a) {
