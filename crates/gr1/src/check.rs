@@ -268,6 +268,11 @@ impl<'a> Compiler<'a> {
         }
     }
 
+    /// The slot of `var` (its primed copy when `primed`).
+    fn slot(&self, var: usize, primed: bool) -> u32 {
+        self.position[var] + if primed { self.n } else { 0 }
+    }
+
     fn compile(&mut self, root: NodeId) -> Prog {
         let cone = self.spec.exprs.cone(&[root]);
         let mut ops = Vec::with_capacity(cone.len());
@@ -304,30 +309,184 @@ impl<'a> Compiler<'a> {
     }
 }
 
+/// A cube of literals (slot, value) that must hold for an item (a clause, a disjunct) to
+/// matter: a clause is true, a disjunct false, as soon as one of its literals is known to be
+/// false. At most 64 literals (any part of a guard is a guard).
+type Guard = Vec<(u32, u8)>;
+
+/// The literals of the conjunction `root` (∧ flattened; iteratively), into `out`.
+fn conjunct_literals(compiler: &Compiler, root: NodeId, out: &mut Guard) {
+    let a = &compiler.spec.exprs;
+    let mut stack = vec![root];
+    while let Some(id) = stack.pop() {
+        match a.node(id) {
+            Node::And(x, y) => stack.extend([y, x]),
+            Node::Var { var, primed } => out.push((compiler.slot(var, primed), TRUE)),
+            Node::Not(x) => {
+                if let Node::Var { var, primed } = a.node(x) {
+                    out.push((compiler.slot(var, primed), FALSE));
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+/// The disjuncts of `root` (∨ flattened; iteratively), in order.
+fn disjuncts(compiler: &Compiler, root: NodeId) -> Vec<NodeId> {
+    let a = &compiler.spec.exprs;
+    let (mut out, mut stack) = (Vec::new(), vec![root]);
+    while let Some(id) = stack.pop() {
+        match a.node(id) {
+            Node::Or(x, y) => stack.extend([y, x]),
+            _ => out.push(id),
+        }
+    }
+    out
+}
+
+/// The guard of a clause: the literals that make it true when one is false (the premise of
+/// `a → b`, the negated literals of a disjunction, the conjuncts of `¬(a ∧ …)`).
+fn clause_guard(compiler: &Compiler, root: NodeId) -> Guard {
+    let a = &compiler.spec.exprs;
+    let mut guard = Guard::new();
+    match a.node(root) {
+        Node::Implies(x, _) => conjunct_literals(compiler, x, &mut guard),
+        Node::Not(x) => conjunct_literals(compiler, x, &mut guard),
+        Node::Or(..) => {
+            for d in disjuncts(compiler, root) {
+                match a.node(d) {
+                    Node::Var { var, primed } => guard.push((compiler.slot(var, primed), FALSE)),
+                    Node::Not(x) => conjunct_literals(compiler, x, &mut guard),
+                    Node::Implies(x, _) => conjunct_literals(compiler, x, &mut guard),
+                    _ => {}
+                }
+            }
+        }
+        _ => {}
+    }
+    guard
+}
+
+/// Items (clauses of a conjunction, disjuncts of a liveness) indexed by their guards, so
+/// that an assignment finds the few whose guard may hold without evaluating the others: on
+/// the binary region encodings (one clause per transition, all guarded by the bits of the
+/// current region and action) a node's moves are checked in a lookup, not a pass over
+/// every clause.
+#[derive(Default)]
+struct GuardIndex {
+    /// Items without a guard: always candidates.
+    always: Vec<u32>,
+    /// Items by the slots of their guard.
+    groups: Vec<GuardGroup>,
+}
+
+struct GuardGroup {
+    /// The slots of the guards, sorted.
+    slots: Vec<u32>,
+    /// The items by the values their guard requires (bit i: slot i's value).
+    by_key: HashMap<u64, Vec<u32>>,
+    /// Every item of the group, in order.
+    all: Vec<u32>,
+}
+
+impl GuardIndex {
+    /// The index of items with these guards (an empty guard: always a candidate).
+    fn new(guards: Vec<Guard>) -> GuardIndex {
+        let mut index = GuardIndex::default();
+        let mut group_of: HashMap<Vec<u32>, usize> = HashMap::new();
+        'items: for (item, mut guard) in guards.into_iter().enumerate() {
+            let item = item as u32;
+            guard.sort_unstable();
+            guard.dedup();
+            if guard.windows(2).any(|w| w[0].0 == w[1].0) {
+                continue 'items; // x ∧ ¬x: the guard never holds
+            }
+            guard.truncate(64);
+            if guard.is_empty() {
+                index.always.push(item);
+                continue;
+            }
+            let slots: Vec<u32> = guard.iter().map(|&(s, _)| s).collect();
+            let key = guard
+                .iter()
+                .enumerate()
+                .fold(0u64, |k, (i, &(_, v))| k | u64::from(v) << i);
+            let g = *group_of.entry(slots.clone()).or_insert_with(|| {
+                index.groups.push(GuardGroup {
+                    slots,
+                    by_key: HashMap::new(),
+                    all: Vec::new(),
+                });
+                index.groups.len() - 1
+            });
+            let group = &mut index.groups[g];
+            group.by_key.entry(key).or_default().push(item);
+            group.all.push(item);
+        }
+        index
+    }
+
+    /// The items whose guard holds or is not known to fail on `asg`, in increasing order.
+    fn candidates(&self, asg: &[u8], out: &mut Vec<u32>) {
+        out.clear();
+        out.extend_from_slice(&self.always);
+        for g in &self.groups {
+            let mut key = 0u64;
+            let mut known = true;
+            for (i, &s) in g.slots.iter().enumerate() {
+                match asg[s as usize] {
+                    UNKNOWN => {
+                        known = false;
+                        break;
+                    }
+                    v => key |= u64::from(v) << i,
+                }
+            }
+            if !known {
+                out.extend_from_slice(&g.all);
+            } else if let Some(items) = g.by_key.get(&key) {
+                out.extend_from_slice(items);
+            }
+        }
+        out.sort_unstable();
+    }
+}
+
 /// A conjunction of clauses, each remembered with its section, position and line.
 struct Conj {
     clauses: Vec<Prog>,
     names: Vec<String>,
+    index: GuardIndex,
 }
 
 impl Conj {
     fn new(compiler: &mut Compiler, sections: &[Section]) -> Conj {
         let mut clauses = Vec::new();
         let mut names = Vec::new();
+        let mut guards = Vec::new();
         for &s in sections {
             for (k, c) in compiler.spec.section(s).iter().enumerate() {
                 clauses.push(compiler.compile(c.root));
                 names.push(clause_name(s, k, c.loc));
+                guards.push(clause_guard(compiler, c.root));
             }
         }
-        Conj { clauses, names }
+        Conj {
+            clauses,
+            names,
+            index: GuardIndex::new(guards),
+        }
     }
 
     /// The first clause that is false on the (complete enough) assignment.
     fn first_false(&self, asg: &[u8], buf: &mut Vec<u8>) -> Option<&str> {
-        (0..self.clauses.len())
-            .find(|&k| self.clauses[k].eval(asg, buf) == FALSE)
-            .map(|k| self.names[k].as_str())
+        let mut candidates = Vec::new();
+        self.index.candidates(asg, &mut candidates);
+        candidates
+            .into_iter()
+            .find(|&k| self.clauses[k as usize].eval(asg, buf) == FALSE)
+            .map(|k| self.names[k as usize].as_str())
     }
 
     /// The first assignment of the `slots` of `asg` (made unknown; no clause may read another
@@ -364,7 +523,10 @@ impl Conj {
         visit: &mut dyn FnMut(&[u8]) -> bool,
     ) -> bool {
         debug_assert!(free.iter().all(|&s| asg[s as usize] == UNKNOWN));
-        let all: Vec<usize> = (0..self.clauses.len()).collect();
+        // The clauses whose guard fails on the known slots are true whatever the free ones.
+        let mut all = Vec::new();
+        self.index.candidates(asg, &mut all);
+        let all: Vec<usize> = all.into_iter().map(|k| k as usize).collect();
         self.split(all, None, asg, free, buf, visit)
     }
 
@@ -449,10 +611,38 @@ fn clause_name(section: Section, index: usize, loc: SourceLoc) -> String {
 // ---------------------------------------------------------------------------------------------
 // The game of one spec.
 
-/// One liveness formula over transitions.
+/// One liveness formula over transitions, as its disjuncts indexed by their guards.
 struct Liveness {
-    prog: Prog,
+    terms: Vec<Prog>,
+    index: GuardIndex,
     name: String,
+}
+
+impl Liveness {
+    fn new(compiler: &mut Compiler, root: NodeId, name: String) -> Liveness {
+        let roots = disjuncts(compiler, root);
+        let guards = roots
+            .iter()
+            .map(|&t| {
+                let mut g = Guard::new();
+                conjunct_literals(compiler, t, &mut g);
+                g
+            })
+            .collect();
+        Liveness {
+            terms: roots.iter().map(|&t| compiler.compile(t)).collect(),
+            index: GuardIndex::new(guards),
+            name,
+        }
+    }
+
+    /// Whether the (complete) assignment satisfies it.
+    fn holds(&self, asg: &[u8], candidates: &mut Vec<u32>, buf: &mut Vec<u8>) -> bool {
+        self.index.candidates(asg, candidates);
+        candidates
+            .iter()
+            .any(|&k| self.terms[k as usize].eval(asg, buf) == TRUE)
+    }
 }
 
 /// The reachable part of a (counter-)strategy graph.
@@ -497,16 +687,17 @@ impl<'a> Game<'a> {
             let clauses = spec.section(section);
             if clauses.is_empty() {
                 return vec![Liveness {
-                    prog: Compiler::constant_true(),
+                    terms: vec![Compiler::constant_true()],
+                    index: GuardIndex::new(vec![Guard::new()]),
                     name: format!("the implicit {what} TRUE (no {} clause)", section.header()),
                 }];
             }
             clauses
                 .iter()
                 .enumerate()
-                .map(|(k, c)| Liveness {
-                    prog: compiler.compile(c.root),
-                    name: format!("{what} {}", clause_name(section, k, c.loc)),
+                .map(|(k, c)| {
+                    let name = format!("{what} {}", clause_name(section, k, c.loc));
+                    Liveness::new(&mut compiler, c.root, name)
                 })
                 .collect()
         };
@@ -656,12 +847,12 @@ impl<'a> Game<'a> {
     ) -> Vec<Vec<bool>> {
         let mut labels = vec![Vec::with_capacity(graph.edges.len()); livenesses.len()];
         let mut asg = self.assignment(None);
-        let mut buf = Vec::new();
+        let (mut candidates, mut buf) = (Vec::new(), Vec::new());
         for &(u, v) in &graph.edges {
             self.set(&mut asg, 0, nodes[graph.order[u]].0);
             self.set(&mut asg, self.n, nodes[graph.order[v]].0);
             for (l, live) in labels.iter_mut().zip(livenesses) {
-                l.push(live.prog.eval(&asg, &mut buf) == TRUE);
+                l.push(live.holds(&asg, &mut candidates, &mut buf));
             }
         }
         labels
