@@ -97,9 +97,13 @@ pub enum Encoding {
     Auto,
 }
 
-/// The smallest number of regions for which [`Encoding::Auto`] is binary (measured on the
-/// grid missions, see ARCHITECTURE.md).
-pub const AUTO_BINARY_FROM: usize = 9;
+/// The smallest number of regions for which [`Encoding::Auto`] is binary. Measured with
+/// `dynabs synth` (release build): binary is 4× faster on the paper's inspection task (8
+/// regions: 0.08 s vs 0.32 s) and on the 3 × 3 grid (0.11 s vs 0.47 s), and the gap grows
+/// with the map (6 × 6: 0.75 s vs 22.5 s); below 8 regions both take a few hundredths of a
+/// second and the difference is within the noise. One-hot stays the paper's encoding for
+/// small maps (and the one its examples' tests compare with the original implementation).
+pub const AUTO_BINARY_FROM: usize = 8;
 
 /// The base name of the completion bits of the binary encoding: `robot.region@0.0.MAX`,
 /// `robot.region@1`, … (slugs' names for the bits of an integer 0…MAX, least significant
@@ -708,10 +712,7 @@ impl ControlledAbstraction {
 
 /// ∨_{ℓ ∈ set} ○π_ℓ
 fn next_in(a: &mut ExprArena, vars: &Vars, set: &[RegionId]) -> NodeId {
-    let items: Vec<NodeId> = set
-        .iter()
-        .map(|&l| vars.at(a, l, true))
-        .collect();
+    let items: Vec<NodeId> = set.iter().map(|&l| vars.at(a, l, true)).collect();
     a.or_all(items)
 }
 

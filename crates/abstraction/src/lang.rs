@@ -464,9 +464,8 @@ impl MissionSpec {
             Encoding::Binary => {
                 let mut names = Spec::default();
                 self.declare(&mut names)?;
-                abs.declare_as(&mut names, Encoding::OneHot).map_err(|e| {
-                    MissionError::new(&self.file, 0, 0, e.to_string())
-                })?;
+                abs.declare_as(&mut names, Encoding::OneHot)
+                    .map_err(|e| MissionError::new(&self.file, 0, 0, e.to_string()))?;
                 Some(names)
             }
             _ => None,
@@ -525,7 +524,13 @@ fn binary_text(
     let targets = abs.action_targets();
     let mut out = String::with_capacity(text.len());
     let mut pos = Vec::with_capacity(positions.len());
-    let at = |i: usize| positions.get(i).or(positions.last()).copied().unwrap_or_default();
+    let at = |i: usize| {
+        positions
+            .get(i)
+            .or(positions.last())
+            .copied()
+            .unwrap_or_default()
+    };
     let mut i = 0;
     while i < chars.len() {
         let c = chars[i];

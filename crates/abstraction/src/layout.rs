@@ -239,7 +239,13 @@ mod tests {
             assert_eq!(layout.region_of(&state), Some(r));
             layout.activation.write(&mut state, r);
             assert_eq!(layout.action_of(&state), Some(r));
-            let label = abs.state_label(&order.iter().map(|&v| spec.variables[v].name.clone()).collect::<Vec<_>>(), &state);
+            let label = abs.state_label(
+                &order
+                    .iter()
+                    .map(|&v| spec.variables[v].name.clone())
+                    .collect::<Vec<_>>(),
+                &state,
+            );
             let n = abs.name(r);
             assert_eq!(label, format!("in {n}, heading {n}"));
         }

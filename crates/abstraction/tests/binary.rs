@@ -4,8 +4,7 @@
 //! with each encoding's strategy (or counter-strategy) checked against its own spec.
 
 use abstraction::{
-    ControlledAbstraction, Encoding, Layout, MissionSpec, Part, RegionId, HEADING_BITS,
-    REGION_BITS,
+    ControlledAbstraction, Encoding, Layout, MissionSpec, Part, RegionId, HEADING_BITS, REGION_BITS,
 };
 use gr1::spec::{eval, NodeId, Section, Spec};
 use gr1::symbolic::{Options, Solver};
@@ -126,9 +125,9 @@ fn same_formulas(abs: &ControlledAbstraction) -> usize {
                 let (cb, nb) = (values(&bin, &sb, &s, false), values(&bin, &sb, &s, true));
                 for (key, ro) in &go {
                     let holds = |spec: &Spec, roots: &[NodeId], c: &[bool], n: &[bool]| {
-                        roots.iter().all(|&r| {
-                            eval(&spec.exprs, r, |v, p| if p { n[v] } else { c[v] })
-                        })
+                        roots
+                            .iter()
+                            .all(|&r| eval(&spec.exprs, r, |v, p| if p { n[v] } else { c[v] }))
                     };
                     let rb = gb.get(key).map_or(&[][..], Vec::as_slice);
                     assert_eq!(
@@ -178,7 +177,11 @@ fn same_formulas(abs: &ControlledAbstraction) -> usize {
 
 /// P_fail-style adaptations on every kind: a relaxed invariant after a predecessor, one
 /// without, a removed transition after a predecessor and one without.
-fn adapt(abs: &mut ControlledAbstraction, relax: &[(&str, &str, &str, &str)], remove: &[(&str, &str, &str)]) {
+fn adapt(
+    abs: &mut ControlledAbstraction,
+    relax: &[(&str, &str, &str, &str)],
+    remove: &[(&str, &str, &str)],
+) {
     for &(p, j, k, extra) in relax {
         let pred = (!p.is_empty()).then_some(p);
         abs.relax_invariant(pred, j, k, [extra]).unwrap();
@@ -213,7 +216,8 @@ fn every_formula_means_the_same_in_both_encodings() {
     fig2.add_transition("p3", "p1", ["p3", "p1", "p2"]).unwrap();
     fig2.add_transition("p3", "p2", ["p3", "p2"]).unwrap();
     fig2.add_transition("p2", "p1", ["p2", "p1"]).unwrap();
-    fig2.relax_invariant(Some("p3"), "p2", "p1", ["p3"]).unwrap();
+    fig2.relax_invariant(Some("p3"), "p2", "p1", ["p3"])
+        .unwrap();
     assert!(same_formulas(&fig2) > 0);
 }
 
@@ -258,7 +262,10 @@ fn same_game(abs: &ControlledAbstraction, text: &str, semantics: InitSemantics) 
             for node in &strategy.nodes {
                 let i = layout.region_of(&node.state).expect("a region");
                 let j = layout.action_of(&node.state).expect("an action");
-                assert!(abs.transition(i, j).is_some(), "{encoding:?}: {i} under {j}");
+                assert!(
+                    abs.transition(i, j).is_some(),
+                    "{encoding:?}: {i} under {j}"
+                );
             }
         } else {
             let counter = solver.counter_strategy(&spec).unwrap().unwrap();
@@ -327,7 +334,11 @@ fn fig1_three_regions_in_both_encodings() {
     // Fig. 1b's adaptation: the robot cannot stay in r2; while heading for r2 it may drift
     // through r3 (feasible), and after r1 the stay in r2 is not implementable (removed).
     let mut adapted = abs.clone();
-    adapt(&mut adapted, &[("r1", "r2", "r2", "r3")], &[("r3", "r2", "r2")]);
+    adapt(
+        &mut adapted,
+        &[("r1", "r2", "r2", "r3")],
+        &[("r3", "r2", "r2")],
+    );
     same_game(&adapted, &text, InitSemantics::Default);
     // Removing every stay in r2 makes `always next(r2) -> next(heading(r2))` a trap.
     let mut removed = abs.clone();

@@ -30,6 +30,10 @@ pub struct BenchArgs {
     /// The sides n of the `grid` family's n × n missions (written into OUT/grid/NxN).
     #[arg(long, value_delimiter = ',', default_value = "3,4,5,6,7,10", value_parser = crate::args::positive_count)]
     pub grid_sizes: Vec<usize>,
+    /// The region encodings the `grid` family runs each mission with (`one-hot`, `binary`,
+    /// `auto`; one curve each).
+    #[arg(long, value_delimiter = ',', default_value = "one-hot,binary", value_parser = encoding)]
+    pub grid_encodings: Vec<abstraction::Encoding>,
     /// Where `bench.csv` and `bench.svg` go.
     #[arg(long, value_name = "DIR", default_value = "bench")]
     pub out: PathBuf,
@@ -47,7 +51,14 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, CliError> {
         runs: args.runs,
         timeout: args.timeout,
         grid_sizes: args.grid_sizes.clone(),
+        grid_encodings: args.grid_encodings.clone(),
     };
     pipeline::bench::run(&options, &exe, &out, &|line| println!("{line}"), &log)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// `one-hot`, `binary` or `auto`.
+fn encoding(s: &str) -> Result<abstraction::Encoding, String> {
+    abstraction::Encoding::from_name(s)
+        .ok_or_else(|| format!("unknown encoding `{s}` (one-hot, binary or auto)"))
 }

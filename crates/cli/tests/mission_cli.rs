@@ -108,8 +108,11 @@ fn compile_inspection_reads_back_realizable() {
         String::from_utf8_lossy(&o.stderr)
     );
     let spec = gr1::parse::parse_file(&file).unwrap();
-    assert_eq!(spec.inputs().len(), 12);
-    assert_eq!(spec.outputs().len(), 8);
+    // Eight regions: the binary encoding by default, the four defect sensors and three bits
+    // of the region as inputs, three bits of the active controller's target as outputs.
+    assert_eq!(spec.inputs().len(), 4 + 3);
+    assert_eq!(spec.outputs().len(), 3);
+    assert!(spec.variable("robot.region@0.0.7").is_some());
 }
 
 /// A copy of the three-region mission with one file edited.

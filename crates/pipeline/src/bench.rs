@@ -16,6 +16,7 @@
 use crate::error::{Error, REALIZABLE, UNREALIZABLE};
 use crate::output::OutDir;
 use crate::plan::Log;
+use abstraction::Encoding;
 use std::fmt::Write as _;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -39,6 +40,9 @@ pub struct BenchOptions {
     /// The sides n of the n × n missions of the `grid` family ([`crate::grid`]), run with
     /// `dynabs synth`.
     pub grid_sizes: Vec<usize>,
+    /// The encodings each grid mission is run with (one family per encoding,
+    /// `grid-one-hot`, `grid-binary`, …).
+    pub grid_encodings: Vec<Encoding>,
 }
 
 /// The family of generated grid missions.
@@ -105,7 +109,11 @@ pub fn run(
         false => read_instances(&args.corpus, &corpus_families, &args.only)?,
     };
     if args.families.iter().any(|f| f == GRID) {
-        instances.extend(grid_instances(&out.path(GRID), &args.grid_sizes)?);
+        instances.extend(grid_instances(
+            &out.path(GRID),
+            &args.grid_sizes,
+            &args.grid_encodings,
+        )?);
     }
     if instances.is_empty() {
         return Err(Error::BadInput(format!(
@@ -275,27 +283,35 @@ fn read_instances(
     Ok(out)
 }
 
-/// The grid missions of sides `sizes`, written into `dir` (`NxN/`), each run by `dynabs synth`
-/// into its own `out` folder; n is the number of regions.
-fn grid_instances(dir: &Path, sizes: &[usize]) -> Result<Vec<Instance>, Error> {
+/// The grid missions of sides `sizes` in each of `encodings`, written into `dir`
+/// (`NxN-ENCODING/`), each run by `dynabs synth` into its own `out` folder; n is the number
+/// of regions, the family `grid-ENCODING`.
+fn grid_instances(
+    dir: &Path,
+    sizes: &[usize],
+    encodings: &[Encoding],
+) -> Result<Vec<Instance>, Error> {
     let mut out = Vec::new();
-    for &n in sizes {
-        let mission = dir.join(format!("{n}x{n}"));
-        crate::grid::write(&mission, n)?;
-        out.push(Instance {
-            family: GRID.into(),
-            file: format!("{GRID}/{n}x{n}"),
-            args: vec![
-                "synth".into(),
-                mission.clone().into(),
-                "--out".into(),
-                mission.join("out").into(),
-            ],
-            robotics: false,
-            n: u32::try_from(n * n).ok(),
-            expected: "-".into(),
-            slugs_seconds: None,
-        });
+    for &encoding in encodings {
+        for &n in sizes {
+            let name = format!("{n}x{n}-{}", encoding.name());
+            let mission = dir.join(&name);
+            crate::grid::write(&mission, n, encoding)?;
+            out.push(Instance {
+                family: format!("{GRID}-{}", encoding.name()),
+                file: format!("{GRID}/{name}"),
+                args: vec![
+                    "synth".into(),
+                    mission.clone().into(),
+                    "--out".into(),
+                    mission.join("out").into(),
+                ],
+                robotics: false,
+                n: u32::try_from(n * n).ok(),
+                expected: "-".into(),
+                slugs_seconds: None,
+            });
+        }
     }
     Ok(out)
 }
@@ -431,7 +447,7 @@ fn slugs_column(inst: &Instance) -> String {
     match inst.slugs_seconds {
         Some(s) => format!("{s:.2}"),
         // No reference run (a generated grid).
-        None if inst.family == GRID => "-".to_string(),
+        None if inst.family.starts_with(GRID) => "-".to_string(),
         None => "timeout".to_string(),
     }
 }

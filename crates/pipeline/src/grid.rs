@@ -4,6 +4,7 @@
 //! `dynabs synth` and `dynabs run` read like any other.
 
 use crate::error::Error;
+use abstraction::Encoding;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -53,13 +54,15 @@ pub fn spec(n: usize) -> String {
     text
 }
 
-/// Writes the mission folder of an n × n grid (n ≥ 2) into `dir`.
-pub fn write(dir: &Path, n: usize) -> Result<(), Error> {
+/// Writes the mission folder of an n × n grid (n ≥ 2) into `dir`, its regions encoded as
+/// `encoding` says (`encoding` in `mission.toml`).
+pub fn write(dir: &Path, n: usize, encoding: Encoding) -> Result<(), Error> {
     if n < 2 {
         return Err(Error::BadInput(format!("a grid needs n ≥ 2, got {n}")));
     }
     let mission = format!(
-        "name = \"grid-{n}x{n}\"\nmap = \"map.toml\"\nspec = \"grid.spec\"\n\n[robot]\nmodel = \"unicycle\"\nv = 0.5\nomega_max = 1.0\n"
+        "name = \"grid-{n}x{n}\"\nmap = \"map.toml\"\nspec = \"grid.spec\"\nencoding = \"{}\"\n\n[robot]\nmodel = \"unicycle\"\nv = 0.5\nomega_max = 1.0\n",
+        encoding.name()
     );
     let io = |e: std::io::Error| Error::BadInput(format!("{}: {e}", dir.display()));
     std::fs::create_dir_all(dir).map_err(io)?;
@@ -80,12 +83,15 @@ mod tests {
     #[test]
     fn a_grid_mission_loads_with_its_adjacency() {
         let dir = crate::output::tests::scratch("grid");
-        write(&dir, 3).unwrap();
-        let m = crate::Mission::load(&dir).unwrap();
-        assert_eq!(m.abstraction.regions().len(), 9);
-        let spec = m.encode(&m.abstraction).unwrap();
-        let solver = gr1::symbolic::Solver::new(&spec, &Default::default()).unwrap();
-        assert!(solver.realizable());
-        assert!(write(&dir, 1).is_err());
+        for encoding in [Encoding::OneHot, Encoding::Binary] {
+            write(&dir, 3, encoding).unwrap();
+            let m = crate::Mission::load(&dir).unwrap();
+            assert_eq!(m.abstraction.regions().len(), 9);
+            assert_eq!(m.abstraction.encoding(), encoding);
+            let spec = m.encode(&m.abstraction).unwrap();
+            let solver = gr1::symbolic::Solver::new(&spec, &Default::default()).unwrap();
+            assert!(solver.realizable());
+        }
+        assert!(write(&dir, 1, Encoding::Auto).is_err());
     }
 }

@@ -23,8 +23,12 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
+/// The example, in the one-hot encoding the original implementation uses (the binary one is
+/// compared with it in `abstraction`'s tests).
 fn mission() -> Mission {
-    Mission::load(root().join("examples/inspection")).unwrap()
+    let mut m = Mission::load(root().join("examples/inspection")).unwrap();
+    m.abstraction.set_encoding(abstraction::Encoding::OneHot);
+    m
 }
 
 fn original(adapted: bool) -> Spec {

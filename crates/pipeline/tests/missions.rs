@@ -290,11 +290,7 @@ fn bad_mission_files() {
         e.starts_with("DIR/mission.toml:7:1:") && e.contains("colour"),
         "{e}"
     );
-    let e = load_err(
-        "encoding",
-        &format!("encoding = \"unary\"\n{ok}"),
-        spec,
-    );
+    let e = load_err("encoding", &format!("encoding = \"unary\"\n{ok}"), spec);
     assert_eq!(
         e,
         "DIR/mission.toml:1:12: unknown encoding `unary` (\"one-hot\", \"binary\" or \"auto\")"
