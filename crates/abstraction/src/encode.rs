@@ -579,6 +579,16 @@ impl ControlledAbstraction {
         for f in self.formulas(spec, vars) {
             spec.push(f.section, f.root, SourceLoc::default());
         }
+        // The codes are compared bit by bit (○region = heading in (4), region and heading in
+        // (3)): the static order interleaves their bits, most significant first.
+        if let RegionVars::Binary {
+            completion,
+            activation,
+            ..
+        } = &vars.regions
+        {
+            spec.interleave = vec![completion.clone(), activation.clone()];
+        }
     }
 
     /// The GR(1) spec of `mission` over this abstraction: the mission's sensors, actions and

@@ -315,6 +315,14 @@ pub struct Spec {
     pub env_liveness: Vec<Clause>,
     /// Jˢ: each clause is one □◇ guarantee.
     pub sys_liveness: Vec<Clause>,
+    /// Words to lay out bit by bit in the static variable order: each word's bits, least
+    /// significant first. The words' bits go into one block, most significant weight first
+    /// and within a weight in the order of the words (`x₃ y₃ x₂ y₂ …`), where the order would
+    /// have put the first of them: the order in which comparisons of the words (`x = y'`,
+    /// `x ≠ c`) have diagrams linear in the width. Not part of the spec's meaning, not written
+    /// by [`crate::write`] (a spec read from a file has none); set by the compilers that know
+    /// which words are compared (the binary region encoding).
+    pub interleave: Vec<Vec<VarId>>,
     /// Variable names to ids, kept by [`Spec::add_variable`] (see [`NameIndex`]).
     names: NameIndex,
 }
