@@ -4,7 +4,7 @@
 //! the controllers' bounds, it completes transitions, and with `Reaction::Immediate` a sensor
 //! change takes a bridge at once (or at the bridge's time, the step cut to land on it).
 
-use abstraction::{ControlledAbstraction, MissionSpec};
+use abstraction::{ControlledAbstraction, MissionSpec, Slots};
 use gr1::symbolic::{Options, Solver};
 use planner::walk::{RegionId, Switch, Transition};
 use sim::events::Script;
@@ -163,8 +163,8 @@ fn with_setup_for<R>(
     let order = spec.state_order();
     let index = |name: &str| order.iter().position(|&v| spec.variables[v].name == name);
     let layout = Layout {
-        completion: vec![index("r0").unwrap(), index("r1").unwrap()],
-        activation: vec![index("a_r0"), index("a_r1")],
+        completion: Slots::OneHot(vec![index("r0"), index("r1")]),
+        activation: Slots::OneHot(vec![index("a_r0"), index("a_r1")]),
         sensors: vec![("alarm".into(), index("alarm").unwrap())],
         num_inputs: spec.inputs().len(),
     };
