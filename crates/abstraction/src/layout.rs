@@ -257,6 +257,18 @@ mod tests {
         // Another number of regions is another code.
         let four: Vec<String> = ["r1", "r2", "r3", "r4"].map(String::from).to_vec();
         let err = Layout::of(&spec, &four).unwrap_err();
-        assert!(err.contains("do not encode 4 regions"), "{err}");
+        assert!(
+            err.contains("region bits (robot.region@…) do not encode 4 regions"),
+            "{err}"
+        );
+        // Activation bits that are not those of the regions' code.
+        let mut odd = spec.clone();
+        let v = odd.variable("robot.heading@1").unwrap();
+        odd.variables[v].name = "robot.heading@5".into();
+        let err = Layout::of(&odd, abs.regions()).unwrap_err();
+        assert!(
+            err.contains("activation bits (robot.heading@…) do not encode 3 regions"),
+            "{err}"
+        );
     }
 }

@@ -122,3 +122,47 @@ fn a_wrong_reference_verdict_fails_loudly() {
         "{csv}"
     );
 }
+
+#[test]
+fn the_grid_family_runs_each_encoding_and_refuses_an_unknown_one() {
+    let out = std::env::temp_dir().join(format!("dynabs-bench-{}-grid", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let run = |encodings: &str| {
+        Command::new(env!("CARGO_BIN_EXE_dynabs"))
+            .args([
+                "bench",
+                "--families",
+                "grid",
+                "--grid-sizes",
+                "3",
+                "--runs",
+                "1",
+            ])
+            .args(["--grid-encodings", encodings, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap()
+    };
+    let o = run("one-hot,binary");
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let csv = std::fs::read_to_string(out.join("bench.csv")).unwrap();
+    for family in [
+        "grid-one-hot,grid/3x3-one-hot",
+        "grid-binary,grid/3x3-binary",
+    ] {
+        assert!(
+            csv.contains(&format!("{family},default,9,-,REALIZABLE")),
+            "{csv}"
+        );
+    }
+    let o = run("unary");
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("unknown encoding `unary`"), "{err}");
+    let _ = std::fs::remove_dir_all(&out);
+}
