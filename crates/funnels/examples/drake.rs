@@ -37,7 +37,7 @@ fn funnel(robot: &Unicycle, r: f64, knot_dt: f64) -> Result<(Funnel, usize), Str
     let qf = DMatrix::identity(3, 3) * 10.0;
     let riccati = Tvlqr::solve(robot, &traj, &q, &rm, &qf);
     let knots = knots_of(&traj, (knot_dt / traj.dt).round() as usize);
-    let (s, k) = lyapunov_data(&traj, &knots, &riccati.s, r);
+    let (s, k) = lyapunov_data(&traj, &knots, &riccati.s, r, None);
     let lyap = Lyapunov::new(robot, &traj, &s, &k).ok_or("singular S")?;
     let caps: Vec<f64> = (0..=traj.len()).map(|i| lyap.saturation_cap(i)).collect();
     let mut pass = Pass {

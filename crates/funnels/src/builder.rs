@@ -1,7 +1,7 @@
 //! The public entry point: [`FunnelBuilder`] computes verified funnels for transitions
 //! (paper Sec. IV-A) and minimal funnels for failed ones (problem (5), invariant (6)).
 
-use crate::dynamics::{Dynamics, Unicycle};
+use crate::dynamics::{Dynamics, Gain, Unicycle};
 use crate::entry::EntryWindow;
 use crate::funnel::{Ellipsoid, McReport, Rng, SdpStats, Slice, UnicycleLoop};
 use crate::pass::{Certified, Pass};
@@ -26,8 +26,13 @@ pub struct Settings {
     pub knot_dt: f64,
     /// Diagonal of the TVLQR state weight Q.
     pub q: [f64; 3],
-    /// TVLQR input weight R.
+    /// TVLQR input weight R of the turn rate.
     pub r: f64,
+    /// TVLQR input weight of the speed (used with speed feedback,
+    /// [`Unicycle::speed_feedback`]): with Q's along-track entry q₁ the stationary along-track
+    /// gain is √(q₁/r_speed) 1/s.
+    #[serde(default = "default_r_speed")]
+    pub r_speed: f64,
     /// Diagonal of the terminal weight Q_f.
     pub qf: [f64; 3],
     /// Nominal turn rate as a fraction of ω_max (the rest is left to the feedback).
@@ -58,6 +63,10 @@ pub struct Settings {
     pub outlet_level: f64,
 }
 
+fn default_r_speed() -> f64 {
+    4.0
+}
+
 impl Default for Settings {
     fn default() -> Self {
         Settings {
@@ -65,6 +74,7 @@ impl Default for Settings {
             knot_dt: 0.5,
             q: [1.0, 1.0, 1.0],
             r: 2.0,
+            r_speed: default_r_speed(),
             qf: [1.0, 1.0, 1.0],
             turn_fraction: 0.6,
             clearance: 0.15,
@@ -205,11 +215,21 @@ pub struct Funnel {
 impl Funnel {
     /// The feedback gain (world frame) at τ ∈ [0, dt] into cell i: the cell's gain turned with
     /// the nominal (one body-frame gain per knot interval, [`crate::proof`]).
-    pub fn gain_at(&self, i: usize, tau: f64) -> [f64; 3] {
+    pub fn gain_at(&self, i: usize, tau: f64) -> Gain {
         let traj = &self.trajectory;
         let i = i.min(traj.len() - 1);
         let k = &self.gains[i];
-        crate::proof::turn_gain([k[(0, 0)], k[(0, 1)], k[(0, 2)]], traj.inputs[i][0], tau)
+        let row = |r: usize| {
+            if r < k.nrows() {
+                crate::proof::turn_gain([k[(r, 0)], k[(r, 1)], k[(r, 2)]], traj.inputs[i][0], tau)
+            } else {
+                [0.0; 3]
+            }
+        };
+        Gain {
+            turn: row(0),
+            speed: row(1),
+        }
     }
 
     /// The Lyapunov function and law of the funnel for `robot` (None: a singular S).
@@ -395,31 +415,100 @@ impl Funnel {
 const REGION_LOOP: f64 = 20.0;
 
 /// The smallest level ρ* whose set {ξᵀSξ ≤ ρ*} a straight stationary funnel (cost-to-go S,
-/// its LQR gain) keeps invariant across the track against the robot's disturbance, to first
-/// order: on the cross-track block (e_y, θ̃), V̇ ≤ −λρ + 2√ρ(d_v√S_yy + d_ω√S_θθ) with λ the
-/// smallest decay rate of the closed loop there, so ρ* = (2(d_v√S_yy + d_ω√S_θθ)/λ)²
-/// (0 without disturbance). The along-track error is not corrected; outlets are lengthened for
-/// it instead ([`FunnelBuilder::along_track_weight`]).
-fn robust_floor(robot: &Unicycle, s: &DMatrix<f64>, q: &DMatrix<f64>, r: f64) -> f64 {
+/// its LQR gains) keeps invariant against the robot's disturbance, to first order: on the
+/// corrected block (e_y, θ̃, and e_x with speed feedback; z on the unit sphere,
+/// ξ = √ρ S^{-1/2} z), −V̇ = ρ zᵀM̃z − 2√ρ Σ_j |(S^{1/2}z)_j| d_j in the worst case (M̃ the
+/// closed loop's decay Q + KᵀRK in the frame of S, d = (d_v, d_v, d_ω) per body axis), so
+/// √ρ* = max_z 2Σ_j |(S^{1/2}z)_j| d_j / zᵀM̃z (0 without disturbance). The maximum is taken
+/// over [`FLOOR_DIRECTIONS`] directions: ρ* only sizes outlets and start contracts (what the
+/// SOS proof then certifies); it is not part of the proof. Without speed feedback the
+/// along-track error is not corrected; outlets are lengthened for it instead
+/// ([`FunnelBuilder::along_track_weight`]).
+fn robust_floor(robot: &Unicycle, s: &DMatrix<f64>, q: &DMatrix<f64>, r: [f64; 2]) -> f64 {
     let d = robot.disturbance;
     if d.is_zero() {
         return 0.0;
     }
-    let s2 = nalgebra::Matrix2::new(s[(1, 1)], s[(1, 2)], s[(2, 1)], s[(2, 2)]);
-    let k = nalgebra::RowVector2::new(s[(2, 1)], s[(2, 2)]) / r;
-    let q2 = nalgebra::Matrix2::new(q[(1, 1)], q[(1, 2)], q[(2, 1)], q[(2, 2)]);
-    // −V̇ = ξᵀ(Q + KᵀRK)ξ on the stationary cross-track block.
-    let m = q2 + k.transpose() * k * r;
-    let e = s2.symmetric_eigen();
-    let inv_sqrt = e.eigenvectors
-        * nalgebra::Matrix2::from_diagonal(&e.eigenvalues.map(|l| 1.0 / l.max(1e-300).sqrt()))
-        * e.eigenvectors.transpose();
-    let lambda = (inv_sqrt * m * inv_sqrt).symmetric_eigenvalues().min();
-    if lambda.is_nan() || lambda <= 0.0 {
-        return f64::INFINITY;
+    let block: &[usize] = if robot.has_speed_feedback() {
+        &[0, 1, 2]
+    } else {
+        &[1, 2]
+    };
+    let n = block.len();
+    let sub = |m: &DMatrix<f64>| DMatrix::from_fn(n, n, |a, b| m[(block[a], block[b])]);
+    // Q + KᵀRK with the stationary gains: the turn row (S)₃/r, the speed row (S)₁/r_v.
+    let mut m = sub(q);
+    for (row, weight) in [(2, r[0]), (0, r[1])] {
+        if row == 0 && !robot.has_speed_feedback() {
+            continue;
+        }
+        let k = DMatrix::from_fn(1, n, |_, b| s[(row, block[b])] / weight);
+        m += k.transpose() * &k * weight;
     }
-    let g = d.velocity * s[(1, 1)].sqrt() + d.turn_rate * s[(2, 2)].sqrt();
-    (2.0 * g / lambda).powi(2)
+    let e = sub(s).symmetric_eigen();
+    let root = |p: f64| {
+        &e.eigenvectors
+            * DMatrix::from_diagonal(&e.eigenvalues.map(|l| l.max(1e-300).powf(p)))
+            * e.eigenvectors.transpose()
+    };
+    let (half, inv_half) = (root(0.5), root(-0.5));
+    let decay = &inv_half * m * &inv_half;
+    let bound = |j: usize| [d.velocity, d.velocity, d.turn_rate][block[j]];
+    let mut worst = 0.0f64;
+    for z in sphere_directions(n, FLOOR_DIRECTIONS) {
+        let z = nalgebra::DVector::from_vec(z);
+        let rate = (z.transpose() * &decay * &z)[(0, 0)];
+        if rate.is_nan() || rate <= 0.0 {
+            return f64::INFINITY;
+        }
+        let sz = &half * &z;
+        let push: f64 = (0..n).map(|j| sz[j].abs() * bound(j)).sum();
+        worst = worst.max(2.0 * push / rate);
+    }
+    worst * worst
+}
+
+/// Directions sampled by [`robust_floor`].
+const FLOOR_DIRECTIONS: usize = 2000;
+
+/// `count` unit vectors spread over the sphere in `n` = 2 or 3 dimensions (a circle's equal
+/// angles; the Fibonacci lattice), with their opposites implied (the quantities are even).
+fn sphere_directions(n: usize, count: usize) -> Vec<Vec<f64>> {
+    (0..count)
+        .map(|i| {
+            let t = (i as f64 + 0.5) / count as f64;
+            if n == 2 {
+                let a = std::f64::consts::PI * t;
+                vec![a.cos(), a.sin()]
+            } else {
+                let zc = 1.0 - 2.0 * t;
+                let rr = (1.0 - zc * zc).max(0.0).sqrt();
+                let a = i as f64 * std::f64::consts::PI * (3.0 - 5f64.sqrt());
+                vec![rr * a.cos(), rr * a.sin(), zc]
+            }
+        })
+        .collect()
+}
+
+/// Q, R (the turn rate's) and Q_f of the settings.
+fn weights(s: &Settings) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+    (
+        DMatrix::from_diagonal(&DVector::from_column_slice(&s.q)),
+        DMatrix::from_element(1, 1, s.r),
+        DMatrix::from_diagonal(&DVector::from_column_slice(&s.qf)),
+    )
+}
+
+/// TVLQR along `traj` with terminal weight `qf`: on the turn rate alone, or with speed feedback
+/// on (ω, δv) with R = diag(r, r_speed) ([`crate::SpeedTracking`]).
+fn tvlqr(robot: &Unicycle, settings: &Settings, traj: &Trajectory, qf: &DMatrix<f64>) -> Tvlqr {
+    let (q, r, _) = weights(settings);
+    if robot.has_speed_feedback() {
+        let r2 = DMatrix::from_diagonal(&DVector::from_vec(vec![settings.r, settings.r_speed]));
+        Tvlqr::solve(&crate::SpeedTracking(*robot), traj, &q, &r2, qf)
+    } else {
+        Tvlqr::solve(robot, traj, &q, &r, qf)
+    }
 }
 
 pub(crate) fn rho_interp(knots: &[Slice], i: usize) -> f64 {
@@ -631,22 +720,23 @@ struct Planned {
 impl<'a> FunnelBuilder<'a> {
     /// A builder.
     pub fn new(map: &'a Map, robot: &Unicycle, settings: Settings) -> Self {
-        let q = DMatrix::from_diagonal(&DVector::from_column_slice(&settings.q));
-        let r = DMatrix::from_element(1, 1, settings.r);
-        let qf = DMatrix::from_diagonal(&DVector::from_column_slice(&settings.qf));
+        let (q, _, qf) = weights(&settings);
         // Riccati backward over a long straight run: S(0) is the stationary cost-to-go.
         let straight =
             Trajectory::from_segments(robot, &[0.0, 0.0, 0.0], &[(200.0, vec![0.0])], 0.05);
-        let lqr = Tvlqr::solve(robot, &straight, &q, &r, &qf);
-        // The along-track (timing) error is not controllable with v fixed: its cost-to-go only
-        // grows with the horizon, so keep the terminal weight's along-track entry at Q_f.
+        let lqr = tvlqr(robot, &settings, &straight, &qf);
         let mut s_inf = lqr.s[0].clone();
-        for j in 1..3 {
-            s_inf[(0, j)] = 0.0;
-            s_inf[(j, 0)] = 0.0;
+        if !robot.has_speed_feedback() {
+            // The along-track (timing) error is not controllable with v fixed: its cost-to-go
+            // only grows with the horizon, so keep the terminal weight's along-track entry at
+            // Q_f.
+            for j in 1..3 {
+                s_inf[(0, j)] = 0.0;
+                s_inf[(j, 0)] = 0.0;
+            }
+            s_inf[(0, 0)] = settings.qf[0];
         }
-        s_inf[(0, 0)] = settings.qf[0];
-        let floor = robust_floor(robot, &s_inf, &q, settings.r);
+        let floor = robust_floor(robot, &s_inf, &q, [settings.r, settings.r_speed]);
         let outlet_level = settings.outlet_level.max(4.0 * floor);
         FunnelBuilder {
             map,
@@ -671,6 +761,9 @@ impl<'a> FunnelBuilder<'a> {
     /// most d_v: with v fixed the along-track error is not corrected), 1.5·d_v·T beyond the
     /// undisturbed half-length.
     fn along_track_weight(&self, duration: f64) -> f64 {
+        if self.robot.has_speed_feedback() {
+            return self.s_inf[(0, 0)];
+        }
         let a = self.outlet_along_track(duration);
         self.settings.qf[0].min(self.outlet_level / (a * a))
     }
@@ -744,16 +837,6 @@ impl<'a> FunnelBuilder<'a> {
     /// The robot model.
     pub fn robot(&self) -> &Unicycle {
         &self.robot
-    }
-
-    /// (Q, R, Q_f) of the TVLQR.
-    pub(crate) fn weights(&self) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
-        let s = &self.settings;
-        (
-            DMatrix::from_diagonal(&DVector::from_column_slice(&s.q)),
-            DMatrix::from_element(1, 1, s.r),
-            DMatrix::from_diagonal(&DVector::from_column_slice(&s.qf)),
-        )
     }
 
     fn check_regions(&self, ids: impl IntoIterator<Item = usize>) -> Result<(), FunnelFailure> {
@@ -1066,11 +1149,14 @@ impl<'a> FunnelBuilder<'a> {
     /// TVLQR along `traj` and the funnel's Lyapunov function and law from it at `knots`
     /// ([`crate::proof::lyapunov_data`]): (S and K at every grid point, the [`Lyapunov`]).
     fn lyapunov_of(&self, traj: &Trajectory, knots: &[usize]) -> Option<(Tvlqr, Lyapunov)> {
-        let (q, r, _) = self.weights();
         let along = self.along_track_weight(traj.duration());
         let qf = self.terminal_weight_along(traj.states[traj.len()][2], along);
-        let riccati = Tvlqr::solve(&self.robot, traj, &q, &r, &qf);
-        let (s, k) = crate::proof::lyapunov_data(traj, knots, &riccati.s, self.settings.r);
+        let riccati = tvlqr(&self.robot, &self.settings, traj, &qf);
+        let r_speed = self
+            .robot
+            .has_speed_feedback()
+            .then_some(self.settings.r_speed);
+        let (s, k) = crate::proof::lyapunov_data(traj, knots, &riccati.s, self.settings.r, r_speed);
         let lyap = Lyapunov::new(&self.robot, traj, &s, &k)?;
         Some((Tvlqr { s, k }, lyap))
     }

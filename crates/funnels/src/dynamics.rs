@@ -1,6 +1,5 @@
 //! Control-affine robot models: the [`Dynamics`] trait and the [`Unicycle`].
 
-use crate::poly::Poly;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -12,18 +11,6 @@ pub fn wrap_angle(a: f64) -> f64 {
         r += 2.0 * PI;
     }
     r
-}
-
-/// The polynomial (Taylor) form of the error dynamics about a nominal point (x₀, u₀):
-/// for every x̃ with |x̃_j| ≤ `state_box[j]` and ũ with |ũ_j| ≤ `input_box[j]`,
-/// |f_i(x₀+x̃, u₀+ũ) − f_i(x₀, u₀) − p_i(x̃, ũ)| ≤ `remainder[i]`.
-/// The polynomials are in n + m variables (x̃ first, then ũ).
-#[derive(Debug, Clone)]
-pub struct TaylorForm {
-    /// p_i(x̃, ũ), one per state.
-    pub polys: Vec<Poly>,
-    /// A bound on the Taylor remainder of each state's derivative over the box.
-    pub remainder: Vec<f64>,
 }
 
 /// A continuous-time system ẋ = f(x, u) with box input bounds.
@@ -38,14 +25,6 @@ pub trait Dynamics: Sync {
     fn jacobians(&self, x: &DVector<f64>, u: &DVector<f64>) -> (DMatrix<f64>, DMatrix<f64>);
     /// (lower, upper) input bounds.
     fn input_bounds(&self) -> (DVector<f64>, DVector<f64>);
-    /// Polynomial Taylor form of the error dynamics about (x₀, u₀), valid on the given box.
-    fn taylor(
-        &self,
-        x0: &DVector<f64>,
-        u0: &DVector<f64>,
-        state_box: &[f64],
-        input_box: &[f64],
-    ) -> TaylorForm;
     /// x − x₀ with angles wrapped to (−π, π].
     fn state_error(&self, x: &DVector<f64>, x0: &DVector<f64>) -> DVector<f64> {
         x - x0
@@ -84,26 +63,64 @@ impl Disturbance {
 }
 
 /// The kinematic unicycle of the paper (Sec. V): x' = v cos θ, y' = v sin θ, θ' = ω with
-/// constant forward speed v and |ω| ≤ ω_max, and bounded additive disturbances. State
+/// nominal forward speed v and |ω| ≤ ω_max, and bounded additive disturbances. State
 /// (x, y, θ), θ wrapped to (−π, π].
+///
+/// Nominal paths run at v. With `speed_feedback` = 0 (the paper's robot) the speed is fixed and
+/// the feedback turns only: an along-track (timing) error is then never corrected, so a
+/// velocity disturbance makes funnels grow along the track. With `speed_feedback` = δ > 0 the
+/// feedback may also set the speed within [v − δ, v + δ] (a differential drive commands both),
+/// and corrects the along-track error as well ([`Gain`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Unicycle {
-    /// Forward speed (m/s).
+    /// Nominal forward speed (m/s).
     pub v: f64,
     /// Turn-rate bound (rad/s).
     pub omega_max: f64,
     /// Disturbance bounds the funnels are proved robust to.
     #[serde(default)]
     pub disturbance: Disturbance,
+    /// How far the feedback may move the speed from v (m/s, in [0, v)); 0: fixed speed.
+    #[serde(default)]
+    pub speed_feedback: f64,
+}
+
+/// The feedback gain at one time, world frame: the turn rate ω = ω₀ − `turn`·x̃ and the speed
+/// v + δv with δv = −`speed`·x̃ (`speed` is zero for a fixed-speed robot).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Gain {
+    /// The turn-rate row.
+    pub turn: [f64; 3],
+    /// The speed row.
+    pub speed: [f64; 3],
+}
+
+/// The unsaturated command of a [`Gain`]: (δv, ω) for error x̃ about the nominal turn rate ω₀.
+fn raw_command(gain: &Gain, w0: f64, e: &[f64; 3]) -> (f64, f64) {
+    let dot = |k: &[f64; 3]| k[0] * e[0] + k[1] * e[1] + k[2] * e[2];
+    (-dot(&gain.speed), w0 - dot(&gain.turn))
+}
+
+/// What the feedback law commands at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Control {
+    /// Forward speed (m/s).
+    pub v: f64,
+    /// Turn rate (rad/s).
+    pub omega: f64,
+    /// An input bound was active (the certificate assumes it never is inside a funnel).
+    pub saturated: bool,
 }
 
 impl Unicycle {
-    /// A unicycle with speed `v` and turn-rate bound `omega_max`, without disturbance.
+    /// A unicycle with speed `v` and turn-rate bound `omega_max`, without disturbance and with
+    /// a fixed speed.
     pub fn new(v: f64, omega_max: f64) -> Self {
         Unicycle {
             v,
             omega_max,
             disturbance: Disturbance::default(),
+            speed_feedback: 0.0,
         }
     }
     /// The same robot with disturbance bounds.
@@ -111,6 +128,29 @@ impl Unicycle {
         Unicycle {
             disturbance,
             ..self
+        }
+    }
+    /// The same robot whose feedback may move the speed by up to `speed_feedback` from v.
+    pub fn with_speed_feedback(self, speed_feedback: f64) -> Self {
+        Unicycle {
+            speed_feedback,
+            ..self
+        }
+    }
+    /// Does the feedback set the speed too?
+    pub fn has_speed_feedback(&self) -> bool {
+        self.speed_feedback > 0.0
+    }
+    /// The law u = sat(u₀ − K x̃) (both inputs clamped to their bounds) for the error `e` about
+    /// a nominal turning at `w0`.
+    pub fn command(&self, gain: &Gain, w0: f64, e: &[f64; 3]) -> Control {
+        let (dv, omega) = raw_command(gain, w0, e);
+        let dv_c = dv.clamp(-self.speed_feedback, self.speed_feedback);
+        let omega_c = omega.clamp(-self.omega_max, self.omega_max);
+        Control {
+            v: self.v + dv_c,
+            omega: omega_c,
+            saturated: dv_c != dv || omega_c != omega,
         }
     }
     /// Minimum turning radius v / ω_max.
@@ -142,34 +182,6 @@ impl Dynamics for Unicycle {
             DVector::from_element(1, self.omega_max),
         )
     }
-    /// cos(θ₀+θ̃) − cos θ₀ = cos θ₀ (cos θ̃ − 1) − sin θ₀ sin θ̃, with the cubic Taylor
-    /// polynomials sin θ̃ ≈ θ̃ − θ̃³/6 (remainder ≤ |θ̃|⁵/120) and cos θ̃ − 1 ≈ −θ̃²/2
-    /// (remainder ≤ θ̃⁴/24), valid for every θ̃ (Lagrange remainder, |sin|, |cos| ≤ 1).
-    fn taylor(
-        &self,
-        x0: &DVector<f64>,
-        _u0: &DVector<f64>,
-        state_box: &[f64],
-        _input_box: &[f64],
-    ) -> TaylorForm {
-        let nv = 4;
-        let th = Poly::var(nv, 2);
-        let w = Poly::var(nv, 3);
-        let sin_p = th.add(&th.pow(3).scale(-1.0 / 6.0));
-        let cosm1_p = th.pow(2).scale(-0.5);
-        let (s0, c0) = x0[2].sin_cos();
-        let p1 = cosm1_p.scale(self.v * c0).add(&sin_p.scale(-self.v * s0));
-        let p2 = cosm1_p.scale(self.v * s0).add(&sin_p.scale(self.v * c0));
-        let tm = state_box[2];
-        let rc = tm.powi(4) / 24.0;
-        let rs = tm.powi(5) / 120.0;
-        let r1 = self.v * (c0.abs() * rc + s0.abs() * rs);
-        let r2 = self.v * (s0.abs() * rc + c0.abs() * rs);
-        TaylorForm {
-            polys: vec![p1, p2, w],
-            remainder: vec![r1, r2, 0.0],
-        }
-    }
     fn state_error(&self, x: &DVector<f64>, x0: &DVector<f64>) -> DVector<f64> {
         DVector::from_vec(vec![x[0] - x0[0], x[1] - x0[1], wrap_angle(x[2] - x0[2])])
     }
@@ -190,6 +202,44 @@ impl Dynamics for Unicycle {
             )
         };
         DVector::from_vec(vec![x[0] + dx, x[1] + dy, wrap_angle(th + w * dt)])
+    }
+}
+
+/// The unicycle as its feedback sees it: inputs (ω, δv), the speed v + δv (the TVLQR of a robot
+/// with speed feedback). A nominal's inputs carry ω only (δv = 0 on nominal paths).
+#[derive(Debug, Clone, Copy)]
+pub struct SpeedTracking(pub Unicycle);
+
+impl Dynamics for SpeedTracking {
+    fn state_dim(&self) -> usize {
+        3
+    }
+    fn input_dim(&self) -> usize {
+        2
+    }
+    fn f(&self, x: &DVector<f64>, u: &DVector<f64>) -> DVector<f64> {
+        let v = self.0.v + u.get(1).copied().unwrap_or(0.0);
+        DVector::from_vec(vec![v * x[2].cos(), v * x[2].sin(), u[0]])
+    }
+    /// At the nominal (δv = 0): A as for the fixed-speed unicycle, B = [e_θ | (cos θ, sin θ, 0)].
+    fn jacobians(&self, x: &DVector<f64>, u: &DVector<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+        let (a, _) = self.0.jacobians(x, u);
+        let (s, c) = x[2].sin_cos();
+        let b = DMatrix::from_row_slice(3, 2, &[0., c, 0., s, 1., 0.]);
+        (a, b)
+    }
+    fn input_bounds(&self) -> (DVector<f64>, DVector<f64>) {
+        let (w, d) = (self.0.omega_max, self.0.speed_feedback);
+        (
+            DVector::from_vec(vec![-w, -d]),
+            DVector::from_vec(vec![w, d]),
+        )
+    }
+    fn state_error(&self, x: &DVector<f64>, x0: &DVector<f64>) -> DVector<f64> {
+        self.0.state_error(x, x0)
+    }
+    fn normalize(&self, x: &DVector<f64>) -> DVector<f64> {
+        self.0.normalize(x)
     }
 }
 
@@ -222,27 +272,6 @@ impl Dynamics for LinearSystem {
             DVector::from_element(m, f64::INFINITY),
         )
     }
-    fn taylor(
-        &self,
-        _x0: &DVector<f64>,
-        _u0: &DVector<f64>,
-        _state_box: &[f64],
-        _input_box: &[f64],
-    ) -> TaylorForm {
-        let (n, m) = (self.state_dim(), self.input_dim());
-        let polys = (0..n)
-            .map(|i| {
-                let mut row: Vec<f64> = self.a.row(i).iter().copied().collect();
-                row.extend(self.b.row(i).iter().copied());
-                Poly::linear(&row)
-            })
-            .collect();
-        let _ = m;
-        TaylorForm {
-            polys,
-            remainder: vec![0.0; n],
-        }
-    }
 }
 
 #[cfg(test)]
@@ -255,23 +284,6 @@ mod tests {
         assert!((wrap_angle(-PI) - PI).abs() < 1e-12);
         assert!((wrap_angle(0.5) - 0.5).abs() < 1e-15);
         assert!((wrap_angle(-7.0) - (-7.0 + 2.0 * PI)).abs() < 1e-12);
-    }
-
-    #[test]
-    fn unicycle_taylor_bound_holds() {
-        let u = Unicycle::new(1.0, 1.0);
-        let x0 = DVector::from_vec(vec![0.0, 0.0, 0.7]);
-        let u0 = DVector::from_vec(vec![0.3]);
-        let tf = u.taylor(&x0, &u0, &[1.0, 1.0, 1.2], &[1.0]);
-        for k in 0..=100 {
-            let th = -1.2 + 2.4 * k as f64 / 100.0;
-            let x = DVector::from_vec(vec![0.1, -0.2, 0.7 + th]);
-            let d = u.f(&x, &u0) - u.f(&x0, &u0);
-            for i in 0..2 {
-                let p = tf.polys[i].eval(&[0.1, -0.2, th, 0.0]);
-                assert!((d[i] - p).abs() <= tf.remainder[i] + 1e-14);
-            }
-        }
     }
 
     #[test]

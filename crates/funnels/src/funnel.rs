@@ -1,7 +1,7 @@
 //! Funnels V(t, x̃) = x̃ᵀS(t)x̃ ≤ ρ(t) (paper Sec. IV-A, after Tobenkin et al. [20]):
 //! certification of ρ(t) by SOS programs at the time knots, ellipsoids, Monte Carlo checks.
 
-use crate::dynamics::Dynamics;
+use crate::dynamics::{Dynamics, Gain};
 use crate::trajectory::Trajectory;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -284,23 +284,22 @@ impl Rng {
 /// gain turned with the nominal, [`crate::proof::turn_gain`]), and an additive
 /// disturbance held constant over each cell.
 pub struct UnicycleLoop {
-    v: f64,
-    lo: f64,
-    hi: f64,
+    robot: crate::dynamics::Unicycle,
     dt: f64,
     /// Per cell: u₀.
     u0: Vec<f64>,
     /// Per cell: nominal state at τ = 0, dt/2, dt.
     x0: Vec<[[f64; 3]; 3]>,
-    /// Per cell: gain row at τ = 0, dt/2, dt.
-    k: Vec<[[f64; 3]; 3]>,
+    /// Per cell: gains at τ = 0, dt/2, dt.
+    k: Vec<[Gain; 3]>,
     /// Per grid point: nominal state and S.
     nominal: Vec<[f64; 3]>,
     s: Vec<[[f64; 3]; 3]>,
 }
 
 impl UnicycleLoop {
-    /// The closed loop of `traj` with TVLQR `gains` and cost-to-go `s` (one per grid point).
+    /// The closed loop of `traj` with TVLQR `gains` (turn-rate row, and the speed row with speed
+    /// feedback) and cost-to-go `s` (one per grid point).
     pub fn new(
         robot: &crate::dynamics::Unicycle,
         traj: &Trajectory,
@@ -309,7 +308,13 @@ impl UnicycleLoop {
     ) -> Self {
         let dt = traj.dt;
         let arr = |x: &DVector<f64>| [x[0], x[1], x[2]];
-        let row = |k: &DMatrix<f64>| [k[(0, 0)], k[(0, 1)], k[(0, 2)]];
+        let row = |k: &DMatrix<f64>, r: usize| {
+            if r < k.nrows() {
+                [k[(r, 0)], k[(r, 1)], k[(r, 2)]]
+            } else {
+                [0.0; 3]
+            }
+        };
         let mut x0 = Vec::with_capacity(traj.len());
         let mut k = Vec::with_capacity(traj.len());
         let mut u0 = Vec::with_capacity(traj.len());
@@ -318,9 +323,12 @@ impl UnicycleLoop {
             let (xa, u) = (traj.state(i), traj.input(i));
             let mid = robot.step(&xa, &u, dt / 2.0);
             x0.push([arr(&xa), arr(&mid), arr(&traj.state(i + 1))]);
-            let ka = row(&gains[i]);
-            let at = |tau: f64| crate::proof::turn_gain(ka, u[0], tau);
-            k.push([ka, at(dt / 2.0), at(dt)]);
+            let (ka, kv) = (row(&gains[i], 0), row(&gains[i], 1));
+            let at = |tau: f64| Gain {
+                turn: crate::proof::turn_gain(ka, u[0], tau),
+                speed: crate::proof::turn_gain(kv, u[0], tau),
+            };
+            k.push([at(0.0), at(dt / 2.0), at(dt)]);
             u0.push(u[0]);
         }
         let m3 = |m: &DMatrix<f64>| {
@@ -331,9 +339,7 @@ impl UnicycleLoop {
             ]
         };
         UnicycleLoop {
-            v: robot.v,
-            lo: -robot.omega_max,
-            hi: robot.omega_max,
+            robot: *robot,
             dt,
             u0,
             x0,
@@ -403,14 +409,10 @@ impl UnicycleLoop {
             let mut saturated = false;
             let mut f = |stage: usize, x: &[f64; 3]| {
                 let e = Self::error(x, &self.x0[i][stage]);
-                let k = &self.k[i][stage];
-                let mut u = self.u0[i] - (k[0] * e[0] + k[1] * e[1] + k[2] * e[2]);
-                if u > self.hi || u < self.lo {
-                    saturated = true;
-                    u = u.clamp(self.lo, self.hi);
-                }
+                let u = self.robot.command(&self.k[i][stage], self.u0[i], &e);
+                saturated |= u.saturated;
                 let (s, c) = x[2].sin_cos();
-                [self.v * c + d[0], self.v * s + d[1], u + d[2]]
+                [u.v * c + d[0], u.v * s + d[1], u.omega + d[2]]
             };
             let add = |a: &[f64; 3], b: &[f64; 3], h: f64| {
                 [a[0] + b[0] * h, a[1] + b[1] * h, a[2] + b[2] * h]

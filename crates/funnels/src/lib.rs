@@ -48,7 +48,9 @@ pub mod verify;
 pub use builder::{
     Funnel, FunnelBuilder, FunnelFailure, MinimalFunnel, RegionIdx, Settings, Start,
 };
-pub use dynamics::{wrap_angle, Disturbance, Dynamics, LinearSystem, Unicycle};
+pub use dynamics::{
+    wrap_angle, Control, Disturbance, Dynamics, Gain, LinearSystem, SpeedTracking, Unicycle,
+};
 pub use funnel::{Ellipsoid, McReport, Slice};
 pub use job::{FunnelJob, JobContext, JobOutcome};
 pub use tube::Tube;

@@ -5,19 +5,20 @@
 //! knots t_k < t_{k+1} (an *interval*, s = (t − t_k)/h ∈ [0, 1]):
 //! - S_b(s) = (1−s)S_k + s S_{k+1} (S_k the TVLQR cost-to-go at the knot, in the body frame) and
 //!   ρ(s) = (1−s)ρ_k + s ρ_{k+1}: both linear, so V and ρ are continuous across knots;
-//! - the law is u = u₀ − K_k ξ with one body-frame gain per interval (in the world frame it turns
-//!   with the nominal: [`crate::Funnel::gain_at`]);
+//! - the law is ω = ω₀ − K_kξ, and with speed feedback v + δv, δv = −K^v_kξ, with one
+//!   body-frame gain per interval (in the world frame it turns with the nominal:
+//!   [`crate::Funnel::gain_at`]); without speed feedback K^v = 0;
 //! - the nominal turn rate ω₀ = u₀ is constant (knots sit wherever u₀ changes), so the error
 //!   dynamics are autonomous in the body frame:
-//!   ė_x = v(cos θ̃ − 1) + ω₀e_y + w_x, ė_y = v sin θ̃ − ω₀e_x + w_y, θ̃̇ = −K_kξ + w_ω, with
-//!   ‖(w_x, w_y)‖ ≤ d_v, |w_ω| ≤ d_ω ([`Disturbance`]).
+//!   ė_x = (v + δv) cos θ̃ − v + ω₀e_y + w_x, ė_y = (v + δv) sin θ̃ − ω₀e_x + w_y,
+//!   θ̃̇ = −K_kξ + w_ω, with ‖(w_x, w_y)‖ ≤ d_v, |w_ω| ≤ d_ω ([`Disturbance`]).
 //!
 //! **What is proved, for every t of every interval (not only at knots):** V̇ ≤ ρ̇ on {V = ρ(t)}
 //! for every disturbance within the bound. In z with ξ = Tz, T = √ρ_k S_k^{-1/2}, the condition
 //! reads Π(s, z) ≥ 0 on {C(s, z) = 0}, with Π = −(V̇_p + δ̄ − ρ̇)/ρ_k (V̇_p: the cubic Taylor forms
 //! of sin and cos, δ̄: a bound over the whole interval of the Taylor remainders and the worst
 //! disturbance, [`Lyapunov::constants`]) and C = zᵀTᵀS_b(s)Tz/ρ_k − ρ(s)/ρ_k. Both are *affine in
-//! s* (S_b and ρ are linear, K, ω₀ and Ṡ_b constant), so Π(s) = (1−s)Π₀ + sΠ₁ and
+//! s* (S_b and ρ are linear, K, K^v, ω₀ and Ṡ_b constant), so Π(s) = (1−s)Π₀ + sΠ₁ and
 //! C(s) = (1−s)C₀ + sC₁. One SOS program ([`crate::sos::shared_multiplier_bound`]) finds γ,
 //! Q₀, Q₁ ⪰ 0 and one multiplier λ with Π_a − γ + λC_a = mᵀQ_am + r_a (a = 0, 1; r_a the
 //! solver's residual). On {C(s) = 0}: Π(s) = γ + (1−s)mᵀQ₀m + s mᵀQ₁m + (1−s)r₀ + s r₁, and with
@@ -27,8 +28,9 @@
 //!
 //! recomputed from the funnel's own numbers ([`Lyapunov::check`]); γ_valid ≥ 0 proves the
 //! interval. The slice at any s lies in the union of the two end slices ((1−s)(V_k − ρ_k) +
-//! s(V_{k+1} − ρ_{k+1}) ≤ 0 forces one of the two to be ≤ 0), which bounds δ̄ and the input: no
-//! saturation anywhere on the interval ([`Lyapunov::saturation_cap`]). Floating-point rounding
+//! s(V_{k+1} − ρ_{k+1}) ≤ 0 forces one of the two to be ≤ 0), which bounds δ̄ and both inputs:
+//! no saturation of the turn rate or the speed anywhere on the interval
+//! ([`Lyapunov::saturation_cap`], [`Lyapunov::saturates`]). Floating-point rounding
 //! is not bounded rigorously (a relative safety margin of 1e-9 is kept).
 
 use crate::dynamics::{Disturbance, Unicycle};
@@ -90,11 +92,14 @@ pub fn knots_of(traj: &Trajectory, step: usize) -> Vec<usize> {
 /// The Lyapunov function and law of a funnel from the TVLQR cost-to-go at its knots: S at every
 /// grid point (world frame, the body-frame linear interpolation) and K at every grid point
 /// (world frame, the body-frame gain of the interval at its start, turned with the nominal).
+/// `r` weighs the turn rate; `r_speed` (Some with speed feedback) the speed: K is then 2 × 3,
+/// its second row the speed gain K^v = R_v⁻¹ (S_b)₁ (B's speed column is the body x axis).
 pub fn lyapunov_data(
     traj: &Trajectory,
     knots: &[usize],
     riccati_s: &[DMatrix<f64>],
     r: f64,
+    r_speed: Option<f64>,
 ) -> (Vec<DMatrix<f64>>, Vec<DMatrix<f64>>) {
     let n = traj.len();
     let th = |i: usize| traj.states[i][2];
@@ -104,34 +109,40 @@ pub fn lyapunov_data(
         (m + m.transpose()) * 0.5
     };
     let mut s = vec![DMatrix::zeros(3, 3); n + 1];
-    let mut k = vec![DMatrix::zeros(1, 3); n + 1];
+    let rows = 1 + r_speed.is_some() as usize;
+    let mut k = vec![DMatrix::zeros(rows, 3); n + 1];
     for w in knots.windows(2) {
         let (i0, i1) = (w[0], w[1]);
         let (sa, sb) = (body(i0), body(i1));
-        let kb = RowVector3::new(sa[(2, 0)], sa[(2, 1)], sa[(2, 2)]) / r;
+        let mut kb = vec![RowVector3::new(sa[(2, 0)], sa[(2, 1)], sa[(2, 2)]) / r];
+        if let Some(rv) = r_speed {
+            kb.push(RowVector3::new(sa[(0, 0)], sa[(0, 1)], sa[(0, 2)]) / rv);
+        }
         for i in i0..=i1 {
             let f = (i - i0) as f64 / (i1 - i0) as f64;
             let q = rot(th(i));
             s[i] = dm(&(q * (sa * (1.0 - f) + sb * f) * q.transpose()));
             if i < i1 || i == n {
-                let kw = kb * q.transpose();
-                k[i] = DMatrix::from_row_slice(1, 3, &[kw[0], kw[1], kw[2]]);
+                k[i] = DMatrix::from_fn(rows, 3, |a, j| (kb[a] * q.transpose())[j]);
             }
         }
     }
     (s, k)
 }
 
-/// The body-frame data of a funnel: S_b at every grid point, the body-frame gain of every
+/// The body-frame data of a funnel: S_b at every grid point, the body-frame gains of every
 /// cell, ω₀ of every cell.
 pub struct Lyapunov {
     v: f64,
     omega_max: f64,
+    speed_feedback: f64,
     dt: f64,
     disturbance: Disturbance,
     s: Vec<Matrix3<f64>>,
     s_inv: Vec<Matrix3<f64>>,
     k: Vec<RowVector3<f64>>,
+    /// The speed gain K^v (zero without speed feedback).
+    kv: Vec<RowVector3<f64>>,
     w0: Vec<f64>,
 }
 
@@ -142,10 +153,13 @@ pub struct Constants {
     pub delta: f64,
     /// max |K ξ| over the interval's slices.
     pub input: f64,
+    /// max |K^v ξ| over the interval's slices (the speed change).
+    pub speed: f64,
 }
 
 impl Lyapunov {
-    /// From a nominal with world-frame S and K at its grid points (None: a singular S).
+    /// From a nominal with world-frame S and K at its grid points (None: a singular S, or K not
+    /// 1 × 3 (turn rate) or 2 × 3 (turn rate, speed)).
     pub fn new(
         robot: &Unicycle,
         traj: &Trajectory,
@@ -166,19 +180,33 @@ impl Lyapunov {
             .iter()
             .map(|m| m.try_inverse())
             .collect::<Option<Vec<_>>>()?;
-        let kb = k
-            .iter()
-            .enumerate()
-            .map(|(i, k)| RowVector3::new(k[(0, 0)], k[(0, 1)], k[(0, 2)]) * rot(th(i)))
-            .collect();
+        if k.iter()
+            .any(|k| k.ncols() != 3 || !(1..=2).contains(&k.nrows()))
+        {
+            return None;
+        }
+        let body = |row: usize| {
+            k.iter()
+                .enumerate()
+                .map(|(i, k)| {
+                    if row < k.nrows() {
+                        RowVector3::new(k[(row, 0)], k[(row, 1)], k[(row, 2)]) * rot(th(i))
+                    } else {
+                        RowVector3::zeros()
+                    }
+                })
+                .collect()
+        };
         Some(Lyapunov {
             v: robot.v,
             omega_max: robot.omega_max,
+            speed_feedback: robot.speed_feedback,
             dt: traj.dt,
             disturbance: robot.disturbance,
             s: sb,
             s_inv,
-            k: kb,
+            k: body(0),
+            kv: body(1),
             w0: traj.inputs.iter().map(|u| u[0]).collect(),
         })
     }
@@ -191,12 +219,14 @@ impl Lyapunov {
         }
         let close = |a: f64, b: f64, scale: f64| (a - b).abs() <= 1e-9 * (1.0 + scale);
         let kscale = self.k[i0].amax();
+        let vscale = self.kv[i0].amax();
         let sscale = self.s[i0].amax().max(self.s[i1].amax());
         (i0..i1).all(|i| {
             let f = (i - i0) as f64 / (i1 - i0) as f64;
             let lin = self.s[i0] * (1.0 - f) + self.s[i1] * f;
             close(self.w0[i], self.w0[i0], 0.0)
                 && (0..3).all(|j| close(self.k[i][j], self.k[i0][j], kscale))
+                && (0..3).all(|j| close(self.kv[i][j], self.kv[i0][j], vscale))
                 && lin
                     .iter()
                     .zip(self.s[i].iter())
@@ -207,24 +237,28 @@ impl Lyapunov {
     /// δ̄ and the input bound over the interval [i0, i1] with end levels ρ: the slices lie in the
     /// union of the end slices E_a = {ξᵀS_aξ ≤ ρ_a}, so |(S(s)ξ)_j| ≤ g_j =
     /// max_{a,b} √(ρ_a(S_bS_a⁻¹S_b)_jj), |θ̃| ≤ max_a √(ρ_a(S_a⁻¹)₃₃) and
-    /// |Kξ| ≤ max_a √(ρ_a K S_a⁻¹ Kᵀ). δ̄ = 2(g₁·vθ̃⁴/24 + g₂·v|θ̃|⁵/120) (Lagrange remainders of
-    /// cos and sin). The disturbance is not in δ̄: its share
+    /// |Kξ| ≤ max_a √(ρ_a K S_a⁻¹ Kᵀ) (and |δv| = |K^vξ| alike, ≤ δ_m).
+    /// δ̄ = 2(g₁·(v + δ_m)θ̃⁴/24 + g₂·(v|θ̃|⁵/120 + δ_m|θ̃|³/6)): the Lagrange remainders of cos
+    /// (Taylor to θ̃²) times the speed v + δv, of sin (to θ̃³) times v, and δv(sin θ̃ − θ̃), whose
+    /// cubic term the polynomial leaves out to stay quartic. The disturbance is not in δ̄: its share
     /// 2ξᵀS(s)w = (1−s)·2ξᵀS_kw + s·2ξᵀS_{k+1}w is bounded at each end, component by
     /// component of w (the velocity disc lies in the box |w_x|, |w_y| ≤ d_v in the body frame),
     /// by 2|a_j|d_j ≤ μ_j a_j² + ν_j d_j² with μ_jν_j ≥ 1 chosen by the SOS program
     /// ([`crate::sos::AmGm`]): a quadratic form that is small where V̇ decreases weakly.
     pub fn constants(&self, i0: usize, i1: usize, rho: [f64; 2]) -> Constants {
         let ends = [i0, i1];
-        let k = self.k[i0];
-        let (mut g, mut th, mut input) = ([0.0f64; 3], 0.0f64, 0.0f64);
+        let (k, kv) = (self.k[i0], self.kv[i0]);
+        let (mut g, mut th, mut input, mut speed) = ([0.0f64; 3], 0.0f64, 0.0f64, 0.0f64);
         for (ai, &a) in ends.iter().enumerate() {
             let ra = rho[ai].max(0.0);
-            th = th.max((ra * self.s_inv[a][(2, 2)]).max(0.0).sqrt());
-            input = input.max(
+            let reach = |k: &RowVector3<f64>| {
                 (ra * (k * self.s_inv[a] * k.transpose())[(0, 0)])
                     .max(0.0)
-                    .sqrt(),
-            );
+                    .sqrt()
+            };
+            th = th.max((ra * self.s_inv[a][(2, 2)]).max(0.0).sqrt());
+            input = input.max(reach(&k));
+            speed = speed.max(reach(&kv));
             for &b in &ends {
                 let m = self.s[b] * self.s_inv[a] * self.s[b];
                 for (j, gj) in g.iter_mut().enumerate() {
@@ -233,17 +267,26 @@ impl Lyapunov {
             }
         }
         let v = self.v;
-        let delta = 2.0 * (g[0] * v * th.powi(4) / 24.0 + g[1] * v * th.powi(5) / 120.0);
-        Constants { delta, input }
+        let delta = 2.0
+            * (g[0] * (v + speed) * th.powi(4) / 24.0
+                + g[1] * (v * th.powi(5) / 120.0 + speed * th.powi(3) / 6.0));
+        Constants {
+            delta,
+            input,
+            speed,
+        }
     }
 
-    /// |u₀| + max |Kξ| on the interval (must be ≤ ω_max).
-    pub fn input_need(&self, i0: usize, i1: usize, rho: [f64; 2]) -> f64 {
-        self.w0[i0].abs() + self.constants(i0, i1, rho).input
+    /// Does an input leave its bound somewhere on the interval: |u₀| + max |Kξ| > ω_max, or
+    /// max |K^vξ| > the speed feedback's range (a relative slack of 1e-12)?
+    pub fn saturates(&self, i0: usize, i1: usize, rho: [f64; 2]) -> bool {
+        let c = self.constants(i0, i1, rho);
+        self.w0[i0].abs() + c.input > self.omega_max * (1.0 + 1e-12)
+            || c.speed > self.speed_feedback * (1.0 + 1e-12)
     }
 
-    /// The largest ρ at grid point a that keeps the input unsaturated on the cells next to it
-    /// (with the gain of each of those cells).
+    /// The largest ρ at grid point a that keeps both inputs unsaturated on the cells next to it
+    /// (with the gains of each of those cells).
     pub fn saturation_cap(&self, a: usize) -> f64 {
         let mut cap = f64::INFINITY;
         for j in [a.wrapping_sub(1), a] {
@@ -254,36 +297,46 @@ impl Lyapunov {
             if room <= 0.0 {
                 return 0.0;
             }
-            let kk = (self.k[j] * self.s_inv[a] * self.k[j].transpose())[(0, 0)];
-            if kk > 0.0 {
-                cap = cap.min(room * room / kk);
+            for (k, room) in [(self.k[j], room), (self.kv[j], self.speed_feedback)] {
+                let kk = (k * self.s_inv[a] * k.transpose())[(0, 0)];
+                if kk > 0.0 {
+                    cap = cap.min(room * room / kk);
+                }
             }
         }
         cap
     }
 
-    /// V̇_p in z (ξ = T z): 2ξᵀS(F_p(ξ) − B Kξ) + ξᵀṠξ with the cubic Taylor drift F_p.
+    /// V̇_p in z (ξ = T z): 2ξᵀS(F_p(ξ) − B Kξ) + ξᵀṠξ with the cubic Taylor drift F_p, δv =
+    /// −K^vξ in it: ė_x ≈ δv − (v + δv)θ̃²/2 + ω₀e_y, ė_y ≈ (v + δv)θ̃ − vθ̃³/6 − ω₀e_x.
     fn vdot(
         &self,
         t: &Matrix3<f64>,
         s: &Matrix3<f64>,
-        k: &RowVector3<f64>,
+        gains: [&RowVector3<f64>; 2],
         sdot: &Matrix3<f64>,
         w0: f64,
     ) -> Quartic3 {
+        let [k, kv] = gains;
         let v = self.v;
         let lin = |r: RowVector3<f64>| Quartic3::linear([r[0], r[1], r[2]]);
         let l: Vec<Quartic3> = (0..3).map(|j| lin(t.row(j).into_owned())).collect();
         let st = s * t;
         let a: Vec<Quartic3> = (0..3).map(|j| lin(st.row(j).into_owned())).collect();
         let kappa = lin(k * t);
+        let dv = lin(kv * t).scale(-1.0);
         let th2 = l[2].mul(&l[2]);
         let th3 = th2.mul(&l[2]);
-        let f1 = l[1].scale(w0).add(&th2.scale(-v / 2.0));
+        let f1 = l[1]
+            .scale(w0)
+            .add(&th2.scale(-v / 2.0))
+            .add(&dv)
+            .add(&dv.mul(&th2).scale(-0.5));
         let f2 = l[2]
             .scale(v)
             .add(&l[0].scale(-w0))
-            .add(&th3.scale(-v / 6.0));
+            .add(&th3.scale(-v / 6.0))
+            .add(&dv.mul(&l[2]));
         let f3 = kappa.scale(-1.0);
         let p = a[0]
             .mul(&f1)
@@ -332,9 +385,9 @@ impl Lyapunov {
         let sdot = (sr - sl) / h;
         let rdot = (rho[1] - rho[0]) / h;
         let c = self.constants(i0, i1, rho);
-        let (k, w0) = (self.k[i0], self.w0[i0]);
+        let (k, kv, w0) = (self.k[i0], self.kv[i0], self.w0[i0]);
         let pi = |s: &Matrix3<f64>| {
-            self.vdot(&t, s, &k, &sdot, w0)
+            self.vdot(&t, s, [&k, &kv], &sdot, w0)
                 .add(&Quartic3::constant(c.delta - rdot))
                 .scale(-1.0 / rho[0])
         };

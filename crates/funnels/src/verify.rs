@@ -24,7 +24,7 @@ use nalgebra::DMatrix;
 use workspace::{AllowedSet, Map, RegionSet};
 
 /// Version of the funnel file format and of the proof; part of every cache fingerprint.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
 /// Is the slice {x̃ᵀSx̃ ≤ ρ} about `x0`, swept over its cells (`sweep` = (v·dt, |u₀|·dt)),
 /// inside `set`?
@@ -90,7 +90,7 @@ impl Funnel {
     }
 
     fn prove_one(&self, map: &Map, robot: &Unicycle) -> Result<ProofReport, String> {
-        self.check_shape()?;
+        self.check_shape(robot)?;
         self.check_nominal(robot)?;
         let n = self.trajectory.len();
         let lyap = self.lyapunov(robot).ok_or("a cost-to-go S is singular")?;
@@ -114,7 +114,7 @@ impl Funnel {
                     at(i0)
                 ));
             }
-            if lyap.input_need(i0, i1, rho) > robot.omega_max * (1.0 + 1e-12) {
+            if lyap.saturates(i0, i1, rho) {
                 return Err(format!("the input saturates on the interval at {}", at(i0)));
             }
         }
@@ -126,7 +126,7 @@ impl Funnel {
         })
     }
 
-    fn check_shape(&self) -> Result<(), String> {
+    fn check_shape(&self, robot: &Unicycle) -> Result<(), String> {
         let traj = &self.trajectory;
         let n = traj.len();
         if n == 0
@@ -140,12 +140,17 @@ impl Funnel {
             return Err("a non-positive grid step".into());
         }
         let finite = |m: &DMatrix<f64>| m.iter().all(|x| x.is_finite());
+        // One gain row per input the feedback sets: the turn rate, and the speed.
+        let rows = 1 + robot.has_speed_feedback() as usize;
         let shapes = traj
             .states
             .iter()
             .all(|x| x.len() == 3 && x.iter().all(|v| v.is_finite()))
             && traj.inputs.iter().all(|u| u.len() == 1 && u[0].is_finite())
-            && self.gains.iter().all(|k| k.shape() == (1, 3) && finite(k))
+            && self
+                .gains
+                .iter()
+                .all(|k| k.shape() == (rows, 3) && finite(k))
             && self.s.iter().all(|s| s.shape() == (3, 3) && finite(s));
         if !shapes {
             return Err("malformed numbers in the nominal, the gains or S".into());

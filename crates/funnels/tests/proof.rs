@@ -137,3 +137,47 @@ fn a_change_between_knots_is_caught() {
     let mc = t.monte_carlo(&map, &robot, 400, 3, 1.0);
     assert!(mc.escapes > 0, "{mc:?}");
 }
+
+/// With speed feedback ([`Unicycle::speed_feedback`]) the law sets the speed too and corrects
+/// the along-track error a velocity disturbance causes: a funnel under a 5 % velocity
+/// disturbance proves, has no Monte Carlo escape (the samples saturating inside it count as
+/// escapes), and its speed gains are part of what the proof checks.
+#[test]
+fn speed_feedback_funnels_prove_under_a_velocity_disturbance() {
+    let map = corridor();
+    let robot = Unicycle::new(0.5, 1.0)
+        .with_disturbance(Disturbance {
+            velocity: 0.025,
+            turn_rate: 0.01,
+        })
+        .with_speed_feedback(0.2);
+    let f = funnel(&map, &robot);
+    assert!(f.gains.iter().all(|k| k.nrows() == 2));
+    assert!(f.gains.iter().any(|k| k.row(1).amax() > 0.0));
+    f.prove(&map, &robot).expect("a built funnel proves");
+    let mc = f.monte_carlo(&map, &robot, 400, 3, 1.0);
+    assert!(mc.passed(), "{mc:?}");
+    // The speed row is proved, not trusted: reversing it breaks the proof.
+    let mut t = f.clone();
+    t.gains.iter_mut().for_each(|k| {
+        let row = -3.0 * k.row(1);
+        k.set_row(1, &row);
+    });
+    assert!(t.prove(&map, &robot).is_err());
+    // Nor is the proof of a speed-controlled funnel valid for a fixed-speed robot.
+    let fixed = Unicycle::new(0.5, 1.0).with_disturbance(robot.disturbance);
+    assert!(f.prove(&map, &fixed).is_err());
+    // Without speed feedback, the same robot and transition have no funnel: the along-track
+    // error the disturbance adds is not corrected.
+    assert!(FunnelBuilder::new(
+        &map,
+        &fixed,
+        Settings {
+            max_attempts: 1,
+            mc_samples: 400,
+            ..Settings::default()
+        }
+    )
+    .build(&Start::Region(1), 2, &RegionSet::from_indices([1, 2]))
+    .is_err());
+}

@@ -9,8 +9,10 @@
 //!
 //! [robot]
 //! model = "unicycle"                  # x' = v cos θ, y' = v sin θ, θ' = ω, |ω| ≤ omega_max
-//! v = 0.5                             # constant forward speed, m/s
+//! v = 0.5                             # nominal forward speed, m/s
 //! omega_max = 1.0                     # turn-rate bound, rad/s
+//! speed_feedback = 0.1                # optional: the feedback may set the speed in v ± this
+//!                                     # (m/s, in [0, v); 0: fixed speed, the paper's robot)
 //!
 //! [robot.disturbance]                 # optional: bounds the funnels are proved robust to
 //! velocity = 0.025                    # ‖(w_x, w_y)‖ ≤ this, m/s (x' = v cos θ + w_x, ...)
@@ -86,6 +88,7 @@ struct RobotFile {
     model: Spanned<String>,
     v: Spanned<f64>,
     omega_max: Spanned<f64>,
+    speed_feedback: Option<Spanned<f64>>,
     disturbance: Option<DisturbanceFile>,
 }
 
@@ -176,22 +179,30 @@ impl Mission {
                 } else {
                     Err(at(
                         x.span(),
-                        format!("disturbance {what} must be a number of {unit} in [0, {below}), got {y}"),
+                        format!("{what} must be a number of {unit} in [0, {below}), got {y}"),
                     ))
                 }
             }
         };
         let d = robot.disturbance.as_ref();
         let disturbance = Disturbance {
-            velocity: bound(d.and_then(|d| d.velocity.as_ref()), "velocity", "m/s", v)?,
+            velocity: bound(
+                d.and_then(|d| d.velocity.as_ref()),
+                "disturbance velocity",
+                "m/s",
+                v,
+            )?,
             turn_rate: bound(
                 d.and_then(|d| d.turn_rate.as_ref()),
-                "turn_rate",
+                "disturbance turn_rate",
                 "rad/s",
                 omega_max,
             )?,
         };
-        let robot = Unicycle::new(v, omega_max).with_disturbance(disturbance);
+        let speed_feedback = bound(robot.speed_feedback.as_ref(), "speed_feedback", "m/s", v)?;
+        let robot = Unicycle::new(v, omega_max)
+            .with_disturbance(disturbance)
+            .with_speed_feedback(speed_feedback);
         let init = match mf.init.as_ref() {
             None => InitSemantics::Default,
             Some(s) => match s.get_ref().as_str() {

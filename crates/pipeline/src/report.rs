@@ -49,6 +49,7 @@ pub fn report_json(
         "robot": {
             "v": robot.v,
             "omega_max": robot.omega_max,
+            "speed_feedback": robot.speed_feedback,
             "disturbance": { "velocity": robot.disturbance.velocity, "turn_rate": robot.disturbance.turn_rate },
         },
         "realizable": outcome.verdict != Verdict::Unrealizable,

@@ -270,6 +270,20 @@ fn bad_mission_files() {
         e,
         "DIR/mission.toml:6:13: omega_max must be a positive number of rad/s, got 0"
     );
+    let e = load_err("speed", &format!("{ok}speed_feedback = 0.5\n"), spec);
+    assert_eq!(
+        e,
+        "DIR/mission.toml:7:18: speed_feedback must be a number of m/s in [0, 0.5), got 0.5"
+    );
+    let e = load_err(
+        "dist",
+        &format!("{ok}[robot.disturbance]\nturn_rate = -1\n"),
+        spec,
+    );
+    assert_eq!(
+        e,
+        "DIR/mission.toml:8:13: disturbance turn_rate must be a number of rad/s in [0, 1), got -1"
+    );
     let e = load_err("model", &ok.replace("\"unicycle\"", "\"car\""), spec);
     assert!(
         e.starts_with("DIR/mission.toml:4:9: unknown robot model `car`"),

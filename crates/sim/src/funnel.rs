@@ -72,11 +72,8 @@ impl AtomicController for FunnelController<'_> {
         let x0 = self.robot.step(&traj.state(i), &u0, tau);
         let k = f.gain_at(i, tau);
         let e = self.robot.state_error(&DVector::from_column_slice(x), &x0);
-        let omega = u0[0] - (k[0] * e[0] + k[1] * e[1] + k[2] * e[2]);
-        [
-            self.robot.v,
-            omega.clamp(-self.robot.omega_max, self.robot.omega_max),
-        ]
+        let u = self.robot.command(&k, u0[0], &[e[0], e[1], e[2]]);
+        [u.v, u.omega]
     }
 
     fn in_funnel(&self, t: f64, x: &[f64]) -> bool {
