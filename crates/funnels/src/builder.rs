@@ -419,10 +419,15 @@ const REGION_LOOP: f64 = 20.0;
 /// corrected block (e_y, θ̃, and e_x with speed feedback; z on the unit sphere,
 /// ξ = √ρ S^{-1/2} z), −V̇ = ρ zᵀM̃z − 2√ρ Σ_j |(S^{1/2}z)_j| d_j in the worst case (M̃ the
 /// closed loop's decay Q + KᵀRK in the frame of S, d = (d_v, d_v, d_ω) per body axis), so
-/// √ρ* = max_z 2Σ_j |(S^{1/2}z)_j| d_j / zᵀM̃z (0 without disturbance). The maximum is taken
-/// over [`FLOOR_DIRECTIONS`] directions: ρ* only sizes outlets and start contracts (what the
-/// SOS proof then certifies); it is not part of the proof. Without speed feedback the
-/// along-track error is not corrected; outlets are lengthened for it instead
+/// √ρ* = max_z 2Σ_j |(S^{1/2}z)_j| d_j / zᵀM̃z (0 without disturbance). With speed feedback
+/// the maximum is taken over [`FLOOR_DIRECTIONS`] directions; without it, on the cross-track
+/// block, the larger per-axis bound 2Σ_j d_j√S_jj / λ_min(M̃) is kept: the larger outlets it
+/// gives are what lets the entry windows of a fixed-speed robot cover its start contracts,
+/// which are long along the track (with the sampled value a corridor's fall 2.4× short). With
+/// speed feedback the per-axis bound is up to 45× too large (the inspection example's outlets
+/// then no longer fit its rooms). ρ* only sizes outlets and start contracts (what the SOS
+/// proof then certifies); it is not part of the proof. Without speed feedback the along-track
+/// error is not corrected; outlets are lengthened for it instead
 /// ([`FunnelBuilder::along_track_weight`]).
 fn robust_floor(robot: &Unicycle, s: &DMatrix<f64>, q: &DMatrix<f64>, r: [f64; 2]) -> f64 {
     let d = robot.disturbance;
@@ -454,6 +459,16 @@ fn robust_floor(robot: &Unicycle, s: &DMatrix<f64>, q: &DMatrix<f64>, r: [f64; 2
     let (half, inv_half) = (root(0.5), root(-0.5));
     let decay = &inv_half * m * &inv_half;
     let bound = |j: usize| [d.velocity, d.velocity, d.turn_rate][block[j]];
+    if !robot.has_speed_feedback() {
+        let lambda = decay.symmetric_eigenvalues().min();
+        if lambda.is_nan() || lambda <= 0.0 {
+            return f64::INFINITY;
+        }
+        let push: f64 = (0..n)
+            .map(|j| bound(j) * s[(block[j], block[j])].sqrt())
+            .sum();
+        return (2.0 * push / lambda).powi(2);
+    }
     let mut worst = 0.0f64;
     for z in sphere_directions(n, FLOOR_DIRECTIONS) {
         let z = nalgebra::DVector::from_vec(z);
