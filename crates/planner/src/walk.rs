@@ -21,8 +21,8 @@
 //!     initial: vec![0],
 //! };
 //! let layout = abstraction::Layout {
-//!     completion: vec![0, 1],
-//!     activation: vec![Some(2), Some(3)],
+//!     completion: abstraction::Slots::OneHot(vec![Some(0), Some(1)]),
+//!     activation: abstraction::Slots::OneHot(vec![Some(2), Some(3)]),
 //!     sensors: Vec::new(),
 //!     num_inputs: 2,
 //! };
@@ -105,8 +105,8 @@ pub fn used_transitions(
 ///     initial: vec![0],
 /// };
 /// let layout = abstraction::Layout {
-///     completion: vec![0, 1, 2],
-///     activation: vec![Some(3), Some(4), Some(5)],
+///     completion: abstraction::Slots::OneHot(vec![Some(0), Some(1), Some(2)]),
+///     activation: abstraction::Slots::OneHot(vec![Some(3), Some(4), Some(5)]),
 ///     sensors: Vec::new(),
 ///     num_inputs: 3,
 /// };
