@@ -218,18 +218,7 @@ impl Funnel {
     pub fn gain_at(&self, i: usize, tau: f64) -> Gain {
         let traj = &self.trajectory;
         let i = i.min(traj.len() - 1);
-        let k = &self.gains[i];
-        let row = |r: usize| {
-            if r < k.nrows() {
-                crate::proof::turn_gain([k[(r, 0)], k[(r, 1)], k[(r, 2)]], traj.inputs[i][0], tau)
-            } else {
-                [0.0; 3]
-            }
-        };
-        Gain {
-            turn: row(0),
-            speed: row(1),
-        }
+        crate::proof::turn_gain(&self.gains[i], traj.inputs[i][0], tau)
     }
 
     /// The Lyapunov function and law of the funnel for `robot` (None: a singular S).

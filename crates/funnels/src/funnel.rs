@@ -308,13 +308,6 @@ impl UnicycleLoop {
     ) -> Self {
         let dt = traj.dt;
         let arr = |x: &DVector<f64>| [x[0], x[1], x[2]];
-        let row = |k: &DMatrix<f64>, r: usize| {
-            if r < k.nrows() {
-                [k[(r, 0)], k[(r, 1)], k[(r, 2)]]
-            } else {
-                [0.0; 3]
-            }
-        };
         let mut x0 = Vec::with_capacity(traj.len());
         let mut k = Vec::with_capacity(traj.len());
         let mut u0 = Vec::with_capacity(traj.len());
@@ -323,11 +316,7 @@ impl UnicycleLoop {
             let (xa, u) = (traj.state(i), traj.input(i));
             let mid = robot.step(&xa, &u, dt / 2.0);
             x0.push([arr(&xa), arr(&mid), arr(&traj.state(i + 1))]);
-            let (ka, kv) = (row(&gains[i], 0), row(&gains[i], 1));
-            let at = |tau: f64| Gain {
-                turn: crate::proof::turn_gain(ka, u[0], tau),
-                speed: crate::proof::turn_gain(kv, u[0], tau),
-            };
+            let at = |tau: f64| crate::proof::turn_gain(&gains[i], u[0], tau);
             k.push([at(0.0), at(dt / 2.0), at(dt)]);
             u0.push(u[0]);
         }

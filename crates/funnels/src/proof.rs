@@ -33,7 +33,7 @@
 //! ([`Lyapunov::saturation_cap`], [`Lyapunov::saturates`]). Floating-point rounding
 //! is not bounded rigorously (a relative safety margin of 1e-9 is kept).
 
-use crate::dynamics::{Disturbance, Unicycle};
+use crate::dynamics::{Disturbance, Gain, Unicycle};
 use crate::funnel::SdpStats;
 use crate::poly::{monomials_up_to, Quartic3};
 use crate::sos::{shared_multiplier_bound, AmGm};
@@ -543,9 +543,21 @@ pub fn swept_level(s: &DMatrix<f64>, rho: f64, v_dt: f64, turn_dt: f64) -> Optio
     Some(rho * k * k)
 }
 
-/// A world-frame gain row K at the start of a cell, turned with the nominal over τ of that
-/// cell: K R̂(u₀τ)ᵀ (the body-frame gain stays constant, [`Lyapunov`]).
-pub fn turn_gain(k: [f64; 3], w0: f64, tau: f64) -> [f64; 3] {
-    let r = RowVector3::from(k) * rot(w0 * tau).transpose();
-    [r[0], r[1], r[2]]
+/// The world-frame gain K (1 × 3: the turn rate; 2 × 3: and the speed) at the start of a cell,
+/// turned with the nominal over τ of that cell: K R̂(u₀τ)ᵀ (the body-frame gain stays
+/// constant, [`Lyapunov`]); a missing speed row is zero.
+pub fn turn_gain(k: &DMatrix<f64>, w0: f64, tau: f64) -> Gain {
+    let q = rot(w0 * tau).transpose();
+    let row = |r: usize| {
+        if r < k.nrows() {
+            let t = RowVector3::new(k[(r, 0)], k[(r, 1)], k[(r, 2)]) * q;
+            [t[0], t[1], t[2]]
+        } else {
+            [0.0; 3]
+        }
+    };
+    Gain {
+        turn: row(0),
+        speed: row(1),
+    }
 }
