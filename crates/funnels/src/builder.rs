@@ -472,6 +472,22 @@ fn robust_floor(robot: &Unicycle, s: &DMatrix<f64>, q: &DMatrix<f64>, r: [f64; 2
     worst * worst
 }
 
+/// The outlet level, in robust floors, of a fixed-speed robot: the floor there is the per-axis
+/// bound of the cross-track block alone, and the outlets must also absorb the along-track
+/// growth.
+const OUTLET_FLOORS: f64 = 4.0;
+
+/// The outlet level, in robust floors, with speed feedback: the floor is the sampled worst case
+/// over the whole level set, and every successor's entry window must contain the outlet, so a
+/// larger margin only makes the funnels of the narrow rooms fail their windows (on the
+/// inspection task at 5 % of v: 2× left 4 transitions without a funnel and the adapted
+/// specification unrealizable, 1.5× is implementable).
+const OUTLET_FLOORS_SPEED_FEEDBACK: f64 = 1.5;
+
+/// The level, in robust floors, at which [`FunnelBuilder::turn_headroom`] keeps the turn rate
+/// unsaturated.
+const HEADROOM_LEVELS: f64 = 2.0;
+
 /// Directions sampled by [`robust_floor`].
 const FLOOR_DIRECTIONS: usize = 2000;
 
@@ -741,7 +757,12 @@ impl<'a> FunnelBuilder<'a> {
             s_inf[(0, 0)] = settings.qf[0];
         }
         let floor = robust_floor(robot, &s_inf, &q, [settings.r, settings.r_speed]);
-        let outlet_level = settings.outlet_level.max(4.0 * floor);
+        let floors = if robot.has_speed_feedback() {
+            OUTLET_FLOORS_SPEED_FEEDBACK
+        } else {
+            OUTLET_FLOORS
+        };
+        let outlet_level = settings.outlet_level.max(floors * floor);
         FunnelBuilder {
             map,
             robot: *robot,
@@ -753,8 +774,9 @@ impl<'a> FunnelBuilder<'a> {
     }
 
     /// The level of outlets {x̃ᵀS(T)x̃ ≤ ρ(T)} the backward pass starts from: the settings'
-    /// `outlet_level`, or 4× the smallest level a straight stationary funnel keeps against the
-    /// disturbance across the track when that is larger ([`robust_floor`]).
+    /// `outlet_level`, or a multiple ([`OUTLET_FLOORS`], [`OUTLET_FLOORS_SPEED_FEEDBACK`]) of
+    /// the smallest level a straight stationary funnel keeps against the disturbance
+    /// ([`robust_floor`]) when that is larger.
     pub fn outlet_level(&self) -> f64 {
         self.outlet_level
     }
@@ -820,17 +842,46 @@ impl<'a> FunnelBuilder<'a> {
     }
 
     fn plan_options(&self) -> PlanOptions {
-        let tf = self.settings.turn_fraction;
-        let tight = self.settings.tight_turn_fraction.clamp(tf, 1.0);
+        let most = 1.0 - self.turn_headroom() / self.robot.omega_max;
+        let tf = self.settings.turn_fraction.min(most);
+        let tight = self.settings.tight_turn_fraction.clamp(tf, 1.0).min(most);
         PlanOptions {
             radius: self.robot.v / (tf * self.robot.omega_max),
             tight_radius: self.robot.v / (tight * self.robot.omega_max),
             clearance: self.settings.clearance,
-            end_clearance: self.settings.end_clearance,
+            end_clearance: self.settings.end_clearance.max(self.outlet_reach()),
             check_dt: 0.05,
             headings: self.settings.headings,
             points: self.settings.points,
         }
+    }
+
+    /// The turn rate the feedback needs on top of the nominal's under a disturbance: on a
+    /// straight stationary funnel at [`HEADROOM_LEVELS`] × the robust floor, the largest
+    /// |K_ω ξ| = √(ρ K_ω S_∞⁻¹ K_ωᵀ) (K_ω = (S_∞)₃/r, the stationary turn gain). Nominal paths
+    /// turn at most at ω_max minus it: on a tighter arc the saturation cap falls below the
+    /// levels the disturbance needs and no funnel can be proved (0 without a disturbance).
+    fn turn_headroom(&self) -> f64 {
+        let Some(inv) = self.s_inf.clone().try_inverse() else {
+            return 0.0;
+        };
+        let k = self.s_inf.row(2) / self.settings.r;
+        let kk = (&k * inv * k.transpose())[(0, 0)];
+        (HEADROOM_LEVELS * self.floor * kk.max(0.0)).sqrt()
+    }
+
+    /// How far the outlet {x̃ᵀS_∞x̃ ≤ outlet level} reaches from its center in the plane: the
+    /// largest semi-axis of its xy projection, √(ρ λ_max((S_∞⁻¹)_xy)). Nominal paths end at
+    /// least this deep inside their target (with the settings' `end_clearance` as a minimum),
+    /// so that an outlet large enough for the disturbance fits there; without a disturbance it
+    /// is below the minimum.
+    fn outlet_reach(&self) -> f64 {
+        let Some(inv) = self.s_inf.clone().try_inverse() else {
+            return 0.0;
+        };
+        let xy = inv.fixed_view::<2, 2>(0, 0).into_owned();
+        let lmax = xy.symmetric_eigenvalues().max();
+        (self.outlet_level * lmax.max(0.0)).sqrt()
     }
 
     /// The map.
@@ -1191,28 +1242,15 @@ impl<'a> FunnelBuilder<'a> {
                 "the outlet does not fit in the target (or the goal)".into(),
             ));
         }
-        // The outlet the backward pass proves a funnel into: the outlet level, else (once) 8×
-        // it or what the target (and the goal) leave room for.
-        let mut end = room.min(self.outlet_level);
-        let mut pass = self.pass(&lyap, &knots, &caps);
-        let cert = loop {
-            match pass.backward(end) {
-                Ok(c) => break c,
-                Err(e) if end >= room.min(8.0 * self.outlet_level) => {
-                    sdps.count += pass.stats.count;
-                    sdps.time += pass.stats.time;
-                    return Err(AttemptError::Other(format!(
-                        "knot {} (t = {:.2} s): {}",
-                        e.knot, e.t, e.reason
-                    )));
-                }
-                Err(_) => end = room.min(8.0 * self.outlet_level),
-            }
-        };
-        sdps.count += pass.stats.count;
-        sdps.time += pass.stats.time;
-        let slices = slices_of(&traj, &lqr, &knots, &cert.rho);
-        self.window_covers(&p.window, &traj, &lqr, &slices)?;
+        let (cert, slices) =
+            match self.backward_levels(p, &traj, &lqr, &lyap, &knots, &caps, room, sdps) {
+                Ok(x) => x,
+                // Under a disturbance: the smallest funnel out of the contract instead.
+                Err(e) if !self.robot.disturbance.is_zero() => self
+                    .forward_levels(p, &traj, &lqr, &lyap, &knots, &caps, room, sdps)
+                    .map_err(|_| e)?,
+                Err(e) => return Err(e),
+            };
         let funnel = self.assemble(
             traj,
             lqr,
@@ -1264,6 +1302,114 @@ impl<'a> FunnelBuilder<'a> {
             .map(|i| (i, window.need(&lqr.s[i], v, traj.dt), rho_interp(slices, i)))
             .max_by(|a, b| (a.1 / a.2).total_cmp(&(b.1 / b.2)))
             .expect("the window has index 0")
+    }
+
+    /// The largest funnel into an outlet along `traj`: the backward pass ([`Pass::backward`])
+    /// from the outlet level, else (once) from 8× it or what the target (and the goal) leave
+    /// room for (`room`); its entry window must cover the start contract.
+    #[allow(clippy::too_many_arguments)]
+    fn backward_levels(
+        &self,
+        p: &Planned,
+        traj: &Trajectory,
+        lqr: &Tvlqr,
+        frame: &Lyapunov,
+        knots: &[usize],
+        caps: &[f64],
+        room: f64,
+        sdps: &mut SdpStats,
+    ) -> Result<(Certified, Vec<Slice>), AttemptError> {
+        let mut end = room.min(self.outlet_level);
+        let mut pass = self.pass(frame, knots, caps);
+        let cert = loop {
+            match pass.backward(end) {
+                Ok(c) => break Ok(c),
+                Err(e) if end >= room.min(8.0 * self.outlet_level) => {
+                    break Err(AttemptError::Other(format!(
+                        "knot {} (t = {:.2} s): {}",
+                        e.knot, e.t, e.reason
+                    )));
+                }
+                Err(_) => end = room.min(8.0 * self.outlet_level),
+            }
+        };
+        sdps.count += pass.stats.count;
+        sdps.time += pass.stats.time;
+        let cert = cert?;
+        let slices = slices_of(traj, lqr, knots, &cert.rho);
+        self.window_covers(&p.window, traj, lqr, &slices)?;
+        Ok((cert, slices))
+    }
+
+    /// The smallest funnel out of the start contract along `traj` (the levels of problem (5)):
+    /// ρ(0) the smallest level that covers the contract over the whole entry window, then the
+    /// forward pass ([`Pass::forward`]), kept above the window's need; every slice within
+    /// `caps` (geometry and saturation) and the outlet within `end` (the target, and the goal).
+    /// Under a disturbance this is also the fallback of [`FunnelBuilder::build_to`] when the
+    /// backward pass from the outlet level shrinks the funnel below the contract (a funnel
+    /// cannot contract below the levels the disturbance sustains).
+    #[allow(clippy::too_many_arguments)]
+    fn forward_levels(
+        &self,
+        p: &Planned,
+        traj: &Trajectory,
+        lqr: &Tvlqr,
+        frame: &Lyapunov,
+        knots: &[usize],
+        caps: &[f64],
+        end: f64,
+        sdps: &mut SdpStats,
+    ) -> Result<(Certified, Vec<Slice>), String> {
+        let v = self.robot.v;
+        let need: Vec<f64> = (0..=p.window.steps(v, traj.dt).min(traj.len()))
+            .map(|i| p.window.need(&lqr.s[i], v, traj.dt))
+            .collect();
+        let rho0 = need.iter().copied().fold(0.0, f64::max);
+        if rho0 > caps[0] {
+            return Err(format!(
+                "the start contract needs ρ(0) = {rho0:.4} > room {:.4}",
+                caps[0]
+            ));
+        }
+        let mut pass = self.pass(frame, knots, &[]);
+        pass.floor = &need;
+        // The forward pass keeps ρ above the window's need; start higher if it still falls
+        // short.
+        let mut start = rho0;
+        let mut certified = Err(String::new());
+        for _ in 0..4 {
+            let cert = match pass.forward(start) {
+                Ok(r) => r,
+                Err(e) => {
+                    certified = Err(format!("knot {} (t = {:.2} s): {}", e.knot, e.t, e.reason));
+                    break;
+                }
+            };
+            let slices = slices_of(traj, lqr, knots, &cert.rho);
+            let (_, need, have) = self.window_shortfall(&p.window, traj, lqr, &slices);
+            if need <= have {
+                certified = Ok((cert, slices));
+                break;
+            }
+            certified = Err(format!(
+                "the entry window needs ρ ≥ {need:.4}, certified {have:.4}"
+            ));
+            start *= 1.02 * need / have;
+        }
+        sdps.count += pass.stats.count;
+        sdps.time += pass.stats.time;
+        let (cert, slices) = certified?;
+        let n = traj.len();
+        if let Some(i) = (0..=n).find(|&i| rho_interp(&slices, i) > caps[i]) {
+            return Err(format!(
+                "the slice at t = {:.2} s leaves the allowed set or saturates",
+                i as f64 * traj.dt
+            ));
+        }
+        if cert.rho[cert.rho.len() - 1] > end {
+            return Err("the outlet does not fit in the target (or the goal)".into());
+        }
+        Ok((cert, slices))
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -1358,67 +1504,16 @@ impl<'a> FunnelBuilder<'a> {
             let Some((lqr, frame)) = self.lyapunov_of(&traj, &knots) else {
                 return (Err("a singular cost-to-go S".into()), sdps);
             };
-            // The smallest start level that covers the outlet over the whole entry window.
-            let v = self.robot.v;
-            let need: Vec<f64> = (0..=p.window.steps(v, traj.dt).min(traj.len()))
-                .map(|i| p.window.need(&lqr.s[i], v, traj.dt))
-                .collect();
-            let rho0 = need.iter().copied().fold(0.0, f64::max);
             let (caps, mut end) = self.caps(&frame, &traj, &lqr.s, &set, &tset);
             if let Some(g) = goal {
                 let n = traj.len();
                 end = end.min(Self::fit_level(&traj.states[n], &lqr.s[n], g));
             }
-            if rho0 > caps[0] {
-                let room = caps[0];
-                return (
-                    Err(format!(
-                        "the outlet needs ρ(0) = {rho0:.4} > room {room:.4}"
-                    )),
-                    sdps,
-                );
-            }
-            let mut pass = self.pass(&frame, &knots, &[]);
-            pass.floor = &need;
-            // The forward pass keeps ρ above the window's need; start higher if it still falls
-            // short.
-            let mut start = rho0;
-            let mut certified: Option<(Certified, Vec<Slice>)> = None;
-            let mut reason = String::new();
-            for _ in 0..4 {
-                let cert = match pass.forward(start) {
-                    Ok(r) => r,
-                    Err(e) => {
-                        reason = e.reason;
-                        break;
-                    }
+            let (cert, slices) =
+                match self.forward_levels(p, &traj, &lqr, &frame, &knots, &caps, end, &mut sdps) {
+                    Ok(x) => x,
+                    Err(e) => return (Err(e), sdps),
                 };
-                let slices = slices_of(&traj, &lqr, &knots, &cert.rho);
-                let (_, need, have) = self.window_shortfall(&p.window, &traj, &lqr, &slices);
-                if need <= have {
-                    certified = Some((cert, slices));
-                    break;
-                }
-                reason = format!("the entry window needs ρ ≥ {need:.4}, certified {have:.4}");
-                start *= 1.02 * need / have;
-            }
-            sdps.count += pass.stats.count;
-            sdps.time += pass.stats.time;
-            let Some((cert, slices)) = certified else {
-                return (Err(reason), sdps);
-            };
-            let rho = cert.rho;
-            let n = traj.len();
-            if let Some(i) = (0..=n).find(|&i| rho_interp(&slices, i) > caps[i]) {
-                let t = i as f64 * traj.dt;
-                return (
-                    Err(format!("slice at t = {t:.2} s leaves the free workspace")),
-                    sdps,
-                );
-            }
-            if rho[rho.len() - 1] > end {
-                return (Err("the outlet does not fit in the target".into()), sdps);
-            }
             let f = self.assemble(
                 traj,
                 lqr,
