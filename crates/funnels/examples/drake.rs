@@ -72,6 +72,7 @@ fn funnel(robot: &Unicycle, r: f64, knot_dt: f64) -> Result<(Funnel, usize), Str
         target: 0,
         allowed: vec![0],
         inlet_contract: None,
+        tree_contract: None,
         entry_steps: 0,
         branches: Vec::new(),
         certificates: cert.certificates,

@@ -205,6 +205,11 @@ pub struct Funnel {
     /// goal contract (Definition 4.1 holds branch by branch). Empty for a single funnel.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub branches: Vec<Funnel>,
+    /// The start contract a funnel tree covers as a whole (this funnel's own `inlet_contract`
+    /// is its first part): the branches' contracts cover it, which
+    /// [`FunnelBuilder::tree_covers`] re-checks. None for a single funnel.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tree_contract: Option<Ellipsoid>,
     /// One SOS certificate per knot interval, proving it for all of its times
     /// ([`crate::proof`]): with the funnel's own numbers they let [`Funnel::prove`] re-check it
     /// without an SDP.
@@ -229,6 +234,12 @@ impl Funnel {
     /// This funnel and its tree branches ([`Funnel::branches`]), this one first.
     pub fn tree(&self) -> impl Iterator<Item = &Funnel> {
         std::iter::once(self).chain(self.branches.iter())
+    }
+
+    /// The start contract of the whole funnel: a tree's [`Funnel::tree_contract`], else the
+    /// funnel's `inlet_contract` (None: it starts anywhere in its region).
+    pub fn start_contract(&self) -> Option<&Ellipsoid> {
+        self.tree_contract.as_ref().or(self.inlet_contract.as_ref())
     }
 
     /// The branch of a funnel tree a robot at `x` enters, and the grid index at which its clock
@@ -842,7 +853,7 @@ impl<'a> FunnelBuilder<'a> {
     }
 
     fn plan_options(&self) -> PlanOptions {
-        let most = 1.0 - self.turn_headroom() / self.robot.omega_max;
+        let most = self.nominal_turn_limit() / self.robot.omega_max;
         let tf = self.settings.turn_fraction.min(most);
         let tight = self.settings.tight_turn_fraction.clamp(tf, 1.0).min(most);
         PlanOptions {
@@ -854,6 +865,13 @@ impl<'a> FunnelBuilder<'a> {
             headings: self.settings.headings,
             points: self.settings.points,
         }
+    }
+
+    /// The largest turn rate of the nominal paths (rad/s): ω_max less the headroom the
+    /// feedback needs under a disturbance ([`FunnelBuilder::turn_headroom`]); the settings'
+    /// turn fractions apply below it.
+    pub fn nominal_turn_limit(&self) -> f64 {
+        (self.robot.omega_max - self.turn_headroom()).max(0.0)
     }
 
     /// The turn rate the feedback needs on top of the nominal's under a disturbance: on a
@@ -1440,6 +1458,7 @@ impl<'a> FunnelBuilder<'a> {
             allowed: allowed.iter().collect(),
             inlet_contract: Some(p.contract.clone()),
             branches: Vec::new(),
+            tree_contract: None,
             certificates,
         };
         if with_mc {

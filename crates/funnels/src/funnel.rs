@@ -22,6 +22,25 @@ pub struct Ellipsoid {
 }
 
 impl Ellipsoid {
+    /// Equal up to a relative 1e-9 in every number (a JSON round trip may move the last bit).
+    pub fn approx_eq(&self, other: &Ellipsoid) -> bool {
+        let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * (1.0 + x.abs().max(y.abs()));
+        self.angles == other.angles
+            && close(self.rho, other.rho)
+            && self.center.len() == other.center.len()
+            && self
+                .center
+                .iter()
+                .zip(&other.center)
+                .all(|(x, y)| close(*x, *y))
+            && self.s.shape() == other.s.shape()
+            && self
+                .s
+                .iter()
+                .zip(other.s.iter())
+                .all(|(x, y)| close(*x, *y))
+    }
+
     /// x ⊖ c.
     pub fn error(&self, x: &[f64]) -> DVector<f64> {
         let mut e = DVector::from_iterator(x.len(), x.iter().zip(&self.center).map(|(a, b)| a - b));

@@ -228,6 +228,7 @@ impl FunnelBuilder<'_> {
                 Ok(mut branches) => {
                     let mut root = branches.remove(0);
                     root.branches = branches;
+                    root.tree_contract = Some(e.clone());
                     root.sdp_count += root.branches.iter().map(|b| b.sdp_count).sum::<usize>();
                     root.sdp_time += root.branches.iter().map(|b| b.sdp_time).sum::<f64>();
                     root.build_time = t0.elapsed().as_secs_f64();
@@ -257,6 +258,7 @@ impl FunnelBuilder<'_> {
         // A part's funnel, or its own tree (flattened: its branches' contracts cover it).
         let flat = |f: Funnel| {
             let mut f = f;
+            f.tree_contract = None;
             let rest = std::mem::take(&mut f.branches);
             std::iter::once(f).chain(rest)
         };
@@ -289,6 +291,44 @@ impl FunnelBuilder<'_> {
             out.extend(flat(r?));
         }
         Ok(out)
+    }
+}
+
+impl FunnelBuilder<'_> {
+    /// Do the start contracts of a funnel tree's branches cover its [`Funnel::tree_contract`]?
+    /// Re-derived, not trusted: the contract is split again as [`FunnelBuilder::build_tree_to`]
+    /// splits it ([`split_contract`], whose parts cover it by the proof above), and every part
+    /// must be a branch's contract or be covered so in turn, at most [`SPLIT_LEVELS`] levels
+    /// deep. True for a single funnel.
+    pub fn tree_covers(&self, f: &Funnel) -> bool {
+        if f.branches.is_empty() {
+            return f.tree_contract.is_none();
+        }
+        let (Some(whole), false) = (
+            &f.tree_contract,
+            f.tree().any(|b| b.inlet_contract.is_none()),
+        ) else {
+            return false;
+        };
+        let contracts: Vec<&Ellipsoid> =
+            f.tree().filter_map(|b| b.inlet_contract.as_ref()).collect();
+        self.covered(whole, &contracts, SPLIT_LEVELS)
+    }
+
+    /// Is `e` one of `contracts`, or covered by them through one of its splits?
+    fn covered(&self, e: &Ellipsoid, contracts: &[&Ellipsoid], levels: usize) -> bool {
+        if contracts.iter().any(|c| c.approx_eq(e)) {
+            return true;
+        }
+        if levels == 0 {
+            return false;
+        }
+        let metric = self.terminal_weight(e.center[2]);
+        (2..=MAX_BRANCHES).any(|k| {
+            split_contract(e, &metric, k).is_some_and(|(parts, _)| {
+                parts.iter().all(|p| self.covered(p, contracts, levels - 1))
+            })
+        })
     }
 }
 

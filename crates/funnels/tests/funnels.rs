@@ -418,6 +418,18 @@ fn funnel_tree_covers_a_wide_contract() {
         .tree()
         .zip(tree.tree())
         .all(|(a, b)| a.inlet_contract == b.inlet_contract));
+    // The tree records the contract it covers, and the cover is re-derived from the file's
+    // numbers: a branch's contract changed, or the recorded contract widened, fails it.
+    assert!(back.start_contract().is_some_and(|c| c.approx_eq(&contract)));
+    assert!(b.tree_covers(&back));
+    let mut shrunk = back.clone();
+    shrunk.branches[0].inlet_contract.as_mut().unwrap().rho *= 0.9;
+    assert!(!b.tree_covers(&shrunk));
+    let mut wider = back.clone();
+    wider.tree_contract.as_mut().unwrap().rho *= 1.1;
+    assert!(!b.tree_covers(&wider));
+    wider.tree_contract = None;
+    assert!(!b.tree_covers(&wider));
     let mut rng = Rng::new(17);
     for n in 0..3000 {
         let mut z = rng.in_ball(3);

@@ -181,3 +181,35 @@ fn speed_feedback_funnels_prove_under_a_velocity_disturbance() {
     .build(&Start::Region(1), 2, &RegionSet::from_indices([1, 2]))
     .is_err());
 }
+
+/// Under a disturbance the nominal paths leave the feedback turn rate to work with (on a tight
+/// arc the saturation cap falls below the levels the disturbance sustains): the limit is below
+/// ω_max, the nominal of a built funnel stays within it, and without a disturbance the limit is
+/// ω_max itself.
+#[test]
+fn nominal_paths_keep_turn_rate_headroom_under_a_disturbance() {
+    let map = corridor();
+    let calm = Unicycle::new(0.5, 1.0).with_speed_feedback(0.2);
+    let settings = Settings {
+        max_attempts: 1,
+        mc_samples: 400,
+        ..Settings::default()
+    };
+    assert_eq!(
+        FunnelBuilder::new(&map, &calm, settings.clone()).nominal_turn_limit(),
+        1.0
+    );
+    let robot = calm.with_disturbance(Disturbance {
+        velocity: 0.025,
+        turn_rate: 0.01,
+    });
+    let builder = FunnelBuilder::new(&map, &robot, settings);
+    let limit = builder.nominal_turn_limit();
+    assert!(limit > 0.5 && limit < 0.95, "{limit}");
+    let f = builder
+        .build(&Start::Region(0), 2, &RegionSet::from_indices([0, 1, 2]))
+        .unwrap();
+    let turns = f.trajectory.inputs.iter().map(|u| u[0].abs());
+    assert!(turns.fold(0.0, f64::max) <= limit + 1e-9);
+    f.prove(&map, &robot).expect("a built funnel proves");
+}

@@ -177,17 +177,9 @@ pub type OnRecord<'a> = Box<dyn Fn(Record<'_>) + Send + Sync + 'a>;
 
 /// Approximate equality of contracts (a JSON round trip may move the last bit).
 fn same_contract(a: Option<&Ellipsoid>, b: Option<&Ellipsoid>) -> bool {
-    let close = |x: f64, y: f64| (x - y).abs() <= 1e-9 * (1.0 + x.abs().max(y.abs()));
     match (a, b) {
         (None, None) => true,
-        (Some(a), Some(b)) => {
-            a.angles == b.angles
-                && close(a.rho, b.rho)
-                && a.center.len() == b.center.len()
-                && a.center.iter().zip(&b.center).all(|(x, y)| close(*x, *y))
-                && a.s.shape() == b.s.shape()
-                && a.s.iter().zip(b.s.iter()).all(|(x, y)| close(*x, *y))
-        }
+        (Some(a), Some(b)) => a.approx_eq(b),
         _ => false,
     }
 }
@@ -360,7 +352,7 @@ impl<'a> FunnelImplementer<'a> {
 
     /// Fixes the contracts a verified funnel of `t` defines (its inlet contract, its outlet).
     fn record(&mut self, t: &Transition, f: &Funnel) {
-        if let Some(c) = &f.inlet_contract {
+        if let Some(c) = f.start_contract() {
             self.contracts
                 .entry(Self::start_key(t))
                 .or_insert_with(|| c.clone());

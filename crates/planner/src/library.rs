@@ -5,7 +5,7 @@
 //! contract of every funnel that leaves π_j after π_i, whose entry window covers it).
 
 use crate::walk::{RegionId, Transition};
-use funnels::{Funnel, Settings, Unicycle};
+use funnels::{Funnel, FunnelBuilder, Settings, Unicycle};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use workspace::Map;
@@ -60,7 +60,7 @@ pub fn check_library(
             if goal_key(t1) != start_key(t2) {
                 continue;
             }
-            let Some(contract) = &f2.inlet_contract else {
+            let Some(contract) = f2.start_contract() else {
                 continue;
             };
             if let Some(b) = f1
@@ -91,6 +91,9 @@ pub fn check_funnel(
     f: &Funnel,
 ) -> Result<(), String> {
     f.prove(map, robot)?;
+    if !f.branches.is_empty() && !FunnelBuilder::new(map, robot, settings.clone()).tree_covers(f) {
+        return Err("the branches' start contracts do not cover the tree's start contract".into());
+    }
     for (b, branch) in f.tree().enumerate() {
         let mc = branch.monte_carlo(map, robot, settings.mc_samples, settings.seed, 1.0);
         let what = if b > 0 {
