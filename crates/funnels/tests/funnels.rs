@@ -420,7 +420,9 @@ fn funnel_tree_covers_a_wide_contract() {
         .all(|(a, b)| a.inlet_contract == b.inlet_contract));
     // The tree records the contract it covers, and the cover is re-derived from the file's
     // numbers: a branch's contract changed, or the recorded contract widened, fails it.
-    assert!(back.start_contract().is_some_and(|c| c.approx_eq(&contract)));
+    assert!(back
+        .start_contract()
+        .is_some_and(|c| c.approx_eq(&contract)));
     assert!(b.tree_covers(&back));
     let mut shrunk = back.clone();
     shrunk.branches[0].inlet_contract.as_mut().unwrap().rho *= 0.9;

@@ -98,7 +98,7 @@ fn inspection_example_loads_with_the_documented_robot() {
     let m = Mission::load(root().join("examples/inspection")).unwrap();
     assert_eq!(m.regions.len(), 8);
     let r = m.robot.v / m.robot.omega_max;
-    assert!((r - 0.5 / 1.0).abs() < 1e-12);
+    assert!((r - 0.5 / 1.5).abs() < 1e-12);
     // The documented narrowest widths of the free parts of the regions.
     let width = |name: &str| free_min_width(&m.map, name);
     for (region, documented) in [
@@ -110,9 +110,13 @@ fn inspection_example_loads_with_the_documented_robot() {
         let w = width(region);
         assert!((w - documented).abs() < 0.06, "{region}: {w}");
     }
-    // A U-turn spans 2R across: none fits in T2; the corridors have room for one.
-    assert!(width("target2") < 2.0 * r);
-    assert!(2.0 * r < width("r12") && 2.0 * r < width("r23"));
+    // A nominal U-turn spans 2R across at its tightest radius R, plus the path's clearance on
+    // both sides: none fits in T2; the corridors have room for one.
+    let settings = funnels::Settings::default();
+    let tight = m.robot.v / (settings.tight_turn_fraction * m.robot.omega_max);
+    let span = 2.0 * tight + 2.0 * settings.clearance;
+    assert!(width("target2") < span, "{span}");
+    assert!(span < width("r12") && span < width("r23"));
     assert_eq!(m.spec.sensors.len(), 4);
     assert_eq!(m.spec.statements.len(), 21);
 }
