@@ -89,6 +89,14 @@ impl Transition {
             action,
         }
     }
+
+    /// "(π_i, π_j, π_ak)" with the regions named by `name` ("·" for an initial state's π_i).
+    pub fn named<S: std::fmt::Display>(&self, name: impl Fn(RegionId) -> S) -> String {
+        let pred = self
+            .pred
+            .map_or_else(|| "·".to_string(), |p| name(p).to_string());
+        format!("({pred}, {}, {})", name(self.region), name(self.action))
+    }
 }
 
 /// Words of the mission language that cannot name a region, sensor or action.

@@ -149,6 +149,12 @@ pub fn plan<'m>(
             for a in &it.adaptations {
                 log(&format!("  adapted: {a}"));
             }
+            for t in &it.repaired {
+                log(&format!(
+                    "  repaired: {} by problem (5)'s funnel inside its invariant (no adaptation)",
+                    t.named(|r| mission.abstraction.name(r))
+                ));
+            }
         },
     )?;
     log_bridges(&outcome, log);

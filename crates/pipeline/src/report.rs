@@ -59,6 +59,7 @@ pub fn report_json(
         "iterations": outcome.iterations.iter().map(|it| json!({
             "p_fail": it.p_fail.iter().map(triple).collect::<Vec<_>>(),
             "adaptations": it.adaptations.iter().map(|a| a.to_string()).collect::<Vec<_>>(),
+            "repaired": it.repaired.iter().map(triple).collect::<Vec<_>>(),
             "synthesis_time_s": it.synthesis_time.as_secs_f64(),
             "funnels_computed": it.funnels_computed,
             "funnels_reused": it.funnels_reused,

@@ -57,14 +57,7 @@ pub fn verify(out: &Path) -> Result<Verification, Error> {
         }
     }
     let name = |r: RegionId| m.regions.get(r.index()).map_or("?", |s| s.as_str());
-    let describe = |t: &Transition| {
-        format!(
-            "({}, {}, {})",
-            t.pred.map_or("·", name),
-            name(t.region),
-            name(t.action)
-        )
-    };
+    let describe = |t: &Transition| t.named(name);
     let settings = funnels::Settings::default();
     for f in planner::library::check_library(&map, &m.robot, &settings, &library) {
         failures.push(format!("funnel {}: {}", describe(&f.transition), f.reason));

@@ -103,6 +103,10 @@ pub struct Iteration {
     pub p_fail: Vec<Transition>,
     /// What was changed in the abstraction.
     pub adaptations: Vec<Adaptation>,
+    /// Failed transitions whose problem-(5) funnel stays inside their invariant: that funnel
+    /// implements them as they are, with no adaptation (a relaxation to the same set would add
+    /// a memory proposition that changes nothing).
+    pub repaired: Vec<Transition>,
     /// Memory propositions in the encoded spec.
     pub memory_propositions: usize,
 }
@@ -260,7 +264,7 @@ pub fn run<I: Implementer>(
                 } else {
                     adapt(&mut abstraction, implementer, &mut library, &mut it)?;
                     funnel_time += t1.elapsed();
-                    let stuck = it.adaptations.is_empty()
+                    let stuck = (it.adaptations.is_empty() && it.repaired.is_empty())
                         || iterations.len() + 1 >= settings.max_iterations;
                     stuck.then_some(Verdict::Stuck)
                 }
@@ -295,7 +299,9 @@ fn invariant_of(abstraction: &ControlledAbstraction, t: &Transition) -> Vec<Regi
 }
 
 /// Lines 6–14 of Algorithm 1: adapts each failed transition whose conditioned invariant is
-/// still undefined — problem (5) feasible: relax by (6), (7); infeasible: remove by (8).
+/// still undefined — problem (5) feasible: relax by (6), (7), unless the minimal funnel stays
+/// inside the invariant in force (then it implements the transition unchanged:
+/// [`Iteration::repaired`]); infeasible: remove by (8).
 fn adapt<I: Implementer>(
     abstraction: &mut ControlledAbstraction,
     implementer: &mut I,
@@ -315,6 +321,12 @@ fn adapt<I: Implementer>(
                 let mut allowed = touched.clone();
                 allowed.sort_unstable();
                 allowed.dedup();
+                let current = invariant_of(abstraction, &t);
+                if allowed.iter().all(|r| current.contains(r)) {
+                    library.insert((t, current), controller);
+                    it.repaired.push(t);
+                    continue;
+                }
                 let a = abstraction
                     .relax_invariant(t.pred, t.region, t.action, allowed.iter().copied())
                     .map_err(|e| PlanError::Adapt(e.to_string()))?;

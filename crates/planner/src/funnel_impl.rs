@@ -293,12 +293,7 @@ impl<'a> FunnelImplementer<'a> {
                 .and_then(|&m| self.map.regions().get(m))
                 .map_or_else(|| format!("region {r}"), |g| g.name.clone())
         };
-        format!(
-            "({}, {}, {})",
-            t.pred.map_or_else(|| "·".to_string(), name),
-            name(t.region),
-            name(t.action)
-        )
+        t.named(name)
     }
 
     /// Every attempt and problem (5) of this run, with its contracts: the cache of a later run.

@@ -21,10 +21,11 @@ guarantees:
 
 /// Controllers exist for every move except staying inside a small region (r2, r3) within that
 /// region alone; the minimal funnel of such a self-loop touches the neighbours (feasible),
-/// unless `infeasible` says otherwise.
+/// unless `infeasible` says otherwise, or only the region itself when `inside` says so.
 struct Table {
     small: Vec<RegionId>,
     infeasible: bool,
+    inside: bool,
     built: Vec<(Transition, Vec<RegionId>)>,
 }
 
@@ -41,8 +42,9 @@ impl Implementer for Table {
         if self.infeasible || !self.small.contains(&t.region) {
             return None;
         }
+        let reach = usize::from(!self.inside);
         let touched: Vec<RegionId> = (0..3)
-            .filter(|r: &usize| r.abs_diff(t.region.index()) <= 1)
+            .filter(|r: &usize| r.abs_diff(t.region.index()) <= reach)
             .map(RegionId::new)
             .collect();
         Some((touched.clone(), touched))
@@ -67,10 +69,16 @@ fn setup() -> (
 
 /// Algorithm 1 on the Fig. 1 abstraction with the table of controllers.
 fn run_table(infeasible: bool) -> planner::algorithm::Outcome<Vec<RegionId>> {
+    run_with(infeasible, false)
+}
+
+/// [`run_table`], with the minimal funnels inside the region itself when `inside`.
+fn run_with(infeasible: bool, inside: bool) -> planner::algorithm::Outcome<Vec<RegionId>> {
     let (abs, encode) = setup();
     let mut table = Table {
         small: vec![RegionId::new(1), RegionId::new(2)],
         infeasible,
+        inside,
         built: Vec::new(),
     };
     run(
@@ -124,4 +132,21 @@ fn infeasible_self_loop_removes_the_transition() {
     assert!(outcome.abstraction.removed_transitions().count() >= 1);
     // Without the self-loop in r2 the robot must keep moving: still implementable here.
     assert_ne!(outcome.verdict, Verdict::Stuck);
+}
+
+/// A failed transition whose problem-(5) funnel stays inside its own invariant is implemented
+/// by that funnel as it is: no relaxation to the same set, no memory proposition, and the
+/// same specification implementable at the next call.
+#[test]
+fn a_minimal_funnel_inside_the_invariant_repairs_without_adapting() {
+    let outcome = run_with(false, true);
+    assert_eq!(outcome.verdict, Verdict::Implementable);
+    let first = &outcome.iterations[0];
+    assert!(!first.p_fail.is_empty());
+    assert!(first.adaptations.is_empty(), "{:?}", first.adaptations);
+    assert_eq!(first.repaired, first.p_fail);
+    assert!(outcome.abstraction.memories().is_empty());
+    let last = outcome.iterations.last().unwrap();
+    assert!(last.p_fail.is_empty());
+    assert_eq!(outcome.controllers.len(), last.transitions);
 }
