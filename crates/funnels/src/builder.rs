@@ -740,6 +740,17 @@ struct Built {
     funnel: Funnel,
 }
 
+/// One candidate funnel being sized: its planned path, nominal, TVLQR, Lyapunov function,
+/// knots, and the per-grid-point caps of geometry and saturation.
+struct Sizing<'s> {
+    p: &'s Planned,
+    traj: &'s Trajectory,
+    lqr: &'s Tvlqr,
+    frame: &'s Lyapunov,
+    knots: &'s [usize],
+    caps: &'s [f64],
+}
+
 /// A candidate path with the start contract its inlet must cover and the entry window that
 /// covers it.
 struct Planned {
@@ -1260,15 +1271,22 @@ impl<'a> FunnelBuilder<'a> {
                 "the outlet does not fit in the target (or the goal)".into(),
             ));
         }
-        let (cert, slices) =
-            match self.backward_levels(p, &traj, &lqr, &lyap, &knots, &caps, room, sdps) {
-                Ok(x) => x,
-                // Under a disturbance: the smallest funnel out of the contract instead.
-                Err(e) if !self.robot.disturbance.is_zero() => self
-                    .forward_levels(p, &traj, &lqr, &lyap, &knots, &caps, room, sdps)
-                    .map_err(|_| e)?,
-                Err(e) => return Err(e),
-            };
+        let sizing = Sizing {
+            p,
+            traj: &traj,
+            lqr: &lqr,
+            frame: &lyap,
+            knots: &knots,
+            caps: &caps,
+        };
+        let (cert, slices) = match self.backward_levels(&sizing, room, sdps) {
+            Ok(x) => x,
+            // Under a disturbance: the smallest funnel out of the contract instead.
+            Err(e) if !self.robot.disturbance.is_zero() => {
+                self.forward_levels(&sizing, room, sdps).map_err(|_| e)?
+            }
+            Err(e) => return Err(e),
+        };
         let funnel = self.assemble(
             traj,
             lqr,
@@ -1325,18 +1343,20 @@ impl<'a> FunnelBuilder<'a> {
     /// The largest funnel into an outlet along `traj`: the backward pass ([`Pass::backward`])
     /// from the outlet level, else (once) from 8× it or what the target (and the goal) leave
     /// room for (`room`); its entry window must cover the start contract.
-    #[allow(clippy::too_many_arguments)]
     fn backward_levels(
         &self,
-        p: &Planned,
-        traj: &Trajectory,
-        lqr: &Tvlqr,
-        frame: &Lyapunov,
-        knots: &[usize],
-        caps: &[f64],
+        c: &Sizing<'_>,
         room: f64,
         sdps: &mut SdpStats,
     ) -> Result<(Certified, Vec<Slice>), AttemptError> {
+        let Sizing {
+            p,
+            traj,
+            lqr,
+            frame,
+            knots,
+            caps,
+        } = *c;
         let mut end = room.min(self.outlet_level);
         let mut pass = self.pass(frame, knots, caps);
         let cert = loop {
@@ -1366,18 +1386,20 @@ impl<'a> FunnelBuilder<'a> {
     /// Under a disturbance this is also the fallback of [`FunnelBuilder::build_to`] when the
     /// backward pass from the outlet level shrinks the funnel below the contract (a funnel
     /// cannot contract below the levels the disturbance sustains).
-    #[allow(clippy::too_many_arguments)]
     fn forward_levels(
         &self,
-        p: &Planned,
-        traj: &Trajectory,
-        lqr: &Tvlqr,
-        frame: &Lyapunov,
-        knots: &[usize],
-        caps: &[f64],
+        c: &Sizing<'_>,
         end: f64,
         sdps: &mut SdpStats,
     ) -> Result<(Certified, Vec<Slice>), String> {
+        let Sizing {
+            p,
+            traj,
+            lqr,
+            frame,
+            knots,
+            caps,
+        } = *c;
         let v = self.robot.v;
         let need: Vec<f64> = (0..=p.window.steps(v, traj.dt).min(traj.len()))
             .map(|i| p.window.need(&lqr.s[i], v, traj.dt))
@@ -1528,11 +1550,18 @@ impl<'a> FunnelBuilder<'a> {
                 let n = traj.len();
                 end = end.min(Self::fit_level(&traj.states[n], &lqr.s[n], g));
             }
-            let (cert, slices) =
-                match self.forward_levels(p, &traj, &lqr, &frame, &knots, &caps, end, &mut sdps) {
-                    Ok(x) => x,
-                    Err(e) => return (Err(e), sdps),
-                };
+            let sizing = Sizing {
+                p,
+                traj: &traj,
+                lqr: &lqr,
+                frame: &frame,
+                knots: &knots,
+                caps: &caps,
+            };
+            let (cert, slices) = match self.forward_levels(&sizing, end, &mut sdps) {
+                Ok(x) => x,
+                Err(e) => return (Err(e), sdps),
+            };
             let f = self.assemble(
                 traj,
                 lqr,
