@@ -1349,19 +1349,11 @@ impl<'a> FunnelBuilder<'a> {
         room: f64,
         sdps: &mut SdpStats,
     ) -> Result<(Certified, Vec<Slice>), AttemptError> {
-        let Sizing {
-            p,
-            traj,
-            lqr,
-            frame,
-            knots,
-            caps,
-        } = *c;
         let mut end = room.min(self.outlet_level);
-        let mut pass = self.pass(frame, knots, caps);
+        let mut pass = self.pass(c.frame, c.knots, c.caps);
         let cert = loop {
             match pass.backward(end) {
-                Ok(c) => break Ok(c),
+                Ok(cert) => break Ok(cert),
                 Err(e) if end >= room.min(8.0 * self.outlet_level) => {
                     break Err(AttemptError::Other(format!(
                         "knot {} (t = {:.2} s): {}",
@@ -1374,8 +1366,8 @@ impl<'a> FunnelBuilder<'a> {
         sdps.count += pass.stats.count;
         sdps.time += pass.stats.time;
         let cert = cert?;
-        let slices = slices_of(traj, lqr, knots, &cert.rho);
-        self.window_covers(&p.window, traj, lqr, &slices)?;
+        let slices = slices_of(c.traj, c.lqr, c.knots, &cert.rho);
+        self.window_covers(&c.p.window, c.traj, c.lqr, &slices)?;
         Ok((cert, slices))
     }
 
