@@ -202,16 +202,27 @@ pub fn run<I: Implementer>(
     let (mut synthesis_time, mut funnel_time) = (Duration::ZERO, Duration::ZERO);
     let mut bridges = BTreeMap::new();
     let mut bridge_time = Duration::ZERO;
+    // The last spec, layout and strategy, while the abstraction has not changed since (an
+    // iteration that only repaired failures): the next iteration walks them again.
+    let mut unchanged = None;
     loop {
-        let mut it = Iteration::default();
-        let (spec, layout) = encode(&abstraction).map_err(PlanError::Encode)?;
-        it.memory_propositions = abstraction.memories().len();
-        let t0 = Instant::now();
-        let solver = Solver::new(&spec, &settings.synthesis)?;
-        calls += 1;
-        let strategy = solver.strategy(&spec)?;
-        it.synthesis_time = t0.elapsed();
-        synthesis_time += it.synthesis_time;
+        let mut it = Iteration {
+            memory_propositions: abstraction.memories().len(),
+            ..Iteration::default()
+        };
+        let (spec, layout, strategy) = match unchanged.take() {
+            Some(last) => last,
+            None => {
+                let (spec, layout) = encode(&abstraction).map_err(PlanError::Encode)?;
+                let t0 = Instant::now();
+                let solver = Solver::new(&spec, &settings.synthesis)?;
+                calls += 1;
+                let strategy = solver.strategy(&spec)?;
+                it.synthesis_time = t0.elapsed();
+                synthesis_time += it.synthesis_time;
+                (spec, layout, strategy)
+            }
+        };
         let mut controllers = BTreeMap::new();
         let verdict = match &strategy {
             None => Some(Verdict::Unrealizable),
@@ -271,7 +282,12 @@ pub fn run<I: Implementer>(
             }
         };
         on_iteration(iterations.len(), &it);
+        let repaired_only = it.adaptations.is_empty() && !it.repaired.is_empty();
         iterations.push(it);
+        if verdict.is_none() && repaired_only {
+            unchanged = Some((spec, layout, strategy));
+            continue;
+        }
         if let Some(verdict) = verdict {
             return Ok(Outcome {
                 verdict,

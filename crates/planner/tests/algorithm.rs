@@ -146,6 +146,9 @@ fn a_minimal_funnel_inside_the_invariant_repairs_without_adapting() {
     assert!(first.adaptations.is_empty(), "{:?}", first.adaptations);
     assert_eq!(first.repaired, first.p_fail);
     assert!(outcome.abstraction.memories().is_empty());
+    // The abstraction did not change: the same strategy is walked again, not re-synthesized.
+    assert_eq!(outcome.realizability_calls, 1);
+    assert_eq!(outcome.iterations.len(), 2);
     let last = outcome.iterations.last().unwrap();
     assert!(last.p_fail.is_empty());
     assert_eq!(outcome.controllers.len(), last.transitions);
