@@ -58,8 +58,8 @@ pub fn verify(out: &Path) -> Result<Verification, Error> {
     }
     let name = |r: RegionId| m.regions.get(r.index()).map_or("?", |s| s.as_str());
     let describe = |t: &Transition| t.named(name);
-    let settings = funnels::Settings::default();
-    for f in planner::library::check_library(&map, &m.robot, &settings, &library) {
+    let builder = funnels::FunnelBuilder::new(&map, &m.robot, funnels::Settings::default());
+    for f in planner::library::check_library(&builder, &library) {
         failures.push(format!("funnel {}: {}", describe(&f.transition), f.reason));
     }
     let strategy_lines = check_strategy(out, m, &library, &describe)?;

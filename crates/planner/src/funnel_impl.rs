@@ -241,9 +241,7 @@ impl<'a> FunnelImplementer<'a> {
     /// recomputed when needed), with a warning naming it in the returned list. Inner tubes and takeover checks are not taken
     /// from the file: they are recomputed.
     pub fn preload(&mut self, mut memo: Memo) -> Vec<String> {
-        let (map, robot) = (self.map, *self.builder.robot());
-        let settings = self.builder.settings().clone();
-        let recheck = |f: &Funnel| crate::library::check_funnel(map, &robot, &settings, f);
+        let recheck = |f: &Funnel| crate::library::check_funnel(&self.builder, f);
         let name = |t: &Transition| self.describe(t);
         let mut warnings = Vec::new();
         keep_proved(

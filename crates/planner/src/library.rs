@@ -5,10 +5,9 @@
 //! contract of every funnel that leaves π_j after π_i, whose entry window covers it).
 
 use crate::walk::{RegionId, Transition};
-use funnels::{Funnel, FunnelBuilder, Settings, Unicycle};
+use funnels::{Funnel, FunnelBuilder};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
-use workspace::Map;
 
 /// One failure: the transition and what failed.
 #[derive(Debug, Clone, PartialEq)]
@@ -34,25 +33,21 @@ pub fn start_key(t: &Transition) -> (Option<RegionId>, RegionId) {
     (t.pred, t.region)
 }
 
-/// Re-checks every funnel of `library` on `map` for `robot` (the Monte Carlo check with
-/// `settings`' sample count and seed, which must reproduce the stored figures exactly) and the
-/// composition of consecutive funnels. Empty when everything holds.
+/// Re-checks every funnel of `library` on the builder's map for its robot (the Monte Carlo
+/// check with its settings' sample count and seed, which must reproduce the stored figures
+/// exactly) and the composition of consecutive funnels. Empty when everything holds.
 pub fn check_library(
-    map: &Map,
-    robot: &Unicycle,
-    settings: &Settings,
+    builder: &FunnelBuilder<'_>,
     library: &BTreeMap<Transition, Funnel>,
 ) -> Vec<LibraryFailure> {
     let entries: Vec<(&Transition, &Funnel)> = library.iter().collect();
     let mut failures: Vec<LibraryFailure> = entries
         .par_iter()
         .filter_map(|(t, f)| {
-            check_funnel(map, robot, settings, f)
-                .err()
-                .map(|reason| LibraryFailure {
-                    transition: **t,
-                    reason,
-                })
+            check_funnel(builder, f).err().map(|reason| LibraryFailure {
+                transition: **t,
+                reason,
+            })
         })
         .collect();
     for (t1, f1) in &entries {
@@ -84,14 +79,10 @@ pub fn check_library(
 }
 
 /// The proof and the Monte Carlo figures of one funnel (and its tree branches).
-pub fn check_funnel(
-    map: &Map,
-    robot: &Unicycle,
-    settings: &Settings,
-    f: &Funnel,
-) -> Result<(), String> {
+pub fn check_funnel(builder: &FunnelBuilder<'_>, f: &Funnel) -> Result<(), String> {
+    let (map, robot, settings) = (builder.map(), builder.robot(), builder.settings());
     f.prove(map, robot)?;
-    if !f.branches.is_empty() && !FunnelBuilder::new(map, robot, settings.clone()).tree_covers(f) {
+    if !builder.tree_covers(f) {
         return Err("the branches' start contracts do not cover the tree's start contract".into());
     }
     for (b, branch) in f.tree().enumerate() {
