@@ -73,6 +73,8 @@ fn funnel(robot: &Unicycle, r: f64, knot_dt: f64) -> Result<(Funnel, usize), Str
         allowed: vec![0],
         inlet_contract: None,
         tree_contract: None,
+        cover: Vec::new(),
+        join: None,
         entry_steps: 0,
         branches: Vec::new(),
         certificates: cert.certificates,

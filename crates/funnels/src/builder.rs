@@ -100,6 +100,9 @@ pub enum Start {
     /// The outlet L_ij(T) of the predecessor's funnel: the new funnel's inlet must contain it
     /// (sequential composition, Definition 4).
     Outlet(Ellipsoid),
+    /// A given pose (a coverage funnel from a sampled state, [`crate::cover`]): the start
+    /// contract is the small ellipsoid of [`Start::Region`] about it.
+    Pose([f64; 3]),
 }
 
 /// Why no funnel was found.
@@ -210,6 +213,14 @@ pub struct Funnel {
     /// [`FunnelBuilder::tree_covers`] re-checks. None for a single funnel.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tree_contract: Option<Ellipsoid>,
+    /// Coverage funnels (LQR-trees, [`crate::cover`]): funnels from sampled states of the start
+    /// region, each ending inside a slice of an earlier member ([`Funnel::members`]) of this
+    /// funnel and handing over to it there ([`Funnel::join`]). Empty unless coverage was grown.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub cover: Vec<Funnel>,
+    /// For a coverage funnel: the member and grid index whose slice contains its outlet.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub join: Option<crate::cover::Join>,
     /// One SOS certificate per knot interval, proving it for all of its times
     /// ([`crate::proof`]): with the funnel's own numbers they let [`Funnel::prove`] re-check it
     /// without an SDP.
@@ -242,12 +253,19 @@ impl Funnel {
         self.tree_contract.as_ref().or(self.inlet_contract.as_ref())
     }
 
-    /// The branch of a funnel tree a robot at `x` enters, and the grid index at which its clock
-    /// starts: the first branch (this funnel first) whose start contract contains `x` (exact
-    /// test; that branch's entry window covers its contract), else the first branch whose entry
-    /// window or slices contain it ([`Funnel::takeover_index`], as for a single funnel). The
-    /// flag tells whether `x` was in the chosen branch's start contract.
+    /// The member ([`Funnel::members`]) a robot at `x` enters, and the grid index at which its
+    /// clock starts: the first branch of the tree (this funnel first) whose start contract
+    /// contains `x` (exact test; that branch's entry window covers its contract), else the
+    /// first branch whose entry window or slices contain it ([`Funnel::takeover_index`], as for
+    /// a single funnel), else the first coverage funnel whose slices do
+    /// ([`Funnel::cover_entry`]). The flag tells whether `x` was in the chosen branch's start
+    /// contract (always set for a single funnel's own slices, never for coverage funnels).
     pub fn tree_entry(&self, x: &[f64]) -> Option<(usize, usize, bool)> {
+        self.branch_entry(x)
+            .or_else(|| self.cover_entry(x).map(|(m, i)| (m, i, false)))
+    }
+
+    fn branch_entry(&self, x: &[f64]) -> Option<(usize, usize, bool)> {
         if self.branches.is_empty() {
             return self.takeover_index(x).map(|i| (0, i, true));
         }
@@ -410,6 +428,9 @@ impl Funnel {
             .map(|(i, _)| i)
     }
 }
+
+/// The level of a [`Start::Pose`] contract in the terminal weight's metric.
+const POSE_CONTRACT: f64 = 1e-6;
 
 /// The longest self-loop (s) a region start contract is sized for under a disturbance.
 const REGION_LOOP: f64 = 20.0;
@@ -757,6 +778,12 @@ struct Planned {
     candidate: Candidate,
     contract: Ellipsoid,
     window: EntryWindow,
+    /// For a coverage funnel ([`Start::Pose`] with a goal): the goal's shape, taken as the
+    /// terminal cost-to-go S(T) (LQR-trees: the Riccati equation starts from the cost-to-go
+    /// of the slice it joins), with the outlet as large as the target and the goal leave room
+    /// for rather than the small outlet level (the goal is a slice of the funnel joined, which
+    /// no successor's contract needs to contain).
+    fill: Option<DMatrix<f64>>,
 }
 
 impl<'a> FunnelBuilder<'a> {
@@ -863,7 +890,7 @@ impl<'a> FunnelBuilder<'a> {
         format!("{h:016x}")
     }
 
-    fn plan_options(&self) -> PlanOptions {
+    pub(crate) fn plan_options(&self) -> PlanOptions {
         let most = self.nominal_turn_limit() / self.robot.omega_max;
         let tf = self.settings.turn_fraction.min(most);
         let tight = self.settings.tight_turn_fraction.clamp(tf, 1.0).min(most);
@@ -954,6 +981,14 @@ impl<'a> FunnelBuilder<'a> {
             Start::Outlet(e) => e.clone(),
             // Long enough along the track for a self-loop of up to REGION_LOOP seconds to
             // return into it under the disturbance.
+            // A coverage funnel's start: the pose itself (a millimetre about it), which the
+            // funnel must cover; no predecessor's outlet has to fit in it.
+            Start::Pose(_) => Ellipsoid {
+                center: pose.to_vec(),
+                s: self.terminal_weight(pose[2]),
+                rho: POSE_CONTRACT,
+                angles: vec![2],
+            },
             Start::Region(_) => Ellipsoid {
                 center: pose.to_vec(),
                 s: self.terminal_weight_along(pose[2], self.along_track_weight(REGION_LOOP)),
@@ -986,6 +1021,7 @@ impl<'a> FunnelBuilder<'a> {
                 let r = self.map.region_containing([c[0], c[1]]);
                 (vec![[c[0], c[1], c[2]]], r == Some(target))
             }
+            Start::Pose(p) => (vec![*p], false),
         };
         let (v, dt) = (self.robot.v, self.settings.dt);
         // Per contract center: the contract, its window, and where planning starts.
@@ -1038,6 +1074,10 @@ impl<'a> FunnelBuilder<'a> {
                     },
                     contract: contract.clone(),
                     window: window.clone(),
+                    fill: match (start, goal) {
+                        (Start::Pose(_), Some(g)) => Some(g.s.clone()),
+                        _ => None,
+                    },
                 })
             })
             .collect();
@@ -1083,7 +1123,13 @@ impl<'a> FunnelBuilder<'a> {
         let mut shortfall: Option<f64> = None;
         let mut only_window = true;
         let mut sdps = SdpStats::default();
-        for p in cands.iter().take(self.settings.max_attempts) {
+        // A coverage funnel tries one trajectory: another sampled state is cheaper than
+        // insisting on this one.
+        let tries = match start {
+            Start::Pose(_) => 1,
+            _ => self.settings.max_attempts,
+        };
+        for p in cands.iter().take(tries) {
             attempts += 1;
             // A self-loop from a region start returns into its own start contract.
             let goal = match (goal, start) {
@@ -1232,9 +1278,18 @@ impl<'a> FunnelBuilder<'a> {
 
     /// TVLQR along `traj` and the funnel's Lyapunov function and law from it at `knots`
     /// ([`crate::proof::lyapunov_data`]): (S and K at every grid point, the [`Lyapunov`]).
-    fn lyapunov_of(&self, traj: &Trajectory, knots: &[usize]) -> Option<(Tvlqr, Lyapunov)> {
-        let along = self.along_track_weight(traj.duration());
-        let qf = self.terminal_weight_along(traj.states[traj.len()][2], along);
+    /// TVLQR along `traj` from the terminal weight (or from `terminal`), and the funnel's
+    /// Lyapunov function on `knots`.
+    fn lyapunov_of(
+        &self,
+        traj: &Trajectory,
+        knots: &[usize],
+        terminal: Option<&DMatrix<f64>>,
+    ) -> Option<(Tvlqr, Lyapunov)> {
+        let qf = terminal.cloned().unwrap_or_else(|| {
+            let along = self.along_track_weight(traj.duration());
+            self.terminal_weight_along(traj.states[traj.len()][2], along)
+        });
         let riccati = tvlqr(&self.robot, &self.settings, traj, &qf);
         let r_speed = self
             .robot
@@ -1256,7 +1311,7 @@ impl<'a> FunnelBuilder<'a> {
         let traj = p.candidate.trajectory(&self.robot, self.settings.dt);
         let knots = self.knots_of(&traj);
         let (lqr, lyap) = self
-            .lyapunov_of(&traj, &knots)
+            .lyapunov_of(&traj, &knots, p.fill.as_ref())
             .ok_or_else(|| AttemptError::Other("a singular cost-to-go S".into()))?;
         let set = self.map.allowed(allowed);
         let tset = self.map.allowed(&RegionSet::from_indices([target]));
@@ -1349,7 +1404,11 @@ impl<'a> FunnelBuilder<'a> {
         room: f64,
         sdps: &mut SdpStats,
     ) -> Result<(Certified, Vec<Slice>), AttemptError> {
-        let mut end = room.min(self.outlet_level);
+        let mut end = if c.p.fill.is_some() {
+            room
+        } else {
+            room.min(self.outlet_level)
+        };
         let mut pass = self.pass(c.frame, c.knots, c.caps);
         let cert = loop {
             match pass.backward(end) {
@@ -1473,6 +1532,8 @@ impl<'a> FunnelBuilder<'a> {
             inlet_contract: Some(p.contract.clone()),
             branches: Vec::new(),
             tree_contract: None,
+            cover: Vec::new(),
+            join: None,
             certificates,
         };
         if with_mc {
@@ -1534,7 +1595,7 @@ impl<'a> FunnelBuilder<'a> {
             let mut sdps = SdpStats::default();
             let traj = p.candidate.trajectory(&self.robot, self.settings.dt);
             let knots = self.knots_of(&traj);
-            let Some((lqr, frame)) = self.lyapunov_of(&traj, &knots) else {
+            let Some((lqr, frame)) = self.lyapunov_of(&traj, &knots, None) else {
                 return (Err("a singular cost-to-go S".into()), sdps);
             };
             let (caps, mut end) = self.caps(&frame, &traj, &lqr.s, &set, &tset);

@@ -31,6 +31,7 @@
 //! check is sampled, not a proof.
 
 pub mod builder;
+pub mod cover;
 pub mod dynamics;
 pub mod entry;
 pub mod funnel;
@@ -51,6 +52,7 @@ pub use builder::{
 pub use dynamics::{
     wrap_angle, Control, Disturbance, Dynamics, Gain, LinearSystem, SpeedTracking, Unicycle,
 };
+pub use cover::{CoverBudget, CoverGrowth, Join};
 pub use funnel::{Ellipsoid, McReport, Slice};
 pub use job::{FunnelJob, JobContext, JobOutcome};
 pub use tube::Tube;

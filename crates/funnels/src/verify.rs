@@ -71,22 +71,28 @@ pub struct ProofReport {
 }
 
 impl Funnel {
-    /// Re-check the funnel (and its tree branches) on `map` for `robot` from its own numbers
-    /// (module docs). Err names the first thing that fails.
+    /// Re-check the funnel (its tree branches and its coverage funnels, with their joins,
+    /// [`crate::cover`]) on `map` for `robot` from its own numbers (module docs). Err names the
+    /// first thing that fails.
     pub fn prove(&self, map: &Map, robot: &Unicycle) -> Result<ProofReport, String> {
         let mut total = ProofReport::default();
-        for (b, f) in self.tree().enumerate() {
-            let r = f.prove_one(map, robot).map_err(|e| {
-                if self.branches.is_empty() {
-                    e
-                } else {
-                    format!("branch {b}: {e}")
-                }
-            })?;
+        for (b, f) in self.members().enumerate() {
+            let r = f.prove_one(map, robot).map_err(|e| self.member_error(b, e))?;
             total.cells += r.cells;
             total.intervals += r.intervals;
         }
+        self.check_joins()?;
         Ok(total)
+    }
+
+    /// `e`, prefixed by the member it concerns when the funnel has more than one.
+    pub fn member_error(&self, m: usize, e: String) -> String {
+        let branches = self.branches.len();
+        match m {
+            0 if branches == 0 && self.cover.is_empty() => e,
+            m if m <= branches => format!("branch {m}: {e}"),
+            m => format!("coverage funnel {}: {e}", m - branches),
+        }
     }
 
     fn prove_one(&self, map: &Map, robot: &Unicycle) -> Result<ProofReport, String> {

@@ -277,7 +277,9 @@ pub fn to_json(
         })
         .collect();
     let in_library = |a: &Attempt, f: &Funnel| {
-        library.get(&a.transition) == Some(f) && invariant(&a.transition) == a.allowed
+        // The library's funnel may carry coverage funnels grown after the attempt.
+        library.get(&a.transition).is_some_and(|l| l.same_funnel(f))
+            && invariant(&a.transition) == a.allowed
     };
     let attempts = stored(&memo.attempts, |a| {
         naming.store_attempt(a, matches!(&a.result, Ok(f) if in_library(a, f)))

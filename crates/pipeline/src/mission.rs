@@ -19,6 +19,12 @@
 //! [robot.disturbance]                 # optional: bounds the funnels are proved robust to
 //! velocity = 0.025                    # ‖(w_x, w_y)‖ ≤ this, m/s (x' = v cos θ + w_x, ...)
 //! turn_rate = 0.05                    # |w_ω| ≤ this, rad/s (θ' = ω + w_ω)
+//!
+//! [coverage]                          # optional: coverage funnels of the start region
+//! target = 0.9                        # the share of sampled start poses (interior, any
+//!                                     # heading) to cover, in [0, 1] (0: no coverage funnels)
+//! max_funnels = 400                   # at most this many coverage funnels in the library,
+//!                                     # cached ones included (a work budget)
 //! ```
 //!
 //! Paths are relative to the folder. Every error names the file and the line.
@@ -71,6 +77,27 @@ pub struct Mission {
     pub spec_file: PathBuf,
     /// Which initial states must be winning.
     pub init: InitSemantics,
+    /// How far the start region's coverage is grown (`[coverage]`).
+    pub coverage: CoverageSettings,
+}
+
+/// `[coverage]` of mission.toml: how far coverage funnels ([`funnels::cover`]) are grown on
+/// the initial transitions' funnels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CoverageSettings {
+    /// The share of sampled start poses to cover (0: none are grown).
+    pub target: f64,
+    /// At most this many coverage funnels in the library (cached ones included).
+    pub max_funnels: usize,
+}
+
+impl Default for CoverageSettings {
+    fn default() -> Self {
+        CoverageSettings {
+            target: 0.9,
+            max_funnels: 400,
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -83,6 +110,14 @@ struct MissionFile {
     init: Option<Spanned<String>>,
     encoding: Option<Spanned<String>>,
     robot: Spanned<RobotFile>,
+    coverage: Option<CoverageFile>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CoverageFile {
+    target: Option<Spanned<f64>>,
+    max_funnels: Option<Spanned<i64>>,
 }
 
 #[derive(Deserialize)]
@@ -129,6 +164,40 @@ fn inside(dir: &Path, name: &str, key: &str) -> Result<PathBuf, String> {
         ));
     }
     Ok(path)
+}
+
+/// `[coverage]`, checked: the target in [0, 1], the budget a non-negative integer.
+fn coverage_settings(
+    file: Option<&CoverageFile>,
+    at: &dyn Fn(std::ops::Range<usize>, String) -> MissionError,
+) -> Result<CoverageSettings, MissionError> {
+    let mut c = CoverageSettings::default();
+    let Some(file) = file else {
+        return Ok(c);
+    };
+    if let Some(t) = &file.target {
+        let x = *t.get_ref();
+        if !(0.0..=1.0).contains(&x) {
+            return Err(at(
+                t.span(),
+                format!("coverage target must be a share in [0, 1], got {x}"),
+            ));
+        }
+        c.target = x;
+    }
+    if let Some(m) = &file.max_funnels {
+        let n = usize::try_from(*m.get_ref()).map_err(|_| {
+            at(
+                m.span(),
+                format!(
+                    "coverage max_funnels must be a non-negative integer, got {}",
+                    m.get_ref()
+                ),
+            )
+        })?;
+        c.max_funnels = n;
+    }
+    Ok(c)
 }
 
 impl Mission {
@@ -266,6 +335,7 @@ impl Mission {
             ));
         }
         let abstraction = abstraction.with_encoding(encoding);
+        let coverage = coverage_settings(mf.coverage.as_ref(), &at)?;
         let spec_file =
             inside(&dir, mf.spec.get_ref(), "spec").map_err(|m| at(mf.spec.span(), m))?;
         let spec_name = spec_file.display().to_string();
@@ -292,6 +362,7 @@ impl Mission {
             spec,
             spec_file,
             init,
+            coverage,
         })
     }
 

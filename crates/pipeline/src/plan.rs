@@ -2,6 +2,7 @@
 //! implementer with its re-validated cache (the output folder's `funnels.json`, the shared
 //! journal), and the controller library written back at the end.
 
+use crate::cover::grow_start_cover;
 use crate::error::Error;
 use crate::funnel_file;
 use crate::journal::{self, Journal};
@@ -158,6 +159,14 @@ pub fn plan<'m>(
         },
     )?;
     log_bridges(&outcome, log);
+    let mut outcome = outcome;
+    grow_start_cover(
+        mission,
+        &mut outcome,
+        implementer.builder(),
+        options.progress,
+        log,
+    )?;
     // The controller library, and the memo that is the cache of the next run.
     let record = funnel_file::StoredMission {
         map: mission.map.to_toml_string(),
@@ -197,7 +206,7 @@ fn log_bridges(outcome: &Outcome<Funnel>, log: Log<'_>) {
     for (s, b) in &outcome.bridges {
         let own = outcome.controllers.get(&s.target());
         for (_, f) in &b.bridges {
-            if Some(f) == own {
+            if own.is_some_and(|o| o.same_funnel(f)) {
                 takeovers += 1;
             } else {
                 built += 1;

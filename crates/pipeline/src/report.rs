@@ -38,6 +38,21 @@ pub fn report_json(
     let triple = |t: &Transition| json!({ "pred": t.pred.map(name), "region": name(t.region), "action": name(t.action) });
     // Funnel trees (funnels::tree): a single funnel has no branches.
     let tree_branches = |f: &Funnel| f.tree().count() * usize::from(!f.branches.is_empty());
+    // A takeover is the new transition's own funnel (no bridge was built).
+    let takeover = |s: &planner::walk::Switch, f: &Funnel| {
+        outcome
+            .controllers
+            .get(&s.target())
+            .is_some_and(|own| own.same_funnel(f))
+    };
+    // Coverage funnels grown on the initial transitions of region r (funnels::cover).
+    let cover_funnels = |r: RegionId| -> usize {
+        let initial = outcome.controllers.iter();
+        initial
+            .filter(|(t, _)| t.pred.is_none() && t.region == r)
+            .map(|(_, f)| f.cover.len())
+            .sum()
+    };
     let ((trees, branches), (bridge_trees, bridge_branches)) = funnel_trees(outcome);
     let trees_json = json!({
         "transitions": trees,
@@ -71,18 +86,20 @@ pub fn report_json(
             // Built (proved by construction) or re-proved in this run; this run's Monte Carlo.
             "verified": f.mc.passed(),
             "proof": "continuous",
-            "proof_intervals": f.tree().map(|b| b.certificates.len()).sum::<usize>(),
+            "proof_intervals": f.members().map(|b| b.certificates.len()).sum::<usize>(),
             "sdp_count": f.sdp_count,
             "mc_samples": f.mc.samples,
             "mc_escapes": f.mc.escapes,
             "inlet_volume": f.inlet_volume(),
             "duration_s": f.trajectory.duration(),
             "tree_branches": tree_branches(f),
+            "coverage_funnels": f.cover.len(),
         })).collect::<Vec<_>>(),
         "funnel_trees": trees_json,
-        // Sampled, not proved: the share of start poses in the initial funnels' inlets.
+        // Sampled, not proved: the share of start poses in the initial funnels' inlets (their
+        // members' slices, coverage funnels included).
         "coverage": {
-            "start": coverage.map(|c| json!({ name(c.region): { "fraction": c.fraction, "samples": c.samples } })),
+            "start": coverage.map(|c| json!({ name(c.region): { "fraction": c.fraction, "samples": c.samples, "coverage_funnels": cover_funnels(c.region) } })),
         },
         "failures": implementer.failures.iter().map(|(t, why)| json!({ "transition": triple(t), "reason": why })).collect::<Vec<_>>(),
         "funnels_from_cache": implementer.cache_hits,
@@ -90,8 +107,8 @@ pub fn report_json(
             "active": triple(&s.from),
             "switch_to": name(s.to),
             "bridges_at_s": b.bridges.iter().map(|(t, _)| *t).collect::<Vec<_>>(),
-            "takeovers_at_s": b.bridges.iter().filter(|(_, f)| outcome.controllers.get(&s.target()) == Some(f)).map(|(t, _)| *t).collect::<Vec<_>>(),
-            "bridge_sdp_count": b.bridges.iter().filter(|(_, f)| outcome.controllers.get(&s.target()) != Some(f)).map(|(_, f)| f.sdp_count).sum::<usize>(),
+            "takeovers_at_s": b.bridges.iter().filter(|(_, f)| takeover(s, f)).map(|(t, _)| *t).collect::<Vec<_>>(),
+            "bridge_sdp_count": b.bridges.iter().filter(|(_, f)| !takeover(s, f)).map(|(_, f)| f.sdp_count).sum::<usize>(),
             "bridge_mc_samples": b.bridges.iter().map(|(_, f)| f.mc.samples).sum::<usize>(),
             "bridge_mc_escapes": b.bridges.iter().map(|(_, f)| f.mc.escapes).sum::<usize>(),
             "missing": b.missing.iter().map(|(t, why)| json!({ "at_s": t, "reason": why })).collect::<Vec<_>>(),

@@ -47,7 +47,7 @@ pub struct SimRequest<'e> {
 
 /// Where [`Start::Random`] poses are drawn: the interior of a region, the points at least
 /// two minimum turning radii 2 v / ω_max from its boundary (built once, drawn from many times).
-struct Interior<'m> {
+pub(crate) struct Interior<'m> {
     allowed: workspace::AllowedSet<'m>,
     margin: f64,
     name: &'m str,
@@ -55,7 +55,11 @@ struct Interior<'m> {
 
 impl<'m> Interior<'m> {
     /// The interior of abstraction region `region` of `mission`'s map.
-    fn of(mission: &'m Mission, robot: &Unicycle, name: &'m str) -> Result<Interior<'m>, Error> {
+    pub(crate) fn of(
+        mission: &'m Mission,
+        robot: &Unicycle,
+        name: &'m str,
+    ) -> Result<Interior<'m>, Error> {
         let m = mission.map.region_index(name).ok_or_else(|| {
             Error::Internal(format!("the initial region `{name}` is not in the map"))
         })?;
@@ -69,8 +73,8 @@ impl<'m> Interior<'m> {
     }
 
     /// The pose of a seed: (x, y) uniform in the interior, θ uniform.
-    fn draw(&self, seed: u64) -> Result<[f64; 3], Error> {
-        let mut rng = sim::run::Rng::new(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
+    pub(crate) fn draw(&self, seed: u64) -> Result<[f64; 3], Error> {
+        let mut rng = sim::run::Rng::hashed(seed);
         let mut uniform = move || rng.uniform();
         let p = self
             .allowed

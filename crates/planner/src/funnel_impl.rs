@@ -294,6 +294,11 @@ impl<'a> FunnelImplementer<'a> {
         t.named(name)
     }
 
+    /// The funnel builder every job of this implementer uses.
+    pub fn builder(&self) -> &FunnelBuilder<'a> {
+        &self.builder
+    }
+
     /// Every attempt and problem (5) of this run, with its contracts: the cache of a later run.
     pub fn memo(&self) -> &Memo {
         &self.memo
@@ -847,12 +852,12 @@ impl FunnelImplementer<'_> {
                 .builder
                 .minimal_funnel_to(&outlet, goal.as_ref(), target, &all)
                 .ok()?,
-            Start::Region(r) => {
+            region => {
                 // No predecessor outlet (an initial state): the smallest set to start from is
                 // the region itself, so take a funnel over the free workspace and its regions.
                 let f = self
                     .builder
-                    .build_to(&Start::Region(r), goal.as_ref(), target, &all)
+                    .build_to(&region, goal.as_ref(), target, &all)
                     .ok()?;
                 let invariant: Vec<usize> = f.regions_touched(self.map).iter().collect();
                 funnels::MinimalFunnel {

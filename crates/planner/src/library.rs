@@ -78,29 +78,31 @@ pub fn check_library(
     failures
 }
 
-/// The proof and the Monte Carlo figures of one funnel (and its tree branches).
+/// The proof and the Monte Carlo figures of one funnel (its tree branches and its coverage
+/// funnels, [`funnels::cover`]).
 pub fn check_funnel(builder: &FunnelBuilder<'_>, f: &Funnel) -> Result<(), String> {
     let (map, robot, settings) = (builder.map(), builder.robot(), builder.settings());
     f.prove(map, robot)?;
     if !builder.tree_covers(f) {
         return Err("the branches' start contracts do not cover the tree's start contract".into());
     }
-    for (b, branch) in f.tree().enumerate() {
-        let mc = branch.monte_carlo(map, robot, settings.mc_samples, settings.seed, 1.0);
-        let what = if b > 0 {
-            format!("branch {b}: ")
-        } else {
-            String::new()
-        };
-        if !mc.passed() {
-            return Err(format!("{what}the Monte Carlo check fails: {mc:?}"));
-        }
-        if mc != branch.mc {
-            return Err(format!(
-                "{what}the stored Monte Carlo figures ({} samples, {} escapes, max V/ρ {}) are not this check's ({} samples, {} escapes, max V/ρ {})",
-                branch.mc.samples, branch.mc.escapes, branch.mc.max_level, mc.samples, mc.escapes, mc.max_level
-            ));
-        }
-    }
-    Ok(())
+    let members: Vec<&Funnel> = f.members().collect();
+    let checked: Result<Vec<()>, String> = members
+        .par_iter()
+        .enumerate()
+        .map(|(b, member)| {
+            let mc = member.monte_carlo(map, robot, settings.mc_samples, settings.seed, 1.0);
+            if !mc.passed() {
+                return Err(f.member_error(b, format!("the Monte Carlo check fails: {mc:?}")));
+            }
+            if mc != member.mc {
+                return Err(f.member_error(b, format!(
+                    "the stored Monte Carlo figures ({} samples, {} escapes, max V/ρ {}) are not this check's ({} samples, {} escapes, max V/ρ {})",
+                    member.mc.samples, member.mc.escapes, member.mc.max_level, mc.samples, mc.escapes, mc.max_level
+                )));
+            }
+            Ok(())
+        })
+        .collect();
+    checked.map(|_| ())
 }

@@ -38,35 +38,34 @@ impl<'a> FunnelController<'a> {
         }
     }
 
-    /// The branch of the tree followed since the last entry.
+    /// The member ([`Funnel::members`]: the funnel, its tree branches, its coverage funnels)
+    /// entered last.
     pub fn active_branch(&self) -> usize {
         self.branch.load(Ordering::Relaxed) / 2
     }
 
-    fn active(&self) -> &'a Funnel {
-        let b = self.active_branch();
-        if b == 0 {
-            self.funnel
-        } else {
-            &self.funnel.branches[b - 1]
-        }
-    }
-
-    fn index(&self, t: f64) -> usize {
-        let traj = &self.active().trajectory;
-        ((t / traj.dt + 1e-6).floor().max(0.0) as usize).min(traj.len().saturating_sub(1))
+    /// The member followed at controller time `t` and its own time there: the member entered
+    /// last, and past its end the members its joins hand over to ([`Funnel::locate`]).
+    fn at(&self, t: f64) -> (&'a Funnel, f64) {
+        let f = self.funnel;
+        f.locate(self.active_branch(), t)
+            .and_then(|(m, t)| Some((f.member(m)?, t)))
+            .unwrap_or((f, t))
     }
 }
 
 impl AtomicController for FunnelController<'_> {
+    /// To the end of the funnel from the start of the member entered last, through its joins.
     fn duration(&self) -> f64 {
-        self.active().trajectory.duration()
+        let f = self.funnel;
+        f.time_to_end(self.active_branch(), 0)
+            .unwrap_or_else(|| f.trajectory.duration())
     }
 
     fn command(&self, t: f64, x: &[f64]) -> [f64; 2] {
-        let f = self.active();
+        let (f, t) = self.at(t);
         let traj = &f.trajectory;
-        let i = self.index(t);
+        let i = ((t / traj.dt + 1e-6).floor().max(0.0) as usize).min(traj.len().saturating_sub(1));
         let tau = (t - i as f64 * traj.dt).clamp(0.0, traj.dt);
         let u0 = traj.input(i);
         let x0 = self.robot.step(&traj.state(i), &u0, tau);
@@ -77,7 +76,7 @@ impl AtomicController for FunnelController<'_> {
     }
 
     fn in_funnel(&self, t: f64, x: &[f64]) -> bool {
-        let f = self.active();
+        let (f, t) = self.at(t);
         let traj = &f.trajectory;
         let i = ((t / traj.dt).round().max(0.0) as usize).min(traj.len());
         f.slice_at(i).contains(x)
@@ -87,14 +86,15 @@ impl AtomicController for FunnelController<'_> {
         let (b, i, by_contract) = self.funnel.tree_entry(x)?;
         self.branch
             .store(2 * b + usize::from(by_contract), Ordering::Relaxed);
-        let f = self.active();
+        let f = self.funnel.member(b)?;
         Some(i as f64 * f.trajectory.dt)
     }
 
     /// Bridges leave the first branch's inner tube, which is certified for robots that entered
-    /// through that branch's start contract; a tree entered otherwise waits for its completion.
+    /// through that branch's start contract; a tree entered otherwise, or a coverage funnel,
+    /// waits for its completion.
     fn bridgeable(&self) -> bool {
-        self.funnel.branches.is_empty() || self.branch.load(Ordering::Relaxed) == ROOT_BY_CONTRACT
+        self.branch.load(Ordering::Relaxed) == ROOT_BY_CONTRACT
     }
 
     fn allows_region(&self, r: RegionId) -> bool {

@@ -270,6 +270,15 @@ impl Rng {
     pub fn new(seed: u64) -> Rng {
         Rng(seed.max(1))
     }
+    /// A generator from `seed` hashed first (the SplitMix64 finalizer), so that nearby seeds —
+    /// k, k + 1, or k and k + 2³² — start streams that are not correlated (xorshift's early
+    /// outputs of states that differ in a few bits are).
+    pub fn hashed(seed: u64) -> Rng {
+        let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        Rng::new(z ^ (z >> 31))
+    }
     pub(crate) fn next(&mut self) -> u64 {
         self.0 ^= self.0 >> 12;
         self.0 ^= self.0 << 25;
