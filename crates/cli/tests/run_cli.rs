@@ -76,6 +76,9 @@ fn three_regions_is_adapted_until_implementable() {
     assert_eq!(start["samples"], 1000, "{report}");
     let fraction = start["fraction"].as_f64().unwrap();
     assert!((0.0..=1.0).contains(&fraction), "{start}");
+    // Coverage funnels grown toward mission.toml's default target of 0.9 (measured 0.898).
+    assert!(start["coverage_funnels"].as_u64().unwrap() > 0, "{start}");
+    assert!(fraction >= 0.8, "{start}");
     for file in [
         "strategy.json",
         "strategy.dot",
@@ -106,17 +109,9 @@ fn three_regions_is_adapted_until_implementable() {
     for line in log.lines().filter(|l| l.starts_with("iteration ")) {
         assert!(line.contains("funnels computed 0 "), "{line}");
     }
-    // A start facing away from an initial funnel's nominal start is in no inlet: exit 5.
-    let lib: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("funnels.json")).unwrap()).unwrap();
-    let initial = lib["funnels"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|f| f["pred"].is_null())
-        .expect("an initial funnel");
-    let x0 = &initial["funnel"]["trajectory"]["states"][0];
-    let pose: Vec<f64> = (0..3).map(|k| x0[k].as_f64().unwrap()).collect();
+    // A start 0.15 m from r1's west wall, facing it, is in no inlet (no funnel can turn away
+    // in time, so none certifies it): exit 5.
+    let pose = [0.15, 1.5, 0.0];
     let mission = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/three-regions");
     let o = Command::new(env!("CARGO_BIN_EXE_dynabs"))
         .args([

@@ -204,7 +204,11 @@ impl FunnelBuilder<'_> {
             for (m, f) in host.members().enumerate() {
                 let traj = &f.trajectory;
                 let step = ((JOIN_SPACING / traj.dt).round() as usize).max(1);
-                let largest = f.knots.iter().map(|k| f.slice_at(k.index).volume()).fold(0.0, f64::max);
+                let largest = f
+                    .knots
+                    .iter()
+                    .map(|k| f.slice_at(k.index).volume())
+                    .fold(0.0, f64::max);
                 for i in (f.entry_steps..traj.len()).step_by(step) {
                     let q = &traj.states[i];
                     let inside = self
@@ -219,7 +223,14 @@ impl FunnelBuilder<'_> {
                     let smaller = (largest / f.slice_at(i).volume()).ln().max(0.0);
                     if inside && length >= MIN_JOIN {
                         let score = length + JOIN_SIZE_WEIGHT * smaller;
-                        out.push((score, h, Join { member: m, index: i }));
+                        out.push((
+                            score,
+                            h,
+                            Join {
+                                member: m,
+                                index: i,
+                            },
+                        ));
                     }
                 }
             }
@@ -285,13 +296,19 @@ impl FunnelBuilder<'_> {
         progress: Option<&(dyn Fn(usize, usize) + Sync)>,
     ) -> CoverGrowth {
         let t0 = Instant::now();
-        let flags = |hosts: &[&mut Funnel], xs: &[[f64; 3]]| -> Vec<bool> {
+        let members: Vec<Boxed<'_>> = hosts
+            .iter()
+            .flat_map(|h| h.members())
+            .map(Boxed::new)
+            .collect();
+        let flags = |xs: &[[f64; 3]]| -> Vec<bool> {
             xs.par_iter()
-                .map(|x| hosts.iter().any(|h| h.tree_entry(x).is_some()))
+                .map(|x| members.iter().any(|m| m.covers(x)))
                 .collect()
         };
-        let mut covered = flags(hosts, samples);
-        let mut valid = flags(hosts, validation);
+        let mut covered = flags(samples);
+        let mut valid = flags(validation);
+        drop(members);
         let mut tried = vec![false; samples.len()];
         let count = |c: &[bool]| c.iter().filter(|&&b| b).count();
         let mut g = CoverGrowth {
@@ -339,8 +356,9 @@ impl FunnelBuilder<'_> {
                 if g.added >= budget.max_funnels {
                     break;
                 }
-                mark(&mut covered, samples, &f);
-                mark(&mut valid, validation, &f);
+                let boxed = Boxed::new(&f);
+                mark(&mut covered, samples, &boxed);
+                mark(&mut valid, validation, &boxed);
                 g.sdps += f.sdp_count;
                 g.added += 1;
                 hosts[h].cover.push(f);
@@ -353,8 +371,55 @@ impl FunnelBuilder<'_> {
 }
 
 /// Sets the flag of every state of `xs` that lies in a slice of `f`.
-fn mark(flags: &mut [bool], xs: &[[f64; 3]], f: &Funnel) {
+fn mark(flags: &mut [bool], xs: &[[f64; 3]], f: &Boxed<'_>) {
     flags.par_iter_mut().zip(xs).for_each(|(c, x)| {
-        *c = *c || f.takeover_index(x).is_some();
+        *c = *c || f.covers(x);
     });
+}
+
+/// A funnel with the (x, y) box that holds all of its grid slices: most states are outside it,
+/// and the box costs two comparisons where the slices cost a quadratic form each.
+struct Boxed<'f> {
+    funnel: &'f Funnel,
+    /// x min, x max, y min, y max.
+    bounds: [f64; 4],
+}
+
+impl<'f> Boxed<'f> {
+    fn new(funnel: &'f Funnel) -> Self {
+        let mut b = [
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        for i in 0..=funnel.trajectory.len() {
+            let e = funnel.slice_at(i);
+            // The half-widths √(ρ (S⁻¹)_kk); a singular S bounds nothing.
+            let Some(inv) = e.s.clone().try_inverse() else {
+                b = [
+                    f64::NEG_INFINITY,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    f64::INFINITY,
+                ];
+                break;
+            };
+            let (hx, hy) = ((e.rho * inv[(0, 0)]).sqrt(), (e.rho * inv[(1, 1)]).sqrt());
+            b = [
+                b[0].min(e.center[0] - hx),
+                b[1].max(e.center[0] + hx),
+                b[2].min(e.center[1] - hy),
+                b[3].max(e.center[1] + hy),
+            ];
+        }
+        Boxed { funnel, bounds: b }
+    }
+
+    /// Is `x` in a slice of the funnel ([`Funnel::takeover_index`])?
+    fn covers(&self, x: &[f64; 3]) -> bool {
+        let b = &self.bounds;
+        let inside = (b[0]..=b[1]).contains(&x[0]) && (b[2]..=b[3]).contains(&x[1]);
+        inside && self.funnel.takeover_index(x).is_some()
+    }
 }

@@ -49,10 +49,10 @@ pub mod verify;
 pub use builder::{
     Funnel, FunnelBuilder, FunnelFailure, MinimalFunnel, RegionIdx, Settings, Start,
 };
+pub use cover::{CoverBudget, CoverGrowth, Join};
 pub use dynamics::{
     wrap_angle, Control, Disturbance, Dynamics, Gain, LinearSystem, SpeedTracking, Unicycle,
 };
-pub use cover::{CoverBudget, CoverGrowth, Join};
 pub use funnel::{Ellipsoid, McReport, Slice};
 pub use job::{FunnelJob, JobContext, JobOutcome};
 pub use tube::Tube;

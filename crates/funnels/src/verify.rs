@@ -77,7 +77,9 @@ impl Funnel {
     pub fn prove(&self, map: &Map, robot: &Unicycle) -> Result<ProofReport, String> {
         let mut total = ProofReport::default();
         for (b, f) in self.members().enumerate() {
-            let r = f.prove_one(map, robot).map_err(|e| self.member_error(b, e))?;
+            let r = f
+                .prove_one(map, robot)
+                .map_err(|e| self.member_error(b, e))?;
             total.cells += r.cells;
             total.intervals += r.intervals;
         }

@@ -81,7 +81,9 @@ pub fn grow_start_cover(
             max_funnels: left,
             max_attempts: 2 * left,
         };
-        let bar = progress.as_ref().map(|p| p as &(dyn Fn(usize, usize) + Sync));
+        let bar = progress
+            .as_ref()
+            .map(|p| p as &(dyn Fn(usize, usize) + Sync));
         let growth = builder.grow_cover(&mut hosts, &samples, &validation, &budget, bar);
         outcome.funnel_time += std::time::Duration::from_secs_f64(growth.seconds);
         left -= growth.added;
@@ -95,7 +97,9 @@ pub fn grow_start_cover(
             100.0 * growth.covered as f64 / growth.samples.max(1) as f64,
         ));
         if let Some(why) = &growth.last_failure {
-            log(&format!("  the last state without a coverage funnel: {why}"));
+            log(&format!(
+                "  the last state without a coverage funnel: {why}"
+            ));
         }
         done.push(StartCover {
             region: name,

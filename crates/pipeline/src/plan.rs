@@ -167,6 +167,7 @@ pub fn plan<'m>(
         options.progress,
         log,
     )?;
+    implementer.adopt_cover(&outcome.controllers);
     // The controller library, and the memo that is the cache of the next run.
     let record = funnel_file::StoredMission {
         map: mission.map.to_toml_string(),

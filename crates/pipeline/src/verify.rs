@@ -66,11 +66,12 @@ pub fn verify(out: &Path) -> Result<Verification, Error> {
     failures.extend(strategy_lines);
     let intervals: usize = library
         .values()
-        .flat_map(|f| f.tree())
+        .flat_map(|f| f.members())
         .map(|f| f.certificates.len())
         .sum();
+    let cover: usize = library.values().map(|f| f.cover.len()).sum();
     let summary = format!(
-        "{} funnels ({intervals} knot intervals proved in continuous time), robust to ‖w_xy‖ ≤ {} m/s, |w_ω| ≤ {} rad/s; strategy checked; every used transition has a funnel; composition holds",
+        "{} funnels and {cover} coverage funnels with their joins ({intervals} knot intervals proved in continuous time), robust to ‖w_xy‖ ≤ {} m/s, |w_ω| ≤ {} rad/s; strategy checked; every used transition has a funnel; composition holds",
         library.len(),
         m.robot.disturbance.velocity,
         m.robot.disturbance.turn_rate

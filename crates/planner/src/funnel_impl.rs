@@ -294,6 +294,26 @@ impl<'a> FunnelImplementer<'a> {
         t.named(name)
     }
 
+    /// Coverage funnels grown on `library`'s funnels after Algorithm 1 (`funnels::cover`):
+    /// the attempts that built those funnels take them over with their coverage, and each is
+    /// recorded again, so that a later run recalls the funnel with its coverage
+    /// ([`FunnelImplementer::preload`] re-validates every member).
+    pub fn adopt_cover(&mut self, library: &BTreeMap<Transition, Funnel>) {
+        let mut changed = Vec::new();
+        for a in &mut self.memo.attempts {
+            let (Some(own), Ok(f)) = (library.get(&a.transition), &a.result) else {
+                continue;
+            };
+            if own.cover.len() > f.cover.len() && own.same_funnel(f) {
+                a.result = Ok(own.clone());
+                changed.push(a.clone());
+            }
+        }
+        for a in &changed {
+            self.emit(Record::Attempt(a));
+        }
+    }
+
     /// The funnel builder every job of this implementer uses.
     pub fn builder(&self) -> &FunnelBuilder<'a> {
         &self.builder
@@ -383,15 +403,19 @@ impl<'a> FunnelImplementer<'a> {
         start: &Option<Ellipsoid>,
         goal: &Option<Ellipsoid>,
     ) -> Option<Result<Funnel, String>> {
+        // The same funnel may be cached with and without coverage funnels: the most wins
+        // (among equals, the first: `max_by_key` keeps the last of the reversed order).
         self.preloaded
             .attempts
             .iter()
-            .find(|a| {
+            .rev()
+            .filter(|a| {
                 a.transition == *t
                     && a.allowed == allowed
                     && same_contract(a.start.as_ref(), start.as_ref())
                     && same_contract(a.goal.as_ref(), goal.as_ref())
             })
+            .max_by_key(|a| a.result.as_ref().map_or(0, |f| f.cover.len()))
             .map(|a| a.result.clone())
     }
 

@@ -68,7 +68,10 @@ fn a_start_in_a_coverage_funnel_is_handed_over_at_its_join() {
     let c = FunnelController::new(&host, robot, regions);
     let t0 = c.entry(&pose).expect("the pose is covered now");
     assert_eq!(c.active_branch(), 1);
-    assert!(!c.bridgeable(), "bridges leave the funnel's own inner tube only");
+    assert!(
+        !c.bridgeable(),
+        "bridges leave the funnel's own inner tube only"
+    );
     let own = host.cover[0].trajectory.duration();
     assert!(c.duration() > own, "the time runs on past the join");
     assert_eq!(Some(c.duration()), host.time_to_end(1, 0));
@@ -81,10 +84,17 @@ fn a_start_in_a_coverage_funnel_is_handed_over_at_its_join() {
     // Tampered joins are caught.
     let mut bad: Funnel = host.clone();
     bad.cover[0].join.as_mut().unwrap().member = 1;
-    assert!(bad.check_joins().unwrap_err().contains("not an earlier one"));
+    assert!(bad
+        .check_joins()
+        .unwrap_err()
+        .contains("not an earlier one"));
     let mut bad = host.clone();
     let j = bad.cover[0].join.as_mut().unwrap();
-    j.index = if j.index > 200 { 0 } else { host.trajectory.len() };
+    j.index = if j.index > 200 {
+        0
+    } else {
+        host.trajectory.len()
+    };
     assert!(bad.prove(&map, &robot).is_err());
     let mut bad = host.clone();
     bad.cover[0].join = None;
