@@ -59,6 +59,7 @@ fn main() {
         let from = match s {
             Start::Region(r) => names[*r],
             Start::Outlet(_) => "outlet",
+            Start::Pose(_) => "pose",
         };
         match r {
             Ok(f) => {

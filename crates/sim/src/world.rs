@@ -86,7 +86,9 @@ impl<'e, 's> World<'e, 's> {
     }
 
     /// A change not read yet stands while the assumptions allow it; a new one comes since the
-    /// last decision point at the given mean rate, uniformly among the allowed values.
+    /// last decision point at the given mean rate, uniformly among the allowed values, and at
+    /// once when the values in force are no longer allowed (the robot left the only regions
+    /// where a sensor may be on: "no person outside r1").
     fn random(
         &mut self,
         ex: &Executor<'_, '_>,
@@ -102,7 +104,8 @@ impl<'e, 's> World<'e, 's> {
         let waited = (ex.time() - self.last_decision).max(dt);
         let p = 1.0 - (-waited / mean_interval.max(dt)).exp();
         let n = self.layout.sensors.len();
-        if n > 0 && self.rng.uniform() < p {
+        let forced = !self.allows(ex, &sensors);
+        if n > 0 && (forced || self.rng.uniform() < p) {
             let options: Vec<Vec<bool>> = (0..1u64 << n.min(16))
                 .map(|bits| (0..n).map(|k| bits >> k & 1 == 1).collect::<Vec<bool>>())
                 .filter(|cand| self.allows(ex, cand))
