@@ -100,9 +100,19 @@ impl Funnel {
         self.tree().chain(self.cover.iter())
     }
 
-    /// Member `m` ([`Funnel::members`]).
+    /// Member `m` ([`Funnel::members`]), by index (the executor asks at every step).
     pub fn member(&self, m: usize) -> Option<&Funnel> {
-        self.members().nth(m)
+        let branches = self.branches.len();
+        match m {
+            0 => Some(self),
+            m if m <= branches => self.branches.get(m - 1),
+            m => self.cover.get(m - 1 - branches),
+        }
+    }
+
+    /// How many members the funnel has.
+    pub fn member_count(&self) -> usize {
+        1 + self.branches.len() + self.cover.len()
     }
 
     /// The same funnel as `other`, whatever coverage was grown on either (the same nominal,
@@ -162,7 +172,7 @@ impl Funnel {
     pub fn time_to_end(&self, m: usize, index: usize) -> Option<f64> {
         let mut f = self.member(m)?;
         let mut total = f.trajectory.duration() - index as f64 * f.trajectory.dt;
-        for _ in 0..=self.members().count() {
+        for _ in 0..=self.member_count() {
             let Some(j) = f.join else {
                 return Some(total);
             };
@@ -176,7 +186,7 @@ impl Funnel {
     /// runs on in the members it joins) lies: (member, its own time).
     pub fn locate(&self, m: usize, t: f64) -> Option<(usize, f64)> {
         let (mut m, mut t) = (m, t);
-        for _ in 0..=self.members().count() {
+        for _ in 0..=self.member_count() {
             let f = self.member(m)?;
             let d = f.trajectory.duration();
             match f.join {
@@ -215,13 +225,16 @@ impl FunnelBuilder<'_> {
                         .map()
                         .region_containing([q[0], q[1]])
                         .is_some_and(|r| host.allowed.contains(&r));
+                    if !inside {
+                        continue;
+                    }
                     let Some(path) = plan::dubins(pose, [q[0], q[1], q[2]], radius, self.robot().v)
                     else {
                         continue;
                     };
                     let length: f64 = path.iter().map(|p| p.0).sum();
-                    let smaller = (largest / f.slice_at(i).volume()).ln().max(0.0);
-                    if inside && length >= MIN_JOIN {
+                    if length >= MIN_JOIN {
+                        let smaller = (largest / f.slice_at(i).volume()).ln().max(0.0);
                         let score = length + JOIN_SIZE_WEIGHT * smaller;
                         out.push((
                             score,

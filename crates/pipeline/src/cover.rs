@@ -11,7 +11,7 @@ use crate::error::Error;
 use crate::mission::Mission;
 use crate::plan::Log;
 use crate::simulate::Interior;
-use funnels::{CoverBudget, CoverGrowth, Funnel, FunnelBuilder};
+use funnels::{CoverBudget, Funnel, FunnelBuilder};
 use planner::algorithm::{Outcome, Verdict};
 use planner::walk::{RegionId, Transition};
 use std::collections::BTreeSet;
@@ -24,15 +24,6 @@ pub const VALIDATION_SAMPLES: u64 = 1000;
 const GROWTH_SEED: u64 = 1 << 32;
 const VALIDATION_SEED: u64 = 1 << 33;
 
-/// The coverage grown in one start region.
-#[derive(Clone, Debug, PartialEq)]
-pub struct StartCover {
-    /// The start region.
-    pub region: String,
-    /// What the growth did.
-    pub growth: CoverGrowth,
-}
-
 /// Grows coverage funnels on the initial transitions' funnels of an implementable `outcome`,
 /// region by region, within the mission's `[coverage]` settings (module documentation).
 pub fn grow_start_cover(
@@ -41,14 +32,13 @@ pub fn grow_start_cover(
     builder: &FunnelBuilder<'_>,
     progress: Option<fn(usize, usize)>,
     log: Log<'_>,
-) -> Result<Vec<StartCover>, Error> {
+) -> Result<(), Error> {
     let settings = mission.coverage;
     if outcome.verdict != Verdict::Implementable || settings.target <= 0.0 {
-        return Ok(Vec::new());
+        return Ok(());
     }
     let initial = initial_transitions(outcome)?;
     let starts: BTreeSet<RegionId> = initial.iter().map(|t| t.region).collect();
-    let mut done = Vec::new();
     // The budget counts the coverage funnels the library has, cached ones included, so a
     // rerun reaches the same library.
     let grown: usize = outcome.controllers.values().map(|f| f.cover.len()).sum();
@@ -101,12 +91,8 @@ pub fn grow_start_cover(
                 "  the last state without a coverage funnel: {why}"
             ));
         }
-        done.push(StartCover {
-            region: name,
-            growth,
-        });
     }
-    Ok(done)
+    Ok(())
 }
 
 /// The transitions an execution starts with: those of the strategy's initial states (the

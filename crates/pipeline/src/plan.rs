@@ -202,12 +202,10 @@ fn log_bridges(outcome: &Outcome<Funnel>, log: Log<'_>) {
     if outcome.bridges.is_empty() {
         return;
     }
-    // A takeover is the new transition's own funnel (no bridge was built).
     let (mut built, mut takeovers, mut sdps, mut missing) = (0, 0, 0, 0);
     for (s, b) in &outcome.bridges {
-        let own = outcome.controllers.get(&s.target());
         for (_, f) in &b.bridges {
-            if own.is_some_and(|o| o.same_funnel(f)) {
+            if crate::report::is_takeover(outcome, s, f) {
                 takeovers += 1;
             } else {
                 built += 1;

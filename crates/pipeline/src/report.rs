@@ -22,6 +22,19 @@ fn funnel_trees(outcome: &Outcome<Funnel>) -> ((usize, usize), (usize, usize)) {
     )
 }
 
+/// Whether `f`, among the bridges of switch `s`, is a takeover: the new transition's own funnel
+/// (no bridge was built), whatever coverage was grown on it since.
+pub(crate) fn is_takeover(
+    outcome: &Outcome<Funnel>,
+    s: &planner::walk::Switch,
+    f: &Funnel,
+) -> bool {
+    outcome
+        .controllers
+        .get(&s.target())
+        .is_some_and(|own| own.same_funnel(f))
+}
+
 /// report.json: the verdict, the iterations of Algorithm 1, every funnel with this run's proof
 /// and Monte Carlo figures, failures, reactive composition, the simulation and the times.
 pub fn report_json(
@@ -38,13 +51,7 @@ pub fn report_json(
     let triple = |t: &Transition| json!({ "pred": t.pred.map(name), "region": name(t.region), "action": name(t.action) });
     // Funnel trees (funnels::tree): a single funnel has no branches.
     let tree_branches = |f: &Funnel| f.tree().count() * usize::from(!f.branches.is_empty());
-    // A takeover is the new transition's own funnel (no bridge was built).
-    let takeover = |s: &planner::walk::Switch, f: &Funnel| {
-        outcome
-            .controllers
-            .get(&s.target())
-            .is_some_and(|own| own.same_funnel(f))
-    };
+    let takeover = |s: &planner::walk::Switch, f: &Funnel| is_takeover(outcome, s, f);
     // Coverage funnels grown on the initial transitions of region r (funnels::cover).
     let cover_funnels = |r: RegionId| -> usize {
         let initial = outcome.controllers.iter();

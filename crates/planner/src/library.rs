@@ -87,10 +87,10 @@ pub fn check_funnel(builder: &FunnelBuilder<'_>, f: &Funnel) -> Result<(), Strin
         return Err("the branches' start contracts do not cover the tree's start contract".into());
     }
     let members: Vec<&Funnel> = f.members().collect();
-    let checked: Result<Vec<()>, String> = members
+    members
         .par_iter()
         .enumerate()
-        .map(|(b, member)| {
+        .try_for_each(|(b, member)| {
             let mc = member.monte_carlo(map, robot, settings.mc_samples, settings.seed, 1.0);
             if !mc.passed() {
                 return Err(f.member_error(b, format!("the Monte Carlo check fails: {mc:?}")));
@@ -103,6 +103,4 @@ pub fn check_funnel(builder: &FunnelBuilder<'_>, f: &Funnel) -> Result<(), Strin
             }
             Ok(())
         })
-        .collect();
-    checked.map(|_| ())
 }
