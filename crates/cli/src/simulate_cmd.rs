@@ -53,9 +53,9 @@ pub struct SimulateArgs {
     pub out: Option<PathBuf>,
     /// When sensor changes reach the controller: `at-completion` (when the active atomic
     /// controller reaches its target: switches happen at outlets, where sequential composition
-    /// is verified) or `immediate` (mid-flight switches through verified bridges, reactive
-    /// composition: at the next bridge time, at most 2 s later; where no bridge exists the
-    /// switch waits for the completion).
+    /// is verified) or `immediate` (mid-flight switches, reactive composition by coverage:
+    /// at once where the robot's state lies in an inlet of the new transition's funnel or of
+    /// its coverage funnels, else as soon as it does, at the latest at the completion).
     #[arg(long, value_enum, default_value_t = React::Immediate)]
     pub react: React,
     /// The shared funnel cache folder (default `$XDG_CACHE_HOME/dynabs`, else

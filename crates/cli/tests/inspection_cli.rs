@@ -3,8 +3,9 @@
 //! Carlo escapes; a second run takes everything from the cache; `dynabs simulate` with no
 //! defect patrols T1..T4, and with a defect at T2 goes there and stays in T2's neighbourhood,
 //! and with random sensor changes (ten seeds × 600 s), the monitor seeing no violation — both
-//! when changes are read at completions and when they switch controllers mid-flight through
-//! the bridges of reactive composition (`--react immediate`), some switches taking place.
+//! when changes are read at completions and when they switch controllers mid-flight into
+//! covering funnels (reactive composition by coverage, `--react immediate`), some switches
+//! taking place.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -141,16 +142,16 @@ fn inspection_is_implementable_and_simulates_both_scripts() {
             "seed {seed}: {stdout}"
         );
     }
-    // Reactive composition: every bridge verified like every funnel; mid-flight switches
-    // through them, ten seeds × 600 s, no violation, and some switches do happen.
-    let mut bridges = 0;
-    for s in r["reactive_composition"].as_array().unwrap() {
-        let n = s["bridges_at_s"].as_array().unwrap().len() as u64;
-        bridges += n;
-        assert!(s["bridge_mc_samples"].as_u64().unwrap() >= 1000 * n, "{s}");
-        assert_eq!(s["bridge_mc_escapes"], 0, "{s}");
+    // Reactive composition by coverage: every mid-flight switch measured, the ones below the
+    // target handled; mid-flight switches into covering funnels, ten seeds × 600 s, no
+    // violation, and some switches do happen.
+    let listed = r["coverage"]["switches"].as_array().unwrap();
+    assert!(!listed.is_empty(), "no switch: {}", r["coverage"]);
+    for s in listed {
+        let covered = s["fraction"].as_f64().is_some_and(|f| f >= 0.9);
+        assert!(covered || !s["handled_by"].is_null(), "{s}");
+        assert!(s["samples"].as_u64().unwrap() > 0, "{s}");
     }
-    assert!(bridges > 0, "no bridge: {}", r["reactive_composition"]);
     let mut switches = 0;
     for seed in 1..=10 {
         let seed = seed.to_string();

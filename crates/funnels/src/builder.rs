@@ -346,45 +346,6 @@ impl Funnel {
         monte_carlo(robot, self, &set, &tset, samples, seed, scale)
     }
 
-    /// The Monte Carlo check of a takeover ([`Funnel::takeover_of`]): `samples` points of
-    /// `from` entered by the executor's rule ([`Funnel::takeover_index`]), simulated in closed
-    /// loop; each must stay in the funnel and the allowed set at every grid time and end in the
-    /// target (as for [`Funnel::monte_carlo`]).
-    pub fn monte_carlo_from(
-        &self,
-        map: &Map,
-        robot: &Unicycle,
-        from: &Ellipsoid,
-        samples: usize,
-        seed: u64,
-    ) -> McReport {
-        let set = map.allowed(&RegionSet::from_indices(self.allowed.iter().copied()));
-        let tset = map.allowed(&RegionSet::from_indices([self.target]));
-        let closed_loop = UnicycleLoop::new(robot, &self.trajectory, &self.gains, &self.s);
-        let rhos: Vec<f64> = (0..=self.trajectory.len())
-            .map(|i| self.rho_at(i))
-            .collect();
-        let one = |k: usize| {
-            let mut rng = Rng::new(seed ^ (k as u64).wrapping_mul(0xA24B_AED4_963E_E407));
-            let x = robot.normalize(&DVector::from_vec(from.from_unit(&rng.in_ball(3))));
-            let xs: Vec<f64> = x.iter().copied().collect();
-            let Some(i0) = self.takeover_index(&xs) else {
-                return McReport {
-                    samples: 1,
-                    escapes: 1,
-                    ..Default::default()
-                };
-            };
-            let level = |i: usize, x: &[f64; 3]| closed_loop.value(i, x) / rhos[i];
-            let w = disturbance(robot, &closed_loop, k, &mut rng);
-            score_sample(&closed_loop, i0, [x[0], x[1], x[2]], level, w, &set, &tset)
-        };
-        (0..samples)
-            .into_par_iter()
-            .map(one)
-            .reduce(McReport::default, McReport::merge)
-    }
-
     /// Where the executor starts this funnel's clock for a robot at `x`: the grid index of the
     /// entry window whose slice has the lowest level V/ρ, if x is in that slice (None: x is
     /// outside the inlet). Along-track freedom of a constant-speed robot, see
@@ -399,25 +360,6 @@ impl Funnel {
     pub fn takeover_index(&self, x: &[f64]) -> Option<usize> {
         self.entry_index(x)
             .or_else(|| self.lowest_level(0..=self.trajectory.len(), x))
-    }
-
-    /// A grid index at which this funnel can take over a robot known to lie in `e` (reactive
-    /// composition, Definition 4.2): `e` ⊆ the slice there, by the exact containment test
-    /// ([`Ellipsoid::contains_ellipsoid`]). Since every slice is forward invariant under the
-    /// funnel's control law from its own time on, a robot in `e` that starts this funnel's clock
-    /// there stays in the funnel to its outlet. The slices tried are the `tries` whose level at
-    /// `e`'s center is lowest.
-    pub fn takeover_of(&self, e: &Ellipsoid, tries: usize) -> Option<usize> {
-        let mut order: Vec<(usize, f64)> = (0..=self.trajectory.len())
-            .map(|i| (i, self.slice_at(i).level(&e.center)))
-            .filter(|&(_, l)| l < 1.0)
-            .collect();
-        order.sort_by(|a, b| a.1.total_cmp(&b.1));
-        order
-            .into_iter()
-            .take(tries)
-            .map(|(i, _)| i)
-            .find(|&i| self.slice_at(i).contains_ellipsoid(e))
     }
 
     fn lowest_level(&self, range: std::ops::RangeInclusive<usize>, x: &[f64]) -> Option<usize> {

@@ -57,6 +57,9 @@ pub struct CoverBudget {
     pub max_funnels: usize,
     /// At most this many sampled states tried.
     pub max_attempts: usize,
+    /// Stop once a batch adds less than this share of the validation states per funnel it
+    /// adds (0: never): the funnels left would buy little coverage.
+    pub min_gain: f64,
 }
 
 /// What [`FunnelBuilder::grow_cover`] did.
@@ -180,6 +183,38 @@ impl Funnel {
             total += f.trajectory.duration() - j.index as f64 * f.trajectory.dt;
         }
         None
+    }
+
+    /// `n` states drawn on the slices of the funnel's members, where `keep` holds: a grid
+    /// point of some member, each equally likely, then a state uniform in its slice (θ wrapped
+    /// to (−π, π]). The states a robot following the funnel may be in (the samples of a
+    /// mid-flight switch's coverage). At most `50 n` draws: fewer states when `keep` rarely
+    /// holds. Deterministic in `seed`.
+    pub fn slice_states(
+        &self,
+        n: usize,
+        seed: u64,
+        keep: impl Fn(&[f64; 3]) -> bool,
+    ) -> Vec<[f64; 3]> {
+        let points: Vec<(&Funnel, usize)> = self
+            .members()
+            .flat_map(|f| (0..=f.trajectory.len()).map(move |i| (f, i)))
+            .collect();
+        let mut rng = crate::funnel::Rng::new(seed);
+        let mut out = Vec::with_capacity(n);
+        for _ in 0..50 * n {
+            if out.len() >= n || points.is_empty() {
+                break;
+            }
+            let k = ((rng.uniform() * points.len() as f64) as usize).min(points.len() - 1);
+            let (f, i) = points[k];
+            let x = f.slice_at(i).from_unit(&rng.in_ball(3));
+            let x = [x[0], x[1], crate::dynamics::wrap_angle(x[2])];
+            if keep(&x) {
+                out.push(x);
+            }
+        }
+        out
     }
 
     /// Where member `m`'s clock at `t` (s, from the member's own start; past its end the time
@@ -309,19 +344,10 @@ impl FunnelBuilder<'_> {
         progress: Option<&(dyn Fn(usize, usize) + Sync)>,
     ) -> CoverGrowth {
         let t0 = Instant::now();
-        let members: Vec<Boxed<'_>> = hosts
-            .iter()
-            .flat_map(|h| h.members())
-            .map(Boxed::new)
-            .collect();
-        let flags = |xs: &[[f64; 3]]| -> Vec<bool> {
-            xs.par_iter()
-                .map(|x| members.iter().any(|m| m.covers(x)))
-                .collect()
-        };
-        let mut covered = flags(samples);
-        let mut valid = flags(validation);
-        drop(members);
+        let cover = Covering::of(hosts.iter().map(|h| &**h));
+        let mut covered = cover.flags(samples);
+        let mut valid = cover.flags(validation);
+        drop(cover);
         let mut tried = vec![false; samples.len()];
         let count = |c: &[bool]| c.iter().filter(|&&b| b).count();
         let mut g = CoverGrowth {
@@ -338,6 +364,7 @@ impl FunnelBuilder<'_> {
             {
                 break;
             }
+            let (valid_before, added_before) = (count(&valid), g.added);
             let room = batch.min(budget.max_attempts - g.attempts);
             let picks: Vec<usize> = (0..samples.len())
                 .filter(|&k| !covered[k] && !tried[k])
@@ -376,6 +403,11 @@ impl FunnelBuilder<'_> {
                 g.added += 1;
                 hosts[h].cover.push(f);
             }
+            let added = g.added - added_before;
+            let gain = (count(&valid) - valid_before) as f64 / validation.len().max(1) as f64;
+            if added > 0 && gain < budget.min_gain * added as f64 {
+                break;
+            }
         }
         g.covered = count(&valid);
         g.seconds = t0.elapsed().as_secs_f64();
@@ -388,6 +420,36 @@ fn mark(flags: &mut [bool], xs: &[[f64; 3]], f: &Boxed<'_>) {
     flags.par_iter_mut().zip(xs).for_each(|(c, x)| {
         *c = *c || f.covers(x);
     });
+}
+
+/// The members of some funnels with the (x, y) boxes of their slices: whether a state is
+/// covered — lies in a slice of one of the members, so that [`Funnel::tree_entry`] enters one
+/// of those funnels there — at the cost of two comparisons per member whose box misses it.
+pub struct Covering<'f> {
+    members: Vec<Boxed<'f>>,
+}
+
+impl<'f> Covering<'f> {
+    /// The members of `funnels`.
+    pub fn of(funnels: impl IntoIterator<Item = &'f Funnel>) -> Self {
+        Covering {
+            members: funnels
+                .into_iter()
+                .flat_map(|f| f.members())
+                .map(Boxed::new)
+                .collect(),
+        }
+    }
+
+    /// Whether `x` lies in a slice of one of the members.
+    pub fn covers(&self, x: &[f64; 3]) -> bool {
+        self.members.iter().any(|m| m.covers(x))
+    }
+
+    /// [`Covering::covers`] for each of `xs` (in parallel).
+    pub fn flags(&self, xs: &[[f64; 3]]) -> Vec<bool> {
+        xs.par_iter().map(|x| self.covers(x)).collect()
+    }
 }
 
 /// A funnel with the (x, y) box that holds all of its grid slices: most states are outside it,

@@ -3,8 +3,8 @@
 //! V(t, x̃) = x̃ᵀS(t)x̃ ≤ ρ(t) certified by SOS programs (clarabel) over whole knot intervals, every slice
 //! inside the allowed regions, the outlet inside the target; a Monte Carlo cross-check of every
 //! funnel; sequential composition (entry windows and exact ellipsoid containment,
-//! Definition 4.1); what reactive composition (Definition 4.2) is built from — inner tubes,
-//! bridges and takeovers ([`tube`]); funnel trees where one entry window cannot cover a
+//! Definition 4.1); coverage funnels (LQR-trees, [`cover`]), which make reactive composition
+//! (Definition 4.2) dense; funnel trees where one entry window cannot cover a
 //! contract ([`tree`]); the minimal funnel of problem (5) and the invariant Π̂_inv
 //! of eq. (6); funnel construction as a pure, serializable job ([`job`]).
 //!
@@ -43,17 +43,15 @@ pub mod proof;
 pub mod sos;
 pub mod trajectory;
 pub mod tree;
-pub mod tube;
 pub mod verify;
 
 pub use builder::{
     Funnel, FunnelBuilder, FunnelFailure, MinimalFunnel, RegionIdx, Settings, Start,
 };
-pub use cover::{CoverBudget, CoverGrowth, Join};
+pub use cover::{CoverBudget, CoverGrowth, Covering, Join};
 pub use dynamics::{
     wrap_angle, Control, Disturbance, Dynamics, Gain, LinearSystem, SpeedTracking, Unicycle,
 };
 pub use funnel::{Ellipsoid, McReport, Slice};
 pub use job::{FunnelJob, JobContext, JobOutcome};
-pub use tube::Tube;
 pub use verify::ProofReport;

@@ -24,7 +24,7 @@ use nalgebra::DMatrix;
 use workspace::{AllowedSet, Map, RegionSet};
 
 /// Version of the funnel file format and of the proof; part of every cache fingerprint.
-pub const FORMAT_VERSION: u32 = 4;
+pub const FORMAT_VERSION: u32 = 5;
 
 /// Is the slice {x̃ᵀSx̃ ≤ ρ} about `x0`, swept over its cells (`sweep` = (v·dt, |u₀|·dt)),
 /// inside `set`?

@@ -1,4 +1,5 @@
-//! Coverage of the start regions (issue 17): coverage funnels ([`funnels::cover`], LQR-trees)
+//! Coverage of the start regions and of the mid-flight switches (issue 17): coverage funnels
+//! ([`funnels::cover`], LQR-trees)
 //! grown on the funnels of the initial transitions (those of the strategy's initial states,
 //! which an execution starts with) until the share `[coverage] target` of
 //! mission.toml of sampled start poses — (x, y) uniform in the region's interior, at least two
@@ -6,14 +7,26 @@
 //! budget `max_funnels` is spent. Funnels start from one draw of 4,000 poses; the share is
 //! measured on a second draw of 1,000, and the report's `coverage.start` on a third. Their
 //! time counts as funnel time ([`crate::simulate::Controllers::start_coverage`]).
+//!
+//! *Switches* (reactive composition, Definition 4.2, made dense). For each mid-flight switch
+//! of the final strategy — the controller of (π_i, π_j, π_k) active, a sensor change makes
+//! the strategy head for π_k' instead — the states are drawn on the slices of the active
+//! funnel's members that lie in r_j ([`Funnel::slice_states`]: where a robot following it may
+//! be when the change comes), and coverage funnels of the new transition (π_i, π_j, π_k') are
+//! grown from them, at most `switch_funnels` per switch, until the `target` share of a second
+//! draw lies in one of its inlets; the executor then switches at once from every covered
+//! state. The report's `coverage.switches` measures each switch on a third draw
+//! ([`switch_coverage`]); a switch below the target is one the executor defers until the
+//! robot is in an inlet of the new funnel, or to the active controller's completion
+//! (`handled_by`).
 
 use crate::error::Error;
 use crate::mission::Mission;
 use crate::plan::Log;
 use crate::simulate::Interior;
-use funnels::{CoverBudget, Funnel, FunnelBuilder};
+use funnels::{CoverBudget, Covering, Funnel, FunnelBuilder};
 use planner::algorithm::{Outcome, Verdict};
-use planner::walk::{RegionId, Transition};
+use planner::walk::{RegionId, Switch, Transition};
 use std::collections::BTreeSet;
 
 /// Start poses drawn per start region that coverage funnels start from.
@@ -23,6 +36,22 @@ pub const VALIDATION_SAMPLES: u64 = 1000;
 /// The first seeds of those two draws (the report's measure draws from seed 1 on).
 const GROWTH_SEED: u64 = 1 << 32;
 const VALIDATION_SEED: u64 = 1 << 33;
+/// States drawn per mid-flight switch that coverage funnels start from.
+pub const SWITCH_GROWTH_SAMPLES: usize = 1000;
+/// States drawn per mid-flight switch to measure the growth on.
+pub const SWITCH_VALIDATION_SAMPLES: usize = 500;
+/// The first seeds of those two draws, one seed per switch (the report's measure draws from
+/// seed 1 on).
+const SWITCH_GROWTH_SEED: u64 = 3 << 32;
+const SWITCH_VALIDATION_SEED: u64 = 5 << 32;
+/// A switch's growth stops once a batch adds less than this share of its validation states
+/// per coverage funnel (most of what is left is not coverable, or costs more funnels than it
+/// is worth: a switch that leaves a funnel which itself covers a whole room needs a room's
+/// worth of coverage funnels).
+const SWITCH_MIN_GAIN: f64 = 0.01;
+/// How a switch below the coverage target is handled (report.json's `handled_by`).
+pub const DEFERRED: &str =
+    "executor: the switch waits until the robot is in an inlet of the new funnel, else for the completion";
 
 /// Grows coverage funnels on the initial transitions' funnels of an implementable `outcome`,
 /// region by region, within the mission's `[coverage]` settings (module documentation).
@@ -70,6 +99,7 @@ pub fn grow_start_cover(
             fraction: settings.target,
             max_funnels: left,
             max_attempts: 2 * left,
+            min_gain: 0.0,
         };
         let bar = progress
             .as_ref()
@@ -115,4 +145,160 @@ fn initial_transitions(outcome: &Outcome<Funnel>) -> Result<BTreeSet<Transition>
             })
         })
         .collect())
+}
+
+/// `n` states of switch `s`: on the slices of the active transition's funnel members, inside
+/// the region the switch happens in (module documentation). Empty when the active transition
+/// has no funnel.
+fn switch_states(
+    mission: &Mission,
+    outcome: &Outcome<Funnel>,
+    s: &Switch,
+    n: usize,
+    seed: u64,
+) -> Vec<[f64; 3]> {
+    let (Some(from), Some(region)) = (
+        outcome.controllers.get(&s.from),
+        mission
+            .map
+            .region_index(outcome.abstraction.name(s.from.region)),
+    ) else {
+        return Vec::new();
+    };
+    let map = &mission.map;
+    from.slice_states(n, seed, |x| {
+        map.region_containing([x[0], x[1]]) == Some(region)
+    })
+}
+
+/// Grows coverage funnels of each mid-flight switch's new transition on the states of its
+/// active funnel in the switch's region, within the mission's `[coverage]` settings (module
+/// documentation), except for the new transitions in `grown` (recalled from the cache with
+/// their coverage funnels: grown by an earlier run, so that a rerun adds none).
+pub fn grow_switch_cover(
+    mission: &Mission,
+    outcome: &mut Outcome<Funnel>,
+    grown: &BTreeSet<Transition>,
+    builder: &FunnelBuilder<'_>,
+    progress: Option<fn(usize, usize)>,
+    log: Log<'_>,
+) -> Result<(), Error> {
+    let settings = mission.coverage;
+    if outcome.verdict != Verdict::Implementable
+        || settings.target <= 0.0
+        || settings.switch_funnels == 0
+        || outcome.switches.is_empty()
+    {
+        return Ok(());
+    }
+    let budget = CoverBudget {
+        fraction: settings.target,
+        max_funnels: settings.switch_funnels,
+        max_attempts: 2 * settings.switch_funnels,
+        min_gain: SWITCH_MIN_GAIN,
+    };
+    let bar = progress
+        .as_ref()
+        .map(|p| p as &(dyn Fn(usize, usize) + Sync));
+    // Seeds by the switch's place in the strategy's list, whatever is skipped.
+    let switches: Vec<(u64, Switch)> = (0..)
+        .zip(outcome.switches.iter().copied())
+        .filter(|(_, s)| !grown.contains(&s.target()))
+        .collect();
+    if switches.is_empty() {
+        return Ok(());
+    }
+    let (mut added, mut attempts, mut sdps, mut seconds, mut met) = (0, 0, 0, 0.0, 0);
+    let (mut before, mut after) = (0.0, 0.0);
+    for (k, s) in &switches {
+        let samples = switch_states(
+            mission,
+            outcome,
+            s,
+            SWITCH_GROWTH_SAMPLES,
+            SWITCH_GROWTH_SEED + k,
+        );
+        let validation = switch_states(
+            mission,
+            outcome,
+            s,
+            SWITCH_VALIDATION_SAMPLES,
+            SWITCH_VALIDATION_SEED + k,
+        );
+        let Some(host) = outcome.controllers.get_mut(&s.target()) else {
+            continue;
+        };
+        if validation.is_empty() {
+            continue;
+        }
+        let g = builder.grow_cover(&mut [host], &samples, &validation, &budget, bar);
+        let share = |c: usize| c as f64 / g.samples.max(1) as f64;
+        (before, after) = (before + share(g.covered_before), after + share(g.covered));
+        met += usize::from(share(g.covered) >= settings.target);
+        added += g.added;
+        attempts += g.attempts;
+        sdps += g.sdps;
+        seconds += g.seconds;
+        if share(g.covered) < settings.target {
+            let name = |r: RegionId| outcome.abstraction.name(r);
+            log(&format!(
+                "  switch {} → {} below the target: {:.1} % → {:.1} % ({} coverage funnels; last failure: {})",
+                s.from.named(name),
+                name(s.to),
+                100.0 * share(g.covered_before),
+                100.0 * share(g.covered),
+                g.added,
+                g.last_failure.as_deref().unwrap_or("none"),
+            ));
+        }
+    }
+    outcome.funnel_time += std::time::Duration::from_secs_f64(seconds);
+    let n = switches.len() as f64;
+    log(&format!(
+        "switch coverage: {} mid-flight switches, {met} at the target; {added} coverage funnels ({attempts} states tried, {sdps} SDPs) in {seconds:.1} s; sampled states covered {:.1} % → {:.1} % (mean over switches)",
+        switches.len(),
+        100.0 * before / n,
+        100.0 * after / n,
+    ));
+    Ok(())
+}
+
+/// How much of a mid-flight switch's states the new transition's funnel covers
+/// ([`switch_coverage`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SwitchCoverage {
+    /// The switch.
+    pub switch: Switch,
+    /// The share of the sampled states inside an inlet of the new transition's funnel (None:
+    /// no state sampled).
+    pub fraction: Option<f64>,
+    /// How many states were sampled.
+    pub samples: usize,
+}
+
+/// Each mid-flight switch of `outcome`, measured on `samples` states drawn from `seed` on
+/// (sampled, not proved: the share of the active funnel's states in the switch's region that
+/// lie in a slice of the new transition's funnel members).
+pub fn switch_coverage(
+    mission: &Mission,
+    outcome: &Outcome<Funnel>,
+    samples: usize,
+    seed: u64,
+) -> Vec<SwitchCoverage> {
+    outcome
+        .switches
+        .iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let xs = switch_states(mission, outcome, s, samples, seed + k as u64);
+            let covered = outcome.controllers.get(&s.target()).map_or(0, |f| {
+                Covering::of([f]).flags(&xs).iter().filter(|&&c| c).count()
+            });
+            SwitchCoverage {
+                switch: *s,
+                fraction: (!xs.is_empty()).then(|| covered as f64 / xs.len() as f64),
+                samples: xs.len(),
+            }
+        })
+        .collect()
 }

@@ -1,15 +1,13 @@
 //! `funnels.json`: the controller library of a run (one verified funnel per transition the
-//! final strategy uses) and the memo of every attempt — funnels, failures and problems (5),
-//! the inner tubes and bridges of reactive composition (Definition 4.2), each with the
-//! contracts it was computed for — that a later run with the same map, robot and settings
-//! reuses. Regions are stored by name; a funnel of the memo that is also in the library is
-//! stored once (bridges are stored whole; a takeover by the new transition's own funnel is
-//! stored as its Monte Carlo report only).
+//! final strategy uses, with its coverage funnels) and the memo of every attempt — funnels,
+//! failures and problems (5), each with the contracts it was computed for — that a later run
+//! with the same map, robot and settings reuses. Regions are stored by name; a funnel of the
+//! memo that is also in the library is stored once.
 
 use abstraction::ControlledAbstraction;
-use funnels::{Ellipsoid, Funnel, McReport, Tube};
-use planner::funnel_impl::{Attempt, BridgeAttempt, Memo, MinimalAttempt};
-use planner::walk::{RegionId, Switch, Transition};
+use funnels::{Ellipsoid, Funnel};
+use planner::funnel_impl::{Attempt, Memo, MinimalAttempt};
+use planner::walk::{RegionId, Transition};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -57,48 +55,6 @@ pub(crate) struct StoredMinimal {
     touched: Vec<String>,
 }
 
-/// One remembered inner tube of the funnel of a transition (by its contracts).
-#[derive(Serialize, Deserialize)]
-struct StoredTube {
-    #[serde(flatten)]
-    transition: Names,
-    start: Option<Ellipsoid>,
-    goal: Option<Ellipsoid>,
-    #[serde(default)]
-    tube: Option<Tube>,
-    #[serde(default)]
-    failure: Option<String>,
-}
-
-/// One remembered bridge: the switch (the active transition and the new action), the grid
-/// index it leaves from, its contracts and invariant, the funnel or why none was found.
-#[derive(Serialize, Deserialize)]
-pub(crate) struct StoredBridge {
-    #[serde(flatten)]
-    transition: Names,
-    to: String,
-    index: usize,
-    start: Ellipsoid,
-    goal: Option<Ellipsoid>,
-    allowed: Vec<String>,
-    #[serde(default)]
-    funnel: Option<Funnel>,
-    #[serde(default)]
-    failure: Option<String>,
-}
-
-/// One remembered takeover check (the Monte Carlo report from the tube slice).
-#[derive(Serialize, Deserialize)]
-struct StoredTakeover {
-    #[serde(flatten)]
-    transition: Names,
-    to: String,
-    index: usize,
-    start: Ellipsoid,
-    goal: Option<Ellipsoid>,
-    mc: McReport,
-}
-
 /// What the library was verified for: enough for `dynabs verify` to re-check it from the
 /// output folder alone.
 #[derive(Serialize, Deserialize, Clone)]
@@ -125,12 +81,6 @@ struct FunnelFile {
     attempts: Vec<StoredAttempt>,
     #[serde(default)]
     minimal: Vec<StoredMinimal>,
-    #[serde(default)]
-    tubes: Vec<StoredTube>,
-    #[serde(default)]
-    bridges: Vec<StoredBridge>,
-    #[serde(default)]
-    takeovers: Vec<StoredTakeover>,
 }
 
 pub(crate) struct Naming<'a>(pub(crate) &'a ControlledAbstraction);
@@ -179,19 +129,6 @@ impl Naming<'_> {
         }
     }
 
-    pub(crate) fn store_bridge(&self, b: &BridgeAttempt) -> StoredBridge {
-        StoredBridge {
-            transition: self.transition(&b.switch.from),
-            to: self.0.name(b.switch.to).to_string(),
-            index: b.index,
-            start: b.start.clone(),
-            goal: b.goal.clone(),
-            allowed: self.regions(&b.allowed),
-            funnel: b.result.as_ref().ok().cloned(),
-            failure: b.result.as_ref().err().cloned(),
-        }
-    }
-
     /// The attempt of a stored one; `library` supplies a funnel stored once, in the library.
     pub(crate) fn attempt(&self, a: &StoredAttempt, library: &LibraryIndex<'_>) -> Option<Attempt> {
         let (t, allowed) = (self.used(&a.transition)?, self.ids(&a.allowed)?);
@@ -218,25 +155,6 @@ impl Naming<'_> {
             transition: self.used(&m.transition)?,
             start: m.start.clone(),
             goal: m.goal.clone(),
-            result,
-        })
-    }
-
-    pub(crate) fn bridge(&self, b: &StoredBridge) -> Option<BridgeAttempt> {
-        let result = match (&b.funnel, &b.failure) {
-            (Some(f), None) => Ok(f.clone()),
-            (None, Some(e)) => Err(e.clone()),
-            _ => return None,
-        };
-        Some(BridgeAttempt {
-            switch: Switch {
-                from: self.used(&b.transition)?,
-                to: self.0.region_id(&b.to)?,
-            },
-            index: b.index,
-            start: b.start.clone(),
-            goal: b.goal.clone(),
-            allowed: self.ids(&b.allowed)?,
             result,
         })
     }
@@ -285,31 +203,12 @@ pub fn to_json(
         naming.store_attempt(a, matches!(&a.result, Ok(f) if in_library(a, f)))
     });
     let minimal = stored(&memo.minimal, |m| naming.store_minimal(m));
-    let tubes = stored(&memo.tubes, |a| StoredTube {
-        transition: naming.transition(&a.transition),
-        start: a.start.clone(),
-        goal: a.goal.clone(),
-        tube: a.result.as_ref().ok().cloned(),
-        failure: a.result.as_ref().err().cloned(),
-    });
-    let bridges = stored(&memo.bridges, |b| naming.store_bridge(b));
-    let takeovers = stored(&memo.takeovers, |a| StoredTakeover {
-        transition: naming.transition(&a.switch.from),
-        to: abs.name(a.switch.to).to_string(),
-        index: a.index,
-        start: a.start.clone(),
-        goal: a.goal.clone(),
-        mc: a.mc.clone(),
-    });
     serde_json::to_string(&FunnelFile {
         fingerprint: fingerprint.to_string(),
         mission: Some(mission),
         funnels,
         attempts,
         minimal,
-        tubes,
-        bridges,
-        takeovers,
     })
     .expect("funnels serialize")
 }
@@ -351,11 +250,6 @@ pub fn load_memo(
             .minimal
             .iter()
             .filter_map(|m| naming.minimal(m))
-            .collect();
-        memo.bridges = file
-            .bridges
-            .iter()
-            .filter_map(|b| naming.bridge(b))
             .collect();
     }
     for journal in journals {

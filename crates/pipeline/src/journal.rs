@@ -1,6 +1,6 @@
 //! The funnel journal: the incremental, shared funnel cache.
 //!
-//! Every funnel attempt, problem (5) and bridge a run computes is appended as one record the
+//! Every funnel attempt and problem (5) a run computes is appended as one record the
 //! moment it exists (`FunnelImplementer::on_record`), and synced, so a run killed after
 //! minutes of funnels loses none of them. The journal is content-addressed: one file per
 //! fingerprint (map, robot, funnel settings, file-format and crate versions), `FINGERPRINT.log`
@@ -14,7 +14,7 @@
 //! (`output::interrupt`); a record torn by SIGKILL ends the replay with a warning. Nothing
 //! replayed is trusted: `FunnelImplementer::preload` re-validates every funnel.
 
-use crate::funnel_file::{LibraryIndex, Naming, StoredAttempt, StoredBridge, StoredMinimal};
+use crate::funnel_file::{LibraryIndex, Naming, StoredAttempt, StoredMinimal};
 use abstraction::ControlledAbstraction;
 use planner::funnel_impl::{Memo, Record};
 use serde::{Deserialize, Serialize};
@@ -31,7 +31,6 @@ enum Entry {
     Fingerprint(String),
     Attempt(StoredAttempt),
     Minimal(StoredMinimal),
-    Bridge(StoredBridge),
 }
 
 fn encode(entry: &Entry) -> Vec<u8> {
@@ -158,7 +157,6 @@ impl<'a> Journal<'a> {
         let entry = match r {
             Record::Attempt(a) => Entry::Attempt(self.naming.store_attempt(a, false)),
             Record::Minimal(m) => Entry::Minimal(self.naming.store_minimal(m)),
-            Record::Bridge(b) => Entry::Bridge(self.naming.store_bridge(b)),
         };
         let record = encode(&entry);
         let mut guard = self.file.lock().unwrap_or_else(|e| e.into_inner());
@@ -216,7 +214,6 @@ pub(crate) fn replay(
         match entry {
             Entry::Attempt(a) => memo.attempts.extend(naming.attempt(a, &library)),
             Entry::Minimal(m) => memo.minimal.extend(naming.minimal(m)),
-            Entry::Bridge(b) => memo.bridges.extend(naming.bridge(b)),
             Entry::Fingerprint(_) => {}
         }
     }

@@ -20,11 +20,14 @@
 //! velocity = 0.025                    # ‖(w_x, w_y)‖ ≤ this, m/s (x' = v cos θ + w_x, ...)
 //! turn_rate = 0.05                    # |w_ω| ≤ this, rad/s (θ' = ω + w_ω)
 //!
-//! [coverage]                          # optional: coverage funnels of the start region
+//! [coverage]                          # optional: coverage funnels (start region, switches)
 //! target = 0.9                        # the share of sampled start poses (interior, any
-//!                                     # heading) to cover, in [0, 1] (0: no coverage funnels)
-//! max_funnels = 400                   # at most this many coverage funnels in the library,
-//!                                     # cached ones included (a work budget)
+//!                                     # heading) to cover, and of each mid-flight switch's
+//!                                     # sampled states, in [0, 1] (0: no coverage funnels)
+//! max_funnels = 400                   # at most this many coverage funnels for the start
+//!                                     # region, cached ones included (a work budget)
+//! switch_funnels = 12                 # at most this many coverage funnels grown per
+//!                                     # mid-flight switch in a run (a work budget)
 //! ```
 //!
 //! Paths are relative to the folder. Every error names the file and the line.
@@ -87,8 +90,10 @@ pub struct Mission {
 pub struct CoverageSettings {
     /// The share of sampled start poses to cover (0: none are grown).
     pub target: f64,
-    /// At most this many coverage funnels in the library (cached ones included).
+    /// At most this many coverage funnels on the initial transitions (cached ones included).
     pub max_funnels: usize,
+    /// At most this many coverage funnels grown for each mid-flight switch in a run.
+    pub switch_funnels: usize,
 }
 
 impl Default for CoverageSettings {
@@ -96,6 +101,7 @@ impl Default for CoverageSettings {
         CoverageSettings {
             target: 0.9,
             max_funnels: 400,
+            switch_funnels: 12,
         }
     }
 }
@@ -118,6 +124,7 @@ struct MissionFile {
 struct CoverageFile {
     target: Option<Spanned<f64>>,
     max_funnels: Option<Spanned<i64>>,
+    switch_funnels: Option<Spanned<i64>>,
 }
 
 #[derive(Deserialize)]
@@ -185,17 +192,26 @@ fn coverage_settings(
         }
         c.target = x;
     }
-    if let Some(m) = &file.max_funnels {
-        let n = usize::try_from(*m.get_ref()).map_err(|_| {
-            at(
-                m.span(),
-                format!(
-                    "coverage max_funnels must be a non-negative integer, got {}",
-                    m.get_ref()
-                ),
-            )
-        })?;
+    let count = |m: &Option<Spanned<i64>>, key: &str| -> Result<Option<usize>, MissionError> {
+        m.as_ref()
+            .map(|m| {
+                usize::try_from(*m.get_ref()).map_err(|_| {
+                    at(
+                        m.span(),
+                        format!(
+                            "coverage {key} must be a non-negative integer, got {}",
+                            m.get_ref()
+                        ),
+                    )
+                })
+            })
+            .transpose()
+    };
+    if let Some(n) = count(&file.max_funnels, "max_funnels")? {
         c.max_funnels = n;
+    }
+    if let Some(n) = count(&file.switch_funnels, "switch_funnels")? {
+        c.switch_funnels = n;
     }
     Ok(c)
 }

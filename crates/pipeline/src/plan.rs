@@ -2,7 +2,7 @@
 //! implementer with its re-validated cache (the output folder's `funnels.json`, the shared
 //! journal), and the controller library written back at the end.
 
-use crate::cover::grow_start_cover;
+use crate::cover::{grow_start_cover, grow_switch_cover};
 use crate::error::Error;
 use crate::funnel_file;
 use crate::journal::{self, Journal};
@@ -12,6 +12,8 @@ use abstraction::{ControlledAbstraction, Layout};
 use funnels::{Funnel, FunnelBuilder, Settings as FunnelSettings};
 use planner::algorithm::{run as algorithm1, Outcome, Settings};
 use planner::funnel_impl::FunnelImplementer;
+use planner::walk::Transition;
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 /// Where the pipeline's messages go (warnings, one line per iteration of Algorithm 1): the
@@ -158,11 +160,26 @@ pub fn plan<'m>(
             }
         },
     )?;
-    log_bridges(&outcome, log);
     let mut outcome = outcome;
+    // Funnels recalled with coverage funnels had them grown by an earlier run with this
+    // library: their switches are not grown again (a rerun computes nothing new).
+    let grown: BTreeSet<Transition> = outcome
+        .controllers
+        .iter()
+        .filter(|(_, f)| !f.cover.is_empty())
+        .map(|(t, _)| *t)
+        .collect();
     grow_start_cover(
         mission,
         &mut outcome,
+        implementer.builder(),
+        options.progress,
+        log,
+    )?;
+    grow_switch_cover(
+        mission,
+        &mut outcome,
+        &grown,
         implementer.builder(),
         options.progress,
         log,
@@ -194,50 +211,6 @@ pub fn plan<'m>(
     // A journal a killed run left in the output folder: replayed above, in funnels.json now.
     let _ = std::fs::remove_file(&local);
     Ok((outcome, implementer))
-}
-
-/// The reactive composition of an outcome in a few lines: bridges built, takeovers, switches
-/// that wait for the completion.
-fn log_bridges(outcome: &Outcome<Funnel>, log: Log<'_>) {
-    if outcome.bridges.is_empty() {
-        return;
-    }
-    let (mut built, mut takeovers, mut sdps, mut missing) = (0, 0, 0, 0);
-    for (s, b) in &outcome.bridges {
-        for (_, f) in &b.bridges {
-            if crate::report::is_takeover(outcome, s, f) {
-                takeovers += 1;
-            } else {
-                built += 1;
-                sdps += f.sdp_count;
-            }
-        }
-        missing += b.missing.len();
-    }
-    let without = outcome
-        .bridges
-        .values()
-        .filter(|b| b.bridges.is_empty())
-        .count();
-    log(&format!(
-        "reactive composition: {} mid-flight switches; {built} bridges built ({sdps} SDPs), {takeovers} takeovers by the new transition's funnel, {missing} bridge times without either; {without} switches without any bridge; {:.1} s",
-        outcome.bridges.len(),
-        outcome.bridge_time.as_secs_f64()
-    ));
-    let abs = &outcome.abstraction;
-    for (s, b) in outcome.bridges.iter().filter(|(_, b)| b.bridges.is_empty()) {
-        let f = &s.from;
-        log(&format!(
-            "  not reactively composable (waits for the completion): ({}, {}, a_{}) → a_{}: {}",
-            f.pred.map_or("-", |p| abs.name(p)),
-            abs.name(f.region),
-            abs.name(f.action),
-            abs.name(s.to),
-            b.missing
-                .first()
-                .map_or("no bridge time while the robot is in the region", |m| &m.1)
-        ));
-    }
 }
 
 /// Whether and where a run reuses cached funnels.

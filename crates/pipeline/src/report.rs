@@ -9,32 +9,6 @@ use serde_json::json;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// The funnel trees of an outcome, (trees, branches in all): among the transitions' funnels,
-/// and among the bridges.
-fn funnel_trees(outcome: &Outcome<Funnel>) -> ((usize, usize), (usize, usize)) {
-    let bridges = outcome
-        .bridges
-        .values()
-        .flat_map(|b| b.bridges.iter().map(|(_, f)| f));
-    (
-        planner::funnel_impl::tree_counts(outcome.controllers.values()),
-        planner::funnel_impl::tree_counts(bridges),
-    )
-}
-
-/// Whether `f`, among the bridges of switch `s`, is a takeover: the new transition's own funnel
-/// (no bridge was built), whatever coverage was grown on it since.
-pub(crate) fn is_takeover(
-    outcome: &Outcome<Funnel>,
-    s: &planner::walk::Switch,
-    f: &Funnel,
-) -> bool {
-    outcome
-        .controllers
-        .get(&s.target())
-        .is_some_and(|own| own.same_funnel(f))
-}
-
 /// report.json: the verdict, the iterations of Algorithm 1, every funnel with this run's proof
 /// and Monte Carlo figures, failures, reactive composition, the simulation and the times.
 pub fn report_json(
@@ -44,6 +18,8 @@ pub fn report_json(
     run: Option<&sim::run::Run>,
     why: Option<&crate::explain::Unrealizability>,
     coverage: Option<&crate::simulate::Coverage>,
+    switches: &[crate::cover::SwitchCoverage],
+    target: f64,
     total: f64,
 ) -> serde_json::Value {
     let abs = &outcome.abstraction;
@@ -51,7 +27,6 @@ pub fn report_json(
     let triple = |t: &Transition| json!({ "pred": t.pred.map(name), "region": name(t.region), "action": name(t.action) });
     // Funnel trees (funnels::tree): a single funnel has no branches.
     let tree_branches = |f: &Funnel| f.tree().count() * usize::from(!f.branches.is_empty());
-    let takeover = |s: &planner::walk::Switch, f: &Funnel| is_takeover(outcome, s, f);
     // Coverage funnels grown on the initial transitions of region r (funnels::cover).
     let cover_funnels = |r: RegionId| -> usize {
         let initial = outcome.controllers.iter();
@@ -60,13 +35,20 @@ pub fn report_json(
             .map(|(_, f)| f.cover.len())
             .sum()
     };
-    let ((trees, branches), (bridge_trees, bridge_branches)) = funnel_trees(outcome);
-    let trees_json = json!({
-        "transitions": trees,
-        "branches": branches,
-        "bridges": bridge_trees,
-        "bridge_branches": bridge_branches,
-    });
+    let (trees, branches) = planner::funnel_impl::tree_counts(outcome.controllers.values());
+    let trees_json = json!({ "transitions": trees, "branches": branches });
+    // A switch below the target is deferred by the executor (crate::cover::DEFERRED).
+    let switch_json = |c: &crate::cover::SwitchCoverage| {
+        let below = c.fraction.is_some_and(|f| f < target);
+        json!({
+            "from": triple(&c.switch.from),
+            "to": name(c.switch.to),
+            "region": name(c.switch.from.region),
+            "fraction": c.fraction,
+            "samples": c.samples,
+            "handled_by": below.then_some(crate::cover::DEFERRED),
+        })
+    };
     json!({
         "robot": {
             "v": robot.v,
@@ -104,23 +86,14 @@ pub fn report_json(
         })).collect::<Vec<_>>(),
         "funnel_trees": trees_json,
         // Sampled, not proved: the share of start poses in the initial funnels' inlets (their
-        // members' slices, coverage funnels included).
+        // members' slices, coverage funnels included), and of each mid-flight switch's states
+        // in the new transition's inlets.
         "coverage": {
             "start": coverage.map(|c| json!({ name(c.region): { "fraction": c.fraction, "samples": c.samples, "coverage_funnels": cover_funnels(c.region) } })),
+            "switches": switches.iter().map(switch_json).collect::<Vec<_>>(),
         },
         "failures": implementer.failures.iter().map(|(t, why)| json!({ "transition": triple(t), "reason": why })).collect::<Vec<_>>(),
         "funnels_from_cache": implementer.cache_hits,
-        "reactive_composition": outcome.bridges.iter().map(|(s, b)| json!({
-            "active": triple(&s.from),
-            "switch_to": name(s.to),
-            "bridges_at_s": b.bridges.iter().map(|(t, _)| *t).collect::<Vec<_>>(),
-            "takeovers_at_s": b.bridges.iter().filter(|(_, f)| takeover(s, f)).map(|(t, _)| *t).collect::<Vec<_>>(),
-            "bridge_sdp_count": b.bridges.iter().filter(|(_, f)| !takeover(s, f)).map(|(_, f)| f.sdp_count).sum::<usize>(),
-            "bridge_mc_samples": b.bridges.iter().map(|(_, f)| f.mc.samples).sum::<usize>(),
-            "bridge_mc_escapes": b.bridges.iter().map(|(_, f)| f.mc.escapes).sum::<usize>(),
-            "missing": b.missing.iter().map(|(t, why)| json!({ "at_s": t, "reason": why })).collect::<Vec<_>>(),
-        })).collect::<Vec<_>>(),
-        "bridge_time_s": outcome.bridge_time.as_secs_f64(),
         "unrealizable": why.map(|w| json!({
             "after_iteration": w.after_iteration,
             "adaptations": w.adaptations,
@@ -210,12 +183,9 @@ fn write_summary(
         outcome.controllers.len(),
         escapes
     )?;
-    let ((trees, branches), (bridge_trees, bridge_branches)) = funnel_trees(outcome);
-    if trees + bridge_trees > 0 {
-        writeln!(
-    w,
-            "funnel trees: {trees} transitions ({branches} branches), {bridge_trees} bridges ({bridge_branches} branches)"
-        )?;
+    let (trees, branches) = planner::funnel_impl::tree_counts(outcome.controllers.values());
+    if trees > 0 {
+        writeln!(w, "funnel trees: {trees} transitions ({branches} branches)")?;
     }
     if let Some(r) = run {
         writeln!(

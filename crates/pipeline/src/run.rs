@@ -82,6 +82,7 @@ pub fn run(mission: Mission, options: &RunOptions<'_>, log: Log<'_>) -> Result<P
         .as_ref()
         .and_then(|c| c.start_coverage(COVERAGE_SAMPLES, 1));
     drop(controllers);
+    let switches = crate::cover::switch_coverage(&mission, &outcome, COVERAGE_SAMPLES, 1);
     write_pictures(&mission, &outcome, &implementer, &out)?;
     match &run {
         Some(r) => out.write("run.svg", run_svg(&mission, r).as_bytes())?,
@@ -95,6 +96,8 @@ pub fn run(mission: Mission, options: &RunOptions<'_>, log: Log<'_>) -> Result<P
         run.as_ref(),
         why.as_ref(),
         coverage.as_ref(),
+        &switches,
+        mission.coverage.target,
         seconds,
     );
     let text = serde_json::to_string_pretty(&report).expect("a JSON value prints");

@@ -10,7 +10,7 @@ use abstraction::{ControlledAbstraction, Layout};
 use funnels::{Funnel, Unicycle};
 use gr1::strategy::Strategy;
 use planner::algorithm::{Outcome, Verdict};
-use planner::walk::{RegionId, Switch, Transition};
+use planner::walk::{RegionId, Transition};
 use sim::events::Script;
 use sim::funnel::FunnelController;
 use sim::run::Sample;
@@ -91,7 +91,7 @@ impl<'m> Interior<'m> {
 }
 
 /// The controller library of an implementable outcome as the executor reads it: each funnel
-/// (and bridge) as an atomic controller with the robot and its transition's (possibly
+/// (with its coverage funnels) as an atomic controller with the robot and its transition's (possibly
 /// conditioned) invariant, where a pose is in abstraction region ids, the strategy and its
 /// proposition layout.
 pub struct Controllers<'p> {
@@ -101,7 +101,6 @@ pub struct Controllers<'p> {
     strategy: &'p Strategy,
     layout: Layout,
     funnels: BTreeMap<Transition, FunnelController<'p>>,
-    bridges: BTreeMap<Switch, Vec<(f64, FunnelController<'p>)>>,
     to_abs: Vec<Option<RegionId>>,
 }
 
@@ -129,18 +128,6 @@ impl<'p> Controllers<'p> {
             .iter()
             .map(|(t, f)| (*t, controller(t, f)))
             .collect();
-        // The bridges, with the invariant of the transition that takes over.
-        let bridges = outcome
-            .bridges
-            .iter()
-            .map(|(s, b)| {
-                let list = b
-                    .bridges
-                    .iter()
-                    .map(|(t, f)| (*t, controller(&s.target(), f)));
-                (*s, list.collect())
-            })
-            .collect();
         let to_abs = mission
             .map
             .regions()
@@ -154,7 +141,6 @@ impl<'p> Controllers<'p> {
             strategy,
             layout,
             funnels,
-            bridges,
             to_abs,
         }))
     }
@@ -289,12 +275,6 @@ impl<'a, 'p: 'a> Library<'a> for Controllers<'p> {
         let c = self.funnels.get(t).or_else(same_target)?;
         Some(c as &dyn AtomicController)
     }
-
-    /// The first bridge of a switch at a controller time ≥ τ.
-    fn bridge(&'a self, s: &Switch, tau: f64) -> Option<(f64, &'a dyn AtomicController)> {
-        let (t, c) = self.bridges.get(s)?.iter().find(|(t, _)| *t >= tau)?;
-        Some((*t, c as &dyn AtomicController))
-    }
 }
 
 /// How much of a start region the initial funnels cover ([`Controllers::start_coverage`]).
@@ -419,7 +399,7 @@ fn run_text(
     )?;
     if reaction == Reaction::Immediate {
         writeln!(w,
-            "mid-flight switches: {} through bridges (longest wait for a bridge {:.2} s), {} deferred to the active controller's completion (no bridge ahead)",
+            "mid-flight switches: {} into a covering funnel (longest wait for an inlet {:.2} s), {} deferred to the active controller's completion (the robot in no inlet of the new funnel)",
             run.switches, run.max_switch_latency, run.deferred
         )?;
     }

@@ -45,43 +45,6 @@ pub trait Implementer {
     /// free workspace; `Some((controller, regions it touches))` gives Π̂_inv by (6), `None`
     /// means infeasible.
     fn minimal(&mut self, t: &Transition) -> Option<(Self::Controller, Vec<RegionId>)>;
-    /// Reactive composition (Definition 4.2): for each mid-flight switch of the final
-    /// strategy (with the invariant of the transition that takes over), the bridges that let
-    /// the robot leave the active controller for the new one, and where none could be built.
-    /// `controllers` is the library of the strategy. The default builds none: an executor
-    /// then defers every such switch to the active controller's completion (sound: switches
-    /// happen at outlets only).
-    fn bridges(
-        &mut self,
-        switches: &[(Switch, Vec<RegionId>)],
-        controllers: &BTreeMap<Transition, Self::Controller>,
-    ) -> BTreeMap<Switch, Bridges<Self::Controller>> {
-        let _ = controllers;
-        switches
-            .iter()
-            .map(|(s, _)| {
-                (
-                    *s,
-                    Bridges {
-                        bridges: Vec::new(),
-                        missing: vec![(0.0, "this implementer builds no bridges".into())],
-                    },
-                )
-            })
-            .collect()
-    }
-}
-
-/// The bridges of one mid-flight switch: controllers that start from the active
-/// controller's reach set at a controller time and end where the new transition's controller
-/// would (its target, inside the contracts of its successors).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Bridges<C> {
-    /// (controller time of the active controller at which the bridge takes over (s), the
-    /// bridge), by increasing time.
-    pub bridges: Vec<(f64, C)>,
-    /// Times at which no bridge was built, with the reason (time 0: the switch as a whole).
-    pub missing: Vec<(f64, String)>,
 }
 
 /// One pass of the loop (lines 5–18 of Algorithm 1).
@@ -140,13 +103,12 @@ pub struct Outcome<C> {
     pub realizability_calls: usize,
     /// Total time in synthesis.
     pub synthesis_time: Duration,
-    /// Total time building controllers (bridges included).
+    /// Total time building controllers.
     pub funnel_time: Duration,
-    /// The mid-flight switches of the final strategy, with their bridges (reactive
-    /// composition, Definition 4.2); empty unless implementable.
-    pub bridges: BTreeMap<Switch, Bridges<C>>,
-    /// Time spent building bridges.
-    pub bridge_time: Duration,
+    /// The mid-flight switches of the final strategy (reactive composition, Definition 4.2;
+    /// [`used_switches`]); empty unless implementable. Each switch's target transition has a
+    /// controller in `controllers`.
+    pub switches: Vec<Switch>,
 }
 
 /// Why Algorithm 1 could not run to a verdict.
@@ -200,8 +162,7 @@ pub fn run<I: Implementer>(
     let mut iterations = Vec::new();
     let mut calls = 0;
     let (mut synthesis_time, mut funnel_time) = (Duration::ZERO, Duration::ZERO);
-    let mut bridges = BTreeMap::new();
-    let mut bridge_time = Duration::ZERO;
+    let mut switches = Vec::new();
     // The last spec, layout and strategy, while the abstraction has not changed since (an
     // iteration that only repaired failures): the next iteration walks them again.
     let mut unchanged = None;
@@ -257,19 +218,13 @@ pub fn run<I: Implementer>(
                     }
                 }
                 if it.p_fail.is_empty() {
-                    // Reactive composition for the final strategy only (strategies of earlier
-                    // iterations are discarded). A switch without bridges does not make the
-                    // strategy unimplementable: sequential composition (Definition 4.1) holds
-                    // for every transition, and an executor that defers that switch to the
-                    // active controller's completion stays inside verified funnels; the
-                    // missing bridges are reported.
-                    let t2 = Instant::now();
-                    let switches: Vec<(Switch, Vec<RegionId>)> = used_switches(strategy, &layout)?
-                        .into_iter()
-                        .map(|s| (s, invariant_of(&abstraction, &s.target())))
-                        .collect();
-                    bridges = implementer.bridges(&switches, &controllers);
-                    bridge_time = t2.elapsed();
+                    // Reactive composition is the implementer's user's business: the switches
+                    // of the final strategy are listed (strategies of earlier iterations are
+                    // discarded). A switch does not make the strategy unimplementable:
+                    // sequential composition (Definition 4.1) holds for every transition, and
+                    // an executor that defers a switch to the active controller's completion
+                    // stays inside verified funnels.
+                    switches = used_switches(strategy, &layout)?;
                     funnel_time += t1.elapsed();
                     Some(Verdict::Implementable)
                 } else {
@@ -299,8 +254,7 @@ pub fn run<I: Implementer>(
                 realizability_calls: calls,
                 synthesis_time,
                 funnel_time,
-                bridges,
-                bridge_time,
+                switches,
             });
         }
     }

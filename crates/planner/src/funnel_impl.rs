@@ -17,15 +17,15 @@
 //! with the contracts it was computed for: [`FunnelImplementer::memo`] is what a later run
 //! preloads, and a remembered attempt is reused only when its contracts are the current ones.
 //!
-//! Funnel trees (LQR-trees, `funnels::tree`): when a transition's or a bridge's single funnel
+//! Funnel trees (LQR-trees, `funnels::tree`): when a transition's single funnel
 //! fails only because no entry window covers its start contract, the contract is split into
 //! parts that cover it, each with its own funnel ending in the same goal contract; the tree is
 //! one controller (`Funnel::branches`), remembered like any funnel. [`tree_counts`] gives
 //! the report's figures.
 
-use crate::algorithm::{Bridges, Implementer};
-use crate::walk::{RegionId, Switch, Transition};
-use funnels::{Ellipsoid, Funnel, FunnelBuilder, FunnelJob, McReport, RegionIdx, Start, Tube};
+use crate::algorithm::Implementer;
+use crate::walk::{RegionId, Transition};
+use funnels::{Ellipsoid, Funnel, FunnelBuilder, FunnelJob, RegionIdx, Start};
 use rayon::prelude::*;
 use std::collections::{BTreeMap, BTreeSet};
 use workspace::RegionSet;
@@ -63,55 +63,6 @@ pub struct MinimalAttempt {
     pub result: Option<(Funnel, Vec<RegionId>)>,
 }
 
-/// One remembered inner tube ([`funnels::tube`]) of the funnel of `transition` built from the
-/// contracts `start` and `goal`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct TubeAttempt {
-    /// The transition of the funnel.
-    pub transition: Transition,
-    /// The funnel's start contract.
-    pub start: Option<Ellipsoid>,
-    /// The funnel's goal contract.
-    pub goal: Option<Ellipsoid>,
-    /// The tube, or why none was certified.
-    pub result: Result<Tube, String>,
-}
-
-/// One remembered bridge: the switch, the grid index of the active funnel it leaves from, its
-/// start contract (the tube slice there), its goal contract and invariant, and the result.
-#[derive(Clone, Debug, PartialEq)]
-pub struct BridgeAttempt {
-    /// The switch.
-    pub switch: Switch,
-    /// Grid index of the active funnel at which the bridge takes over.
-    pub index: usize,
-    /// The tube slice at that index.
-    pub start: Ellipsoid,
-    /// The goal contract of the transition that takes over.
-    pub goal: Option<Ellipsoid>,
-    /// Its invariant.
-    pub allowed: Vec<RegionId>,
-    /// The verified bridge, or why none was found.
-    pub result: Result<Funnel, String>,
-}
-
-/// One remembered takeover check: the new transition's own funnel (built from the contracts
-/// in force, `goal` among them) contains the tube slice `start` at grid index `index` of the
-/// active funnel, and the Monte Carlo check from that slice.
-#[derive(Clone, Debug, PartialEq)]
-pub struct TakeoverAttempt {
-    /// The switch.
-    pub switch: Switch,
-    /// Grid index of the active funnel.
-    pub index: usize,
-    /// The tube slice there.
-    pub start: Ellipsoid,
-    /// The goal contract of the transition that takes over.
-    pub goal: Option<Ellipsoid>,
-    /// Its Monte Carlo check from the slice.
-    pub mc: McReport,
-}
-
 /// Remembered results: what [`FunnelImplementer::preload`] takes and
 /// [`FunnelImplementer::memo`] gives.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -120,12 +71,6 @@ pub struct Memo {
     pub attempts: Vec<Attempt>,
     /// Problems (5).
     pub minimal: Vec<MinimalAttempt>,
-    /// Inner tubes of the funnels that bridges leave.
-    pub tubes: Vec<TubeAttempt>,
-    /// Bridges (reactive composition).
-    pub bridges: Vec<BridgeAttempt>,
-    /// Takeovers by the new transition's own funnel.
-    pub takeovers: Vec<TakeoverAttempt>,
 }
 
 /// Builds funnels for the transitions of a strategy, remembering every verified one.
@@ -149,13 +94,6 @@ pub struct FunnelImplementer<'a> {
     progress: Option<Progress<'a>>,
     /// Called with every result computed in this run, as soon as it exists.
     on_record: Option<OnRecord<'a>>,
-    /// Time between bridge times along a funnel (s): the latency of a mid-flight switch.
-    pub bridge_spacing: f64,
-    /// At most this many bridges per switch (the first ones along the funnel).
-    pub max_bridges: usize,
-    /// Let the new transition's own funnel take over where one of its slices contains the
-    /// tube slice (no bridge to build).
-    pub takeovers: bool,
 }
 
 /// A progress callback: (funnels settled, funnels in the batch).
@@ -168,8 +106,6 @@ pub enum Record<'r> {
     Attempt(&'r Attempt),
     /// A problem (5).
     Minimal(&'r MinimalAttempt),
-    /// A bridge.
-    Bridge(&'r BridgeAttempt),
 }
 
 /// A callback per new result (the incremental cache of a run, so a killed run resumes).
@@ -209,9 +145,6 @@ impl<'a> FunnelImplementer<'a> {
             cache_hits: 0,
             progress: None,
             on_record: None,
-            bridge_spacing: 2.0,
-            max_bridges: 6,
-            takeovers: true,
         })
     }
 
@@ -238,8 +171,7 @@ impl<'a> FunnelImplementer<'a> {
     /// Nothing read is trusted: every funnel is re-proved from its own numbers
     /// ([`Funnel::prove`]) and its Monte Carlo check is run again, which must pass and give the
     /// stored figures ([`crate::library::check_funnel`]); a funnel that fails is dropped (and so
-    /// recomputed when needed), with a warning naming it in the returned list. Inner tubes and takeover checks are not taken
-    /// from the file: they are recomputed.
+    /// recomputed when needed), with a warning naming it in the returned list.
     pub fn preload(&mut self, mut memo: Memo) -> Vec<String> {
         let recheck = |f: &Funnel| crate::library::check_funnel(&self.builder, f);
         let name = |t: &Transition| self.describe(t);
@@ -265,21 +197,8 @@ impl<'a> FunnelImplementer<'a> {
             },
             &recheck,
         );
-        keep_proved(
-            &mut memo.bridges,
-            &mut warnings,
-            |b| {
-                let f = b.result.as_ref().ok()?;
-                Some((
-                    f,
-                    format!("a cached bridge leaving {}", name(&b.switch.from)),
-                ))
-            },
-            &recheck,
-        );
         self.preloaded.attempts.extend(memo.attempts);
         self.preloaded.minimal.extend(memo.minimal);
-        self.preloaded.bridges.extend(memo.bridges);
         warnings
     }
 
@@ -385,10 +304,6 @@ impl<'a> FunnelImplementer<'a> {
     /// The map index of abstraction region `r`.
     fn map_index(&self, r: RegionId) -> RegionIdx {
         self.to_map[r.index()]
-    }
-
-    fn to_map_set(&self, regions: &[RegionId]) -> RegionSet {
-        RegionSet::from_indices(regions.iter().map(|&r| self.map_index(r)))
     }
 
     fn abstraction_id(&self, m: RegionIdx) -> Option<RegionId> {
@@ -531,73 +446,6 @@ impl Implementer for FunnelImplementer<'_> {
             .collect()
     }
 
-    /// Bridges (see [`funnels::tube`]): for each switch, the inner tube of the active funnel,
-    /// then one bridge every [`FunnelImplementer::bridge_spacing`] seconds along it (where the
-    /// tube lies inside the new transition's invariant), each a verified funnel from the tube
-    /// slice to the new transition's target, ending inside the contract its successors enter
-    /// through (as the new transition's own funnel does), checked by Monte Carlo. All tubes are
-    /// certified in parallel, then all bridges.
-    fn bridges(
-        &mut self,
-        switches: &[(Switch, Vec<RegionId>)],
-        controllers: &BTreeMap<Transition, Funnel>,
-    ) -> BTreeMap<Switch, Bridges<Funnel>> {
-        let mut out: BTreeMap<Switch, Bridges<Funnel>> = BTreeMap::new();
-        let mut sources: Vec<(Transition, &Funnel)> = Vec::new();
-        for (s, _) in switches {
-            match controllers.get(&s.from) {
-                Some(f) if !sources.iter().any(|(t, _)| *t == s.from) => sources.push((s.from, f)),
-                Some(_) => {}
-                None => {
-                    out.insert(
-                        *s,
-                        Bridges {
-                            bridges: Vec::new(),
-                            missing: vec![(0.0, "no controller for the active transition".into())],
-                        },
-                    );
-                }
-            }
-        }
-        let tubes = self.tubes(&sources);
-        let mut jobs = Vec::new();
-        for (s, allowed) in switches {
-            let Some(k) = sources.iter().position(|(t, _)| *t == s.from) else {
-                continue;
-            };
-            let entry = out.entry(*s).or_insert_with(|| Bridges {
-                bridges: Vec::new(),
-                missing: Vec::new(),
-            });
-            match &tubes[k] {
-                Err(e) => entry.missing.push((0.0, e.clone())),
-                Ok(tube) => {
-                    let sibling = controllers.get(&s.target());
-                    let (j, direct, checked, missing) =
-                        self.bridge_jobs(s, sources[k].1, tube, allowed, sibling);
-                    self.memo.takeovers.extend(checked);
-                    entry.missing.extend(missing);
-                    entry.bridges.extend(direct);
-                    jobs.extend(j);
-                }
-            }
-        }
-        let dt_of = |s: &Switch| controllers.get(&s.from).map_or(0.0, |f| f.trajectory.dt);
-        for ((s, i, ..), r) in self.build_bridges(jobs) {
-            let t = i as f64 * dt_of(&s);
-            let entry = out.get_mut(&s).expect("every switch has an entry");
-            match r {
-                Ok(f) => entry.bridges.push((t, f)),
-                Err(e) => entry.missing.push((t, e)),
-            }
-        }
-        for b in out.values_mut() {
-            b.bridges.sort_by(|a, b| a.0.total_cmp(&b.0));
-            b.missing.sort_by(|a, b| a.0.total_cmp(&b.0));
-        }
-        out
-    }
-
     fn minimal(&mut self, t: &Transition) -> Option<(Funnel, Vec<RegionId>)> {
         let (start, goal) = (self.start_contract(t), self.goal_contract(t));
         let remembered = self.preloaded.minimal.iter().find(|m| {
@@ -638,229 +486,7 @@ pub fn tree_counts<'f>(funnels: impl IntoIterator<Item = &'f Funnel>) -> (usize,
         .fold((0, 0), |(t, b), f| (t + 1, b + 1 + f.branches.len()))
 }
 
-/// One bridge to build: the switch, the grid index, the tube slice, the goal contract, the
-/// invariant (abstraction ids).
-type BridgeJob = (Switch, usize, Ellipsoid, Option<Ellipsoid>, Vec<RegionId>);
-
-/// What one switch needs: bridge jobs, takeovers (time, funnel), the takeover checks made,
-/// the times left out with the reason.
-type JobsOf = (
-    Vec<BridgeJob>,
-    Vec<(f64, Funnel)>,
-    Vec<TakeoverAttempt>,
-    Vec<(f64, String)>,
-);
-
 impl FunnelImplementer<'_> {
-    /// The inner tubes of the funnels of `sources` (recalled, or certified in parallel).
-    fn tubes(&mut self, sources: &[(Transition, &Funnel)]) -> Vec<Result<Tube, String>> {
-        let keys: Vec<(Option<Ellipsoid>, Option<Ellipsoid>)> = sources
-            .iter()
-            .map(|(t, _)| (self.start_contract(t), self.goal_contract(t)))
-            .collect();
-        let recalled: Vec<Option<Result<Tube, String>>> = sources
-            .iter()
-            .zip(&keys)
-            .map(|((t, _), (start, goal))| {
-                self.preloaded
-                    .tubes
-                    .iter()
-                    .find(|a| {
-                        a.transition == *t
-                            && same_contract(a.start.as_ref(), start.as_ref())
-                            && same_contract(a.goal.as_ref(), goal.as_ref())
-                    })
-                    .map(|a| a.result.clone())
-            })
-            .collect();
-        self.cache_hits += recalled.iter().filter(|r| r.is_some()).count();
-        let builder = &self.builder;
-        let results: Vec<Result<Tube, String>> = sources
-            .par_iter()
-            .zip(recalled)
-            .map(|((_, f), r)| r.unwrap_or_else(|| builder.inner_tube(f)))
-            .collect();
-        for (((t, _), (start, goal)), r) in sources.iter().zip(keys).zip(&results) {
-            self.memo.tubes.push(TubeAttempt {
-                transition: *t,
-                start,
-                goal,
-                result: r.clone(),
-            });
-        }
-        results
-    }
-
-    /// The bridge jobs of one switch leaving funnel `f` (tube `tube`): one every
-    /// [`FunnelImplementer::bridge_spacing`] seconds of `f` while the tube slice lies inside
-    /// r_j (Definition 4.2 asks for nothing more) and inside the invariant of the transition
-    /// that takes over; the times left out, with the reason.
-    fn bridge_jobs(
-        &self,
-        s: &Switch,
-        f: &Funnel,
-        tube: &Tube,
-        allowed: &[RegionId],
-        sibling: Option<&Funnel>,
-    ) -> JobsOf {
-        let target = s.target();
-        let Some(goal) = self.goal_contract(&target) else {
-            return (
-                Vec::new(),
-                Vec::new(),
-                Vec::new(),
-                vec![(
-                    0.0,
-                    format!("no contract for the arrival of {target:?} yet"),
-                )],
-            );
-        };
-        let dt = f.trajectory.dt;
-        let step = ((self.bridge_spacing / dt).round() as usize).max(1);
-        let set = self.map.allowed(&self.to_map_set(allowed));
-        let here = self.map.allowed(&self.to_map_set(&[s.from.region]));
-        let end = f.trajectory.len().min(tube.valid_until);
-        let mut jobs = Vec::new();
-        let mut takeovers = Vec::new();
-        let mut missing = Vec::new();
-        let mut checked = Vec::new();
-        let mut i = step;
-        while i < end && jobs.len() + takeovers.len() < self.max_bridges {
-            let slice = tube.slice(f, i).expect("index below valid_until");
-            let e = slice.xy_projection();
-            if !e.as_ref().is_some_and(|e| here.contains_ellipse(e)) {
-                // Definition 4.2 asks for switches while the robot is in r_j only; past r_j
-                // the switch waits for the completion.
-            } else if let Some(g) = sibling.filter(|g| {
-                // Checked by Monte Carlo like every funnel: samples of the slice entered
-                // where the executor would enter them (remembered with the contracts).
-                if !(self.takeovers && g.takeover_of(&slice, 8).is_some()) {
-                    return false;
-                }
-                let mc = self
-                    .preloaded
-                    .takeovers
-                    .iter()
-                    .find(|a| {
-                        a.switch == *s
-                            && a.index == i
-                            && same_contract(Some(&a.start), Some(&slice))
-                            && same_contract(a.goal.as_ref(), Some(&goal))
-                    })
-                    .map(|a| a.mc.clone())
-                    .unwrap_or_else(|| {
-                        g.monte_carlo_from(
-                            self.map,
-                            self.builder.robot(),
-                            &slice,
-                            self.builder.settings().mc_samples,
-                            self.builder.settings().seed ^ i as u64,
-                        )
-                    });
-                let passed = mc.passed();
-                checked.push(TakeoverAttempt {
-                    switch: *s,
-                    index: i,
-                    start: slice.clone(),
-                    goal: Some(goal.clone()),
-                    mc,
-                });
-                passed
-            }) {
-                // The new transition's own funnel contains the slice: it takes over directly.
-                takeovers.push((i as f64 * dt, g.clone()));
-            } else if e.as_ref().is_some_and(|e| set.contains_ellipse(e)) {
-                jobs.push((*s, i, slice, Some(goal.clone()), allowed.to_vec()));
-            } else {
-                missing.push((
-                    i as f64 * dt,
-                    "the reach set there is not inside the invariant of the new transition".into(),
-                ));
-            }
-            i += step;
-        }
-        if end < f.trajectory.len() {
-            missing.push((
-                end as f64 * dt,
-                "from here on the inner tube is not certified (input saturation)".into(),
-            ));
-        }
-        (jobs, takeovers, checked, missing)
-    }
-
-    /// Builds the bridges of `jobs` (recalled when remembered with the same contracts), in
-    /// parallel.
-    fn build_bridges(&mut self, jobs: Vec<BridgeJob>) -> Vec<(BridgeJob, Result<Funnel, String>)> {
-        let recalled: Vec<Option<Result<Funnel, String>>> = jobs
-            .iter()
-            .map(|(s, i, start, goal, allowed)| {
-                self.preloaded
-                    .bridges
-                    .iter()
-                    .find(|b| {
-                        b.switch == *s
-                            && b.index == *i
-                            && b.allowed == *allowed
-                            && same_contract(Some(&b.start), Some(start))
-                            && same_contract(b.goal.as_ref(), goal.as_ref())
-                    })
-                    .map(|b| b.result.clone())
-            })
-            .collect();
-        self.cache_hits += recalled.iter().filter(|r| r.is_some()).count();
-        let total = jobs.len();
-        let settled = std::sync::atomic::AtomicUsize::new(0);
-        let progress = self.progress.take();
-        let results: Vec<Result<Funnel, String>> = jobs
-            .par_iter()
-            .zip(recalled)
-            .map(|((s, i, start, goal, allowed), r)| {
-                let recalled = r.is_some();
-                // A single funnel, not a tree: a bridge that cannot be built leaves its slot to
-                // the next bridge time (or the switch waits for the completion), and trees
-                // for bridges took the inspection task's bridges from 59.9 s to 82.2 s without
-                // making one more switch composable.
-                let r = r.unwrap_or_else(|| {
-                    self.builder
-                        .build_to(
-                            &Start::Outlet(start.clone()),
-                            goal.as_ref(),
-                            self.map_index(s.to),
-                            &self.to_map_set(allowed),
-                        )
-                        .map_err(|e| e.to_string())
-                });
-                if !recalled {
-                    self.emit(Record::Bridge(&BridgeAttempt {
-                        switch: *s,
-                        index: *i,
-                        start: start.clone(),
-                        goal: goal.clone(),
-                        allowed: allowed.clone(),
-                        result: r.clone(),
-                    }));
-                }
-                let done = settled.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                if let Some(p) = &progress {
-                    p(done, total);
-                }
-                r
-            })
-            .collect();
-        self.progress = progress;
-        for (job, r) in jobs.iter().zip(&results) {
-            self.memo.bridges.push(BridgeAttempt {
-                switch: job.0,
-                index: job.1,
-                start: job.2.clone(),
-                goal: job.3.clone(),
-                allowed: job.4.clone(),
-                result: r.clone(),
-            });
-        }
-        jobs.into_iter().zip(results).collect()
-    }
-
     /// Problem (5) for `t` from its start contract (or, initially, its whole region).
     fn solve_minimal(
         &self,

@@ -13,11 +13,11 @@
 //!   ([`Reaction`]), to the successor whose inputs are the sensed ones;
 //! - a move that keeps the action keeps the active controller; one at a completion starts the
 //!   controller of the new transition (sequential composition, Definition 4.1); a mid-flight
-//!   switch (the action changes, no completion) happens only through a bridge of that switch,
-//!   at the bridge's time (reactive composition, Definition 4.2): until then the strategy does
-//!   not read the change, and the command's period is cut to land on the bridge time; where
-//!   no bridge lies ahead (or the active controller is itself a bridge, or cannot be left
-//!   through its bridges) the change waits for the completion;
+//!   switch (the action changes, no completion) happens only where the robot's state lies in
+//!   an inlet of the new transition's controller — a slice of one of its members, coverage
+//!   funnels included (reactive composition, Definition 4.2, made dense by coverage,
+//!   `funnels::cover`): until then the strategy does not read the change, the active
+//!   controller goes on, and the test is made again at every step up to the completion;
 //! - the command is the active controller's law at its own time τ, saturated by the
 //!   controller, and its period never runs past the controller's end.
 //!
@@ -25,9 +25,9 @@
 //! in the invariant, reached the target): that is the [`crate::monitor`]'s job.
 
 use crate::run::{covering_initial, describe, region_name, AtomicController, Reaction, Setup};
-use planner::walk::{RegionId, Switch, Transition};
+use planner::walk::{RegionId, Transition};
 
-/// Tolerance on controller times when comparing them with bridge times (s).
+/// The shortest period of a command (s): a controller's end is never overshot by more.
 const TIME_EPS: f64 = 1e-9;
 
 /// The command to apply until the next step.
@@ -37,8 +37,8 @@ pub struct Command {
     pub v: f64,
     /// Turn rate (rad/s), within the robot's bound.
     pub omega: f64,
-    /// How long to apply it (s): the period asked for, cut at the active controller's end or
-    /// at the bridge time a mid-flight switch waits for. The executor's clock advances by it;
+    /// How long to apply it (s): the period asked for, cut at the active controller's end.
+    /// The executor's clock advances by it;
     /// the next step is expected that much later.
     pub dt: f64,
 }
@@ -96,16 +96,18 @@ pub enum Event<'a> {
         transition: Transition,
         /// The controller.
         controller: &'a dyn AtomicController,
-        /// Whether it is a bridge of a mid-flight switch.
-        bridge: bool,
+        /// Whether it took over mid-flight (a switch, not a start at an outlet).
+        mid_flight: bool,
     },
-    /// A mid-flight switch through a bridge, this long (s) after the change was first sensed.
+    /// A mid-flight switch into the new transition's controller, this long (s) after the
+    /// change was first sensed.
     Switched {
         /// The wait.
         latency: f64,
     },
     /// A sensor change asks for a mid-flight switch that cannot happen now: the strategy has
-    /// not read it (it waits for a bridge time or for the completion).
+    /// not read it (it waits until the robot is in an inlet of the new transition's
+    /// controller, or for the completion).
     Deferred,
     /// A switch that had waited was taken at the active controller's completion.
     DeferredTaken,
@@ -137,16 +139,14 @@ struct Active<'a> {
     controller: &'a dyn AtomicController,
     /// The executor's time at which this controller's time was 0.
     started: f64,
-    /// A bridge (no bridges of its own).
-    bridge: bool,
 }
 
 /// What to do about a strategy move.
 enum Go<'a> {
-    /// Take it, through this bridge if it is a mid-flight switch.
+    /// Take it; a mid-flight switch into this controller, whose inlet holds the robot.
     Now(Option<&'a dyn AtomicController>),
-    /// Defer it: a bridge at this executor time, or none ahead.
-    Wait(Option<f64>),
+    /// Defer it: the robot is in no inlet of the new transition's controller.
+    Wait,
 }
 
 /// Executes a strategy with a controller library (see the module's documentation).
@@ -166,8 +166,6 @@ pub struct Executor<'s, 'a> {
     region: Option<RegionId>,
     /// Since when a mid-flight switch has been waiting.
     waiting_since: Option<f64>,
-    /// The bridge time a deferred switch waits for (this step).
-    stop_at: Option<f64>,
     report: StepReport<'a>,
     halted: Option<ExecError>,
 }
@@ -207,7 +205,6 @@ impl<'s, 'a> Executor<'s, 'a> {
             t: 0.0,
             region,
             waiting_since: None,
-            stop_at: None,
             report: StepReport::default(),
             halted: None,
         };
@@ -264,11 +261,6 @@ impl<'s, 'a> Executor<'s, 'a> {
     /// The active controller.
     pub fn controller(&self) -> Option<&'a dyn AtomicController> {
         self.active.map(|a| a.controller)
-    }
-
-    /// Whether the active controller is a bridge.
-    pub fn on_bridge(&self) -> bool {
-        self.active.is_some_and(|a| a.bridge)
     }
 
     /// The active controller's time at the executor's time (s).
@@ -344,19 +336,17 @@ impl<'s, 'a> Executor<'s, 'a> {
         } else {
             self.sensors.clone()
         };
-        self.stop_at = None;
         if read == self.sensors && completed.is_none() {
             return Ok(());
         }
         let m = self.successor(&read)?;
-        match self.go(m, completed) {
-            Go::Wait(stop) => {
-                self.stop_at = stop;
+        match self.go(m, completed, pose) {
+            Go::Wait => {
                 self.waiting_since.get_or_insert(self.t);
                 self.report.events.push(Event::Deferred);
                 Ok(())
             }
-            Go::Now(bridge) => self.take(m, read, completed, bridge, pose),
+            Go::Now(into) => self.take(m, read, completed, into, pose),
         }
     }
 
@@ -373,9 +363,9 @@ impl<'s, 'a> Executor<'s, 'a> {
             .ok_or(ExecError::NoSuccessor { node: self.node })
     }
 
-    /// Whether the move to `m` can be taken now: a mid-flight switch only through a bridge
-    /// at its time.
-    fn go(&self, m: usize, completed: Option<RegionId>) -> Go<'a> {
+    /// Whether the move to `m` can be taken now: a mid-flight switch only where the new
+    /// transition's controller has the robot at `pose` in an inlet.
+    fn go(&self, m: usize, completed: Option<RegionId>, pose: &[f64; 3]) -> Go<'a> {
         let a = self.active.as_ref().expect("a controller is active");
         let to = self
             .setup
@@ -384,29 +374,24 @@ impl<'s, 'a> Executor<'s, 'a> {
         let (None, Some(to)) = (completed, to.filter(|&to| to != a.key.action)) else {
             return Go::Now(None);
         };
-        let tau = self.t - a.started;
-        let next_bridge = if a.bridge || !a.controller.bridgeable() {
-            None
-        } else {
-            self.setup
-                .library
-                .bridge(&Switch { from: a.key, to }, tau - TIME_EPS)
+        let target = Transition {
+            action: to,
+            ..a.key
         };
-        match next_bridge {
-            Some((tb, c)) if tb <= tau + TIME_EPS => Go::Now(Some(c)),
-            Some((tb, _)) => Go::Wait(Some(a.started + tb)),
-            None => Go::Wait(None),
+        match self.setup.library.controller(&target) {
+            Some(c) if c.entry(pose).is_some() => Go::Now(Some(c)),
+            _ => Go::Wait,
         }
     }
 
-    /// Moves the strategy to `m` and starts the controller it needs (a bridge, or the new
-    /// transition's own).
+    /// Moves the strategy to `m` and starts the controller it needs (`into` for a mid-flight
+    /// switch, else the new transition's own).
     fn take(
         &mut self,
         m: usize,
         read: Vec<bool>,
         completed: Option<RegionId>,
-        bridge: Option<&'a dyn AtomicController>,
+        into: Option<&'a dyn AtomicController>,
         pose: &[f64; 3],
     ) -> Result<(), ExecError> {
         let setup = self.setup;
@@ -433,11 +418,11 @@ impl<'s, 'a> Executor<'s, 'a> {
                 self.report.events.push(Event::DeferredTaken);
             }
         }
-        if completed.is_none() && bridge.is_none() {
+        if completed.is_none() && into.is_none() {
             // The change no longer needs a switch.
             self.waiting_since = None;
         }
-        match (bridge, new_region, to) {
+        match (into, new_region, to) {
             (Some(c), Some(region), Some(action)) => {
                 let key = Transition {
                     pred: self.pred,
@@ -487,7 +472,7 @@ impl<'s, 'a> Executor<'s, 'a> {
         &mut self,
         key: Transition,
         c: &'a dyn AtomicController,
-        bridge: bool,
+        mid_flight: bool,
         pose: &[f64; 3],
     ) {
         let entry = c.entry(pose).unwrap_or(0.0);
@@ -495,12 +480,11 @@ impl<'s, 'a> Executor<'s, 'a> {
             key,
             controller: c,
             started: self.t - entry,
-            bridge,
         });
         self.report.events.push(Event::Started {
             transition: key,
             controller: c,
-            bridge,
+            mid_flight,
         });
     }
 
@@ -509,10 +493,7 @@ impl<'s, 'a> Executor<'s, 'a> {
         let a = self.active.as_ref().expect("a controller is active");
         let tau = self.t - a.started;
         let [v, omega] = a.controller.command(tau, pose);
-        let mut h = dt.min((a.controller.duration() - tau).max(TIME_EPS));
-        if let Some(stop) = self.stop_at.filter(|&s| s > self.t + 1e-12) {
-            h = h.min(stop - self.t);
-        }
+        let h = dt.min((a.controller.duration() - tau).max(TIME_EPS));
         self.report.tau = tau;
         self.t += h;
         Command { v, omega, dt: h }

@@ -19,13 +19,9 @@ pub struct FunnelController<'a> {
     pub robot: Unicycle,
     /// The regions the transition's invariant allows.
     pub allowed: Vec<RegionId>,
-    /// The branch followed since the last entry (0: `funnel` itself), and whether the robot was
-    /// in the first branch's start contract then (×2 + flag).
+    /// The member followed since the last entry (0: `funnel` itself).
     branch: AtomicUsize,
 }
-
-/// Branch 0, entered through its start contract.
-const ROOT_BY_CONTRACT: usize = 1;
 
 impl<'a> FunnelController<'a> {
     /// A controller for `funnel` (and its tree branches).
@@ -34,14 +30,14 @@ impl<'a> FunnelController<'a> {
             funnel,
             robot,
             allowed,
-            branch: AtomicUsize::new(ROOT_BY_CONTRACT),
+            branch: AtomicUsize::new(0),
         }
     }
 
     /// The member ([`Funnel::members`]: the funnel, its tree branches, its coverage funnels)
     /// entered last.
     pub fn active_branch(&self) -> usize {
-        self.branch.load(Ordering::Relaxed) / 2
+        self.branch.load(Ordering::Relaxed)
     }
 
     /// The member followed at controller time `t` and its own time there: the member entered
@@ -83,18 +79,10 @@ impl AtomicController for FunnelController<'_> {
     }
 
     fn entry(&self, x: &[f64]) -> Option<f64> {
-        let (b, i, by_contract) = self.funnel.tree_entry(x)?;
-        self.branch
-            .store(2 * b + usize::from(by_contract), Ordering::Relaxed);
+        let (b, i, _) = self.funnel.tree_entry(x)?;
+        self.branch.store(b, Ordering::Relaxed);
         let f = self.funnel.member(b)?;
         Some(i as f64 * f.trajectory.dt)
-    }
-
-    /// Bridges leave the first branch's inner tube, which is certified for robots that entered
-    /// through that branch's start contract; a tree entered otherwise, or a coverage funnel,
-    /// waits for its completion.
-    fn bridgeable(&self) -> bool {
-        self.branch.load(Ordering::Relaxed) == ROOT_BY_CONTRACT
     }
 
     fn allows_region(&self, r: RegionId) -> bool {

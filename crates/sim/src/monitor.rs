@@ -5,7 +5,7 @@
 //! It reports ([`ViolationKind`]):
 //! - `LeftFunnel`: the robot outside the slice of the active controller's funnel at the
 //!   controller's time;
-//! - `NotInInlet`: a controller (or a bridge) started with the robot outside its inlet
+//! - `NotInInlet`: a controller started (at an outlet or mid-flight) with the robot outside its inlet
 //!   (sequential or reactive composition failed);
 //! - `OutsideInvariant`: the robot in a region the active transition's invariant does not
 //!   allow, or in no region;
@@ -158,12 +158,12 @@ impl<'s, 'a> Monitor<'s, 'a> {
                 Event::Started {
                     transition,
                     controller,
-                    bridge,
+                    mid_flight,
                 } => {
                     if controller.entry(pose).is_none() {
                         let what = describe(self.names, &transition);
-                        let message = if bridge {
-                            format!("bridge to {what} taken outside its inlet")
+                        let message = if mid_flight {
+                            format!("mid-flight switch to {what} outside its inlet")
                         } else {
                             format!("switched to {what} outside its inlet")
                         };

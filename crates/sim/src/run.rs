@@ -13,7 +13,7 @@ use crate::monitor::Monitor;
 use crate::world::World;
 use gr1::spec::Spec;
 use gr1::strategy::Strategy;
-use planner::walk::{RegionId, Switch, Transition};
+use planner::walk::{RegionId, Transition};
 
 /// What the simulator needs of an atomic controller (a verified funnel).
 pub trait AtomicController {
@@ -31,12 +31,6 @@ pub trait AtomicController {
     }
     /// Whether the invariant of this transition allows the robot in region `r`.
     fn allows_region(&self, r: RegionId) -> bool;
-    /// Whether mid-flight switches may leave this controller, as entered last, through the
-    /// bridges of its transition (a funnel tree entered by a branch other than the one the
-    /// bridges leave from may not: the switch waits for the completion).
-    fn bridgeable(&self) -> bool {
-        true
-    }
 }
 
 /// Where the propositions sit in a strategy state: the encoder's one layout.
@@ -87,7 +81,7 @@ pub struct Setup<'a> {
     pub strategy: &'a Strategy,
     /// Proposition positions.
     pub layout: Layout,
-    /// The controller library: where a pose is, the controller of a transition, the bridges.
+    /// The controller library: where a pose is, the controller of a transition.
     pub library: &'a dyn Library<'a>,
     /// When sensor changes reach the strategy.
     pub reaction: Reaction,
@@ -129,26 +123,20 @@ pub trait Library<'a> {
     fn region_at(&self, x: &[f64]) -> Option<RegionId>;
     /// The controller of a transition.
     fn controller(&'a self, t: &Transition) -> Option<&'a dyn AtomicController>;
-    /// The bridges (reactive composition, Definition 4.2): for a switch and a controller time
-    /// τ of the active controller, the first bridge at a time ≥ τ (its time, the bridge).
-    fn bridge(&'a self, s: &Switch, tau: f64) -> Option<(f64, &'a dyn AtomicController)>;
 }
 
-/// A [`Library`] of three closures (tests and small setups).
-pub struct Closures<R, C, B> {
+/// A [`Library`] of two closures (tests and small setups).
+pub struct Closures<R, C> {
     /// [`Library::region_at`].
     pub region_at: R,
     /// [`Library::controller`].
     pub controller: C,
-    /// [`Library::bridge`] ([`no_bridges`]: none).
-    pub bridge: B,
 }
 
-impl<'a, R, C, B> Library<'a> for Closures<R, C, B>
+impl<'a, R, C> Library<'a> for Closures<R, C>
 where
     R: Fn(&[f64]) -> Option<RegionId>,
     C: Fn(&Transition) -> Option<&'a dyn AtomicController>,
-    B: Fn(&Switch, f64) -> Option<(f64, &'a dyn AtomicController)>,
 {
     fn region_at(&self, x: &[f64]) -> Option<RegionId> {
         (self.region_at)(x)
@@ -157,15 +145,6 @@ where
     fn controller(&'a self, t: &Transition) -> Option<&'a dyn AtomicController> {
         (self.controller)(t)
     }
-
-    fn bridge(&'a self, s: &Switch, tau: f64) -> Option<(f64, &'a dyn AtomicController)> {
-        (self.bridge)(s, tau)
-    }
-}
-
-/// No bridges: every mid-flight switch waits for the active controller's completion.
-pub fn no_bridges<'a>(_: &Switch, _: f64) -> Option<(f64, &'a dyn AtomicController)> {
-    None
 }
 
 /// When the executor reads the sensors.
@@ -177,14 +156,13 @@ pub enum Reaction {
     /// most one transition.
     #[default]
     AtCompletion,
-    /// At every step, with reactive composition (Definition 4.2) through bridges: a change
-    /// that keeps the active controller's action is taken at once; one that changes it while
-    /// the active controller runs (a mid-flight switch) keeps following the active funnel up
-    /// to the next bridge time of that switch ([`Setup::bridge`]) and takes the bridge there —
-    /// the latency is at most the bridge spacing (2 s in `dynabs`). Where no later bridge
-    /// exists, and during a bridge (bridges have no bridges of their own), the change is
-    /// read when the active controller completes, as with `AtCompletion`. Every switch thus
-    /// happens inside a verified inlet.
+    /// At every step, with reactive composition (Definition 4.2) by coverage: a change that
+    /// keeps the active controller's action is taken at once; one that changes it while the
+    /// active controller runs (a mid-flight switch) is taken as soon as the robot's state lies
+    /// in an inlet of the new transition's controller (a slice of one of its members,
+    /// coverage funnels included: `funnels::cover`), at once where the switch is covered;
+    /// until then the active controller goes on, and at its completion the change is read as
+    /// with `AtCompletion`. Every switch thus happens inside a verified inlet.
     Immediate,
 }
 
@@ -254,11 +232,12 @@ pub struct Run {
     pub visits: Vec<RegionId>,
     /// How many regions were completed in all.
     pub visits_total: usize,
-    /// Mid-flight switches taken through a bridge.
+    /// Mid-flight switches taken (into the new transition's controller).
     pub switches: usize,
-    /// Mid-flight switches deferred to the active controller's completion (no bridge ahead).
+    /// Mid-flight switches deferred to the active controller's completion (the robot was in
+    /// no inlet of the new controller up to then).
     pub deferred: usize,
-    /// The longest wait between a sensor change and the bridge that implemented it (s).
+    /// The longest wait between a sensor change and the switch that implemented it (s).
     pub max_switch_latency: f64,
 }
 

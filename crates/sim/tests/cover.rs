@@ -68,10 +68,6 @@ fn a_start_in_a_coverage_funnel_is_handed_over_at_its_join() {
     let c = FunnelController::new(&host, robot, regions);
     let t0 = c.entry(&pose).expect("the pose is covered now");
     assert_eq!(c.active_branch(), 1);
-    assert!(
-        !c.bridgeable(),
-        "bridges leave the funnel's own inner tube only"
-    );
     let own = host.cover[0].trajectory.duration();
     assert!(c.duration() > own, "the time runs on past the join");
     assert_eq!(Some(c.duration()), host.time_to_end(1, 0));

@@ -2,11 +2,13 @@
 //! patrol is followed, the monitor stays silent; a drifting controller is caught. The executor
 //! alone, driven by a hand-written Euler integration of the unicycle: its commands stay within
 //! the controllers' bounds, it completes transitions, and with `Reaction::Immediate` a sensor
-//! change takes a bridge at once (or at the bridge's time, the step cut to land on it).
+//! change in the middle of a controller switches at once into the new transition's controller
+//! where its inlet holds the robot, later where the robot enters that inlet, and at the
+//! completion where it never does.
 
 use abstraction::{ControlledAbstraction, MissionSpec, Slots};
 use gr1::symbolic::{Options, Solver};
-use planner::walk::{RegionId, Switch, Transition};
+use planner::walk::{RegionId, Transition};
 use sim::events::Script;
 use sim::executor::{Command, Event, Executor};
 use sim::run::{
@@ -111,25 +113,6 @@ fn centre(r: RegionId) -> [f64; 2] {
     [0.5 + r.index() as f64, 0.5]
 }
 
-/// The bridges of a setup: one line back to the centre of r0, for every switch to r0.
-#[derive(Clone, Copy)]
-enum Bridges {
-    None,
-    /// Starting at this point, offered at every controller time.
-    Anytime([f64; 2]),
-    /// Starting at this point, at this controller time.
-    At(f64, [f64; 2]),
-}
-
-impl Bridges {
-    fn start(self) -> [f64; 2] {
-        match self {
-            Bridges::None => centre(R0),
-            Bridges::Anytime(p) | Bridges::At(_, p) => p,
-        }
-    }
-}
-
 /// The line controllers between every two region centres, by (region, action).
 fn lines(drift: f64) -> std::collections::BTreeMap<(RegionId, RegionId), Line> {
     let mut lines = std::collections::BTreeMap::new();
@@ -147,12 +130,13 @@ fn lines(drift: f64) -> std::collections::BTreeMap<(RegionId, RegionId), Line> {
     lines
 }
 
-/// Builds the two-square setup for `mission` (lines drifting to the heading `drift`) with
-/// `bridges` and hands it to `f`.
+/// Builds the two-square setup for `mission` (lines drifting to the heading `drift`), the
+/// controller of r0 → r0 a line from `back` to r0's centre (its inlet: 0.2 m about `back`),
+/// and hands it to `f`.
 fn with_setup_for<R>(
     mission: &str,
     drift: f64,
-    bridges: Bridges,
+    back: [f64; 2],
     f: impl FnOnce(&Setup<'_>) -> R,
 ) -> R {
     let abs = ControlledAbstraction::topology(["r0", "r1"], &[(R0, R1)]).unwrap();
@@ -168,13 +152,16 @@ fn with_setup_for<R>(
         sensors: vec![("alarm".into(), index("alarm").unwrap())],
         num_inputs: spec.inputs().len(),
     };
-    let lines = lines(drift);
-    let back = Line {
-        from: bridges.start(),
-        to: centre(R0),
-        drift,
-        allowed: vec![R0, R1],
-    };
+    let mut lines = lines(drift);
+    lines.insert(
+        (R0, R0),
+        Line {
+            from: back,
+            to: centre(R0),
+            drift,
+            allowed: vec![R0, R1],
+        },
+    );
     let region_at = |x: &[f64]| -> Option<RegionId> {
         (x[1] >= 0.0 && x[1] <= 1.0 && x[0] >= 0.0 && x[0] <= 2.0)
             .then(|| RegionId::new(x[0].min(1.999) as usize))
@@ -184,19 +171,9 @@ fn with_setup_for<R>(
             .get(&(t.region, t.action))
             .map(|l| l as &dyn AtomicController)
     };
-    let bridge = |s: &Switch, tau: f64| -> Option<(f64, &dyn AtomicController)> {
-        let back = &back as &dyn AtomicController;
-        match bridges {
-            _ if s.to != R0 => None,
-            Bridges::None => None,
-            Bridges::Anytime(_) => Some((tau, back)),
-            Bridges::At(tb, _) => (tau <= tb).then_some((tb, back)),
-        }
-    };
     let library = Closures {
         region_at,
         controller,
-        bridge,
     };
     let setup = Setup {
         spec: &spec,
@@ -212,7 +189,7 @@ fn with_setup_for<R>(
 
 /// Builds the two-square patrol setup (lines holding the heading `drift`) and hands it to `f`.
 fn with_setup<R>(drift: f64, f: impl FnOnce(&Setup<'_>) -> R) -> R {
-    with_setup_for(MISSION, drift, Bridges::None, f)
+    with_setup_for(MISSION, drift, centre(R0), f)
 }
 
 /// One explicit Euler step of the unicycle under `c`.
@@ -372,26 +349,36 @@ fn heading_r1_at<'s, 'a>(setup: &'s Setup<'a>, tau: f64, dt: f64) -> (Executor<'
     (ex, x)
 }
 
+/// Whether the step started a controller mid-flight.
+fn switched_mid_flight(ex: &Executor<'_, '_>) -> bool {
+    ex.report()
+        .events
+        .iter()
+        .any(|e| matches!(e, Event::Started { mid_flight, .. } if *mid_flight))
+}
+
 #[test]
-fn a_sensor_change_takes_an_available_bridge_at_once() {
-    with_setup_for(ALARM_MISSION, 0.0, Bridges::Anytime([0.8, 0.5]), |setup| {
+fn a_sensor_change_switches_at_once_into_a_covering_controller() {
+    // r0 → r0 starts where the robot is at τ = 0.3 (x ≈ 0.8): it covers the robot's state.
+    with_setup_for(ALARM_MISSION, 0.0, [0.8, 0.5], |setup| {
         let (mut ex, x) = heading_r1_at(setup, 0.3, 0.01);
         let before = ex.transition().unwrap();
         let c = ex.step(x, &[true], 0.01).unwrap();
         let after = ex.transition().unwrap();
         assert_eq!((before.region, before.action), (R0, R1));
         assert_eq!((after.region, after.action), (R0, R0), "switched at once");
-        assert!(ex.on_bridge());
+        assert!(switched_mid_flight(&ex));
         assert_eq!(ex.sensors(), [true]);
         assert!(ex
             .report()
             .events
             .iter()
             .any(|e| matches!(e, Event::Switched { latency } if *latency == 0.0)));
-        assert!(c.v < 0.0, "the bridge drives back to r0: {c:?}");
+        assert!(c.v < 0.0, "the new controller drives back to r0: {c:?}");
     });
-    // Without a bridge the change waits for the completion: the strategy has not read it.
-    with_setup_for(ALARM_MISSION, 0.0, Bridges::None, |setup| {
+    // Where the new controller's inlet never holds the robot (it lies behind it), the change
+    // waits for the completion: the strategy has not read it.
+    with_setup_for(ALARM_MISSION, 0.0, centre(R0), |setup| {
         let (mut ex, x) = heading_r1_at(setup, 0.3, 0.01);
         let before = ex.transition().unwrap();
         let c = ex.step(x, &[true], 0.01).unwrap();
@@ -406,7 +393,7 @@ fn a_sensor_change_takes_an_available_bridge_at_once() {
             0.01,
             |_| true,
             |ex, _| {
-                assert!(!ex.on_bridge());
+                assert!(!switched_mid_flight(ex));
                 ex.transition() == Some(before)
             },
         );
@@ -426,23 +413,25 @@ fn a_sensor_change_takes_an_available_bridge_at_once() {
 }
 
 #[test]
-fn a_switch_waits_for_the_bridge_time_with_the_step_cut_to_land_on_it() {
-    with_setup_for(ALARM_MISSION, 0.0, Bridges::At(0.5, [1.0, 0.5]), |setup| {
-        let (mut ex, mut x) = heading_r1_at(setup, 0.3, 0.03);
-        let mut cut = false;
-        for _ in 0..20 {
-            let tau = ex.controller_time().unwrap();
-            let c = ex.step(x, &[true], 0.03).unwrap();
-            x = euler(x, c);
-            if ex.on_bridge() {
-                assert!((tau - 0.5).abs() < 1e-9, "switched at τ = {tau}");
+fn a_switch_waits_until_the_robot_enters_the_new_controllers_inlet() {
+    // r0 → r0 starts at x = 1.1: the robot (x ≈ 0.8 at τ = 0.3) enters its inlet at x ≥ 0.9.
+    with_setup_for(ALARM_MISSION, 0.0, [1.1, 0.5], |setup| {
+        let (mut ex, mut x) = heading_r1_at(setup, 0.3, 0.01);
+        for _ in 0..100 {
+            let c = ex.step(x, &[true], 0.01).unwrap();
+            if switched_mid_flight(&ex) {
+                assert!(x[0] >= 0.9 - 1e-9, "switched outside the inlet, at {x:?}");
                 assert_eq!(ex.transition().map(|t| t.action), Some(R0));
-                assert!(cut, "a step was cut to land on the bridge time");
+                let latency = ex.report().events.iter().find_map(|e| match e {
+                    Event::Switched { latency } => Some(*latency),
+                    _ => None,
+                });
+                assert!(latency.is_some_and(|l| l > 0.05), "{latency:?}");
                 return;
             }
             assert!(ex.report().deferred());
-            cut |= c.dt < 0.03 - 1e-12;
+            x = euler(x, c);
         }
-        panic!("no switch by τ = {:?}", ex.controller_time());
+        panic!("no switch by x = {:?}", x);
     })
 }

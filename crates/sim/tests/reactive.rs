@@ -1,15 +1,15 @@
-//! Reactive composition (Definition 4.2) end to end on a small map with real funnels: Algorithm
-//! 1 with verified funnels and bridges, then the executor with `Reaction::Immediate` under a
-//! script that flips the sensor while the robot is on its way. Every mid-flight switch must go
-//! through a bridge and stay inside verified funnels (no monitor violation), some must happen,
-//! and offering the same bridges at the wrong time (as soon as the sensor changes, instead of
-//! at their time) must be caught by the monitor.
+//! Reactive composition (Definition 4.2) by coverage, end to end on a small map with real
+//! funnels: Algorithm 1 with verified funnels, then the executor with `Reaction::Immediate`
+//! under a script that raises the alarm while the robot is on its way. Where a coverage funnel
+//! of the new transition holds the robot's state at the change, the switch happens at once and
+//! stays inside verified funnels (no monitor violation); where none does, it waits (and a
+//! controller that claims an inlet it does not have is caught by the monitor).
 
 use abstraction::{ControlledAbstraction, MissionSpec};
 use funnels::{Funnel, FunnelBuilder, Settings, Unicycle};
 use planner::algorithm::{run, Outcome, Settings as PlanSettings, Verdict};
 use planner::funnel_impl::FunnelImplementer;
-use planner::walk::{RegionId, Switch, Transition};
+use planner::walk::{RegionId, Transition};
 use sim::events::Script;
 use sim::funnel::FunnelController;
 use sim::run::{
@@ -60,10 +60,6 @@ fn plan() -> Planned {
     let robot = Unicycle::new(0.5, 1.0);
     let builder = FunnelBuilder::new(&map, &robot, Settings::default());
     let mut implementer = FunnelImplementer::new(builder, &map, abs.regions()).unwrap();
-    implementer.max_bridges = 3;
-    // Bridges only (no takeover by the new transition's own funnel): the hasty variant below
-    // needs bridges that start somewhere else than that funnel.
-    implementer.takeovers = false;
     let encode = |a: &ControlledAbstraction| -> Result<(gr1::Spec, Layout), String> {
         let spec = a.encode(&mission).map_err(|e| e.to_string())?;
         let layout = Layout::of(&spec, a.regions())?;
@@ -88,12 +84,36 @@ fn plan() -> Planned {
     }
 }
 
-/// Which of a switch's bridges (time, controller) to offer at controller time τ.
-type Lookup = dyn Fn(&[(f64, FunnelController<'_>)], f64) -> Option<usize>;
+/// A controller that claims every state is in its inlet (entered where the real one would
+/// enter, else at time 0): an executor that trusts it switches at once, covered or not.
+struct Hasty<'c, 'f>(&'c FunnelController<'f>);
 
-/// Simulates with the bridges offered by `lookup` (given a switch's bridges and τ), every
-/// bridge moved by `shift` metres along y (0: as verified).
-fn simulate_with(p: &Planned, script: &Script, shift: f64, lookup: &Lookup) -> sim::run::Run {
+impl AtomicController for Hasty<'_, '_> {
+    fn duration(&self) -> f64 {
+        self.0.duration()
+    }
+    fn command(&self, t: f64, x: &[f64]) -> [f64; 2] {
+        self.0.command(t, x)
+    }
+    fn in_funnel(&self, t: f64, x: &[f64]) -> bool {
+        self.0.in_funnel(t, x)
+    }
+    fn entry(&self, x: &[f64]) -> Option<f64> {
+        Some(self.0.entry(x).unwrap_or(0.0))
+    }
+    fn allows_region(&self, r: RegionId) -> bool {
+        self.0.allows_region(r)
+    }
+}
+
+/// Simulates the library `funnels` (hasty: every controller claims every state) under
+/// `script`, recording every step.
+fn simulate_with(
+    p: &Planned,
+    funnels: &BTreeMap<Transition, Funnel>,
+    script: &Script,
+    hasty: bool,
+) -> sim::run::Run {
     let robot = Unicycle::new(0.5, 1.0);
     let invariant = |t: &Transition| -> Vec<RegionId> {
         p.abs
@@ -101,56 +121,12 @@ fn simulate_with(p: &Planned, script: &Script, shift: f64, lookup: &Lookup) -> s
             .map(|s| s.iter().copied().collect())
             .unwrap_or_else(|| vec![t.region, t.action])
     };
-    let controllers: BTreeMap<Transition, FunnelController<'_>> = p
-        .outcome
-        .controllers
+    let controllers: BTreeMap<Transition, FunnelController<'_>> = funnels
         .iter()
-        .map(|(t, f)| {
-            let c = FunnelController::new(f, robot, invariant(t));
-            (*t, c)
-        })
+        .map(|(t, f)| (*t, FunnelController::new(f, robot, invariant(t))))
         .collect();
-    // The moved copies live as long as the controllers that borrow them.
-    let moved_store: Vec<Funnel> = p
-        .outcome
-        .bridges
-        .values()
-        .flat_map(|b| &b.bridges)
-        .map(|(_, f)| {
-            let mut g = f.clone();
-            for x in &mut g.trajectory.states {
-                x[1] += shift;
-            }
-            g
-        })
-        .collect();
-    let moved = |f: &Funnel, _: f64| -> &Funnel {
-        let k = p
-            .outcome
-            .bridges
-            .values()
-            .flat_map(|b| &b.bridges)
-            .position(|(_, g)| std::ptr::eq(g, f))
-            .expect("a bridge of the outcome");
-        &moved_store[k]
-    };
-    let bridges: BTreeMap<Switch, Vec<(f64, FunnelController<'_>)>> = p
-        .outcome
-        .bridges
-        .iter()
-        .map(|(s, b)| {
-            let list = b
-                .bridges
-                .iter()
-                .map(|(t, f)| (t, moved(f, shift)))
-                .map(|(t, f)| {
-                    let c = FunnelController::new(f, robot, invariant(&s.target()));
-                    (*t, c)
-                })
-                .collect();
-            (*s, list)
-        })
-        .collect();
+    let claims: BTreeMap<Transition, Hasty<'_, '_>> =
+        controllers.iter().map(|(t, c)| (*t, Hasty(c))).collect();
     let to_abs: Vec<Option<RegionId>> = p
         .map
         .regions()
@@ -163,23 +139,20 @@ fn simulate_with(p: &Planned, script: &Script, shift: f64, lookup: &Lookup) -> s
             .and_then(|m| to_abs[m])
     };
     let controller = |t: &Transition| -> Option<&dyn AtomicController> {
-        controllers.get(t).map(|c| c as &dyn AtomicController)
+        if hasty {
+            claims.get(t).map(|c| c as &dyn AtomicController)
+        } else {
+            controllers.get(t).map(|c| c as &dyn AtomicController)
+        }
     };
-    let bridge = |s: &Switch, tau: f64| -> Option<(f64, &dyn AtomicController)> {
-        let list = bridges.get(s)?;
-        let k = lookup(list, tau)?;
-        Some((list[k].0.max(tau), &list[k].1 as &dyn AtomicController))
-    };
-    let (_, first) = p
-        .outcome
-        .controllers
+    let first = funnels
         .iter()
         .find(|(t, _)| t.pred.is_none())
-        .expect("an initial transition");
+        .expect("an initial transition")
+        .1;
     let library = Closures {
         region_at,
         controller,
-        bridge,
     };
     let setup = Setup {
         spec: &p.outcome.spec,
@@ -198,28 +171,18 @@ fn simulate_with(p: &Planned, script: &Script, shift: f64, lookup: &Lookup) -> s
         Environment::Script(script),
         300.0,
         dt,
-        10,
+        1,
         &mut |_| {},
     )
 }
 
 #[test]
-fn mid_flight_switches_go_through_bridges_and_stay_in_funnels() {
+fn a_sensor_change_mid_funnel_switches_at_once_into_a_covering_funnel() {
     let p = plan();
-    let built: usize = p.outcome.bridges.values().map(|b| b.bridges.len()).sum();
-    assert!(
-        !p.outcome.bridges.is_empty() && built > 0,
-        "switches {:?}",
-        p.outcome.bridges.keys().collect::<Vec<_>>()
-    );
-    for b in p.outcome.bridges.values() {
-        for (_, f) in &b.bridges {
-            assert!(f.mc.samples >= 1000 && f.mc.passed(), "{:?}", f.mc);
-        }
-    }
-    // When does the robot head for `a` without an alarm? Raise it 0.7 s and 3.3 s into each of
-    // the first (up to) three such motions (bridges every 2 s, three per switch).
-    let quiet = simulate_with(&p, &Script::default(), 0.0, &|_, _| None);
+    assert!(!p.outcome.switches.is_empty(), "no mid-flight switch");
+    // When does the robot head for `a` without an alarm? The states 0.7 s and 3.3 s into each
+    // of the first (up to) three such motions.
+    let quiet = simulate_with(&p, &p.outcome.controllers, &Script::default(), false);
     assert!(quiet.violations.is_empty(), "{:?}", quiet.violations);
     let strategy = p.outcome.strategy.as_ref().unwrap();
     let a = p.abs.region_id("a").unwrap();
@@ -232,37 +195,81 @@ fn mid_flight_switches_go_through_bridges_and_stay_in_funnels() {
         }
     }
     assert!(starts.len() >= 2, "the robot heads for a at {starts:?}");
-    let (mut switches, mut caught) = (0, 0);
-    let times = starts.iter().take(3).flat_map(|&t| [t + 0.7, t + 3.3]);
-    for t in times {
-        let script = alarm_at(t);
-        // The executor's rule: the first bridge at or after τ, taken at its time.
-        let sound = simulate_with(&p, &script, 0.0, &|list, tau| {
-            list.iter().position(|(t, _)| *t >= tau)
-        });
-        assert!(
-            sound.violations.is_empty(),
-            "alarm at {t} s: {:?}",
-            sound.violations
-        );
-        assert!(
-            sound.samples.iter().any(|s| s.t > t && s.region == Some(b)),
-            "alarm at {t} s: b never reached"
-        );
-        switches += sound.switches;
-        // The same bridges, moved 1.5 m sideways: a switch into a funnel that does not
-        // contain the robot, which the monitor must catch.
-        let wrong = simulate_with(&p, &script, 1.5, &|list, tau| {
-            list.iter().position(|(t, _)| *t >= tau)
-        });
-        caught += (wrong.switches > 0
-            && wrong.violations.iter().any(|v| {
+    let at = |t: f64| quiet.samples.iter().find(|s| s.t >= t - 1e-9);
+    let moments: Vec<&sim::run::Sample> = starts
+        .iter()
+        .take(3)
+        .flat_map(|&t| [t + 0.7, t + 3.3])
+        .filter_map(at)
+        .filter(|s| heading_a(s.node) && s.region.is_some_and(|r| r != a))
+        .collect();
+    // Without coverage at the robot's state the switch waits (no violation); a controller that
+    // claims the state anyway is caught by the monitor.
+    let robot = Unicycle::new(0.5, 1.0);
+    let builder = FunnelBuilder::new(&p.map, &robot, Settings::default());
+    let mut grown = p.outcome.controllers.clone();
+    let (mut covered, mut caught) = (Vec::new(), 0);
+    for s in &moments {
+        let pose = [s.x[0], s.x[1], s.x[2]];
+        let targets: Vec<Transition> = p
+            .outcome
+            .switches
+            .iter()
+            .filter(|w| w.from.action == a && Some(w.from.region) == s.region)
+            .map(|w| w.target())
+            .collect();
+        let uncovered = targets
+            .iter()
+            .all(|t| p.outcome.controllers[t].tree_entry(&s.x).is_none());
+        if uncovered {
+            let script = alarm_at(s.t - 1e-6);
+            let waits = simulate_with(&p, &p.outcome.controllers, &script, false);
+            assert!(waits.violations.is_empty(), "{:?}", waits.violations);
+            let hasty = simulate_with(&p, &p.outcome.controllers, &script, true);
+            caught += usize::from(hasty.violations.iter().any(|v| {
                 matches!(
                     v.kind,
                     ViolationKind::NotInInlet | ViolationKind::LeftFunnel
                 )
-            })) as usize;
+            }));
+        }
+        let mut any = false;
+        for t in &targets {
+            if let Ok((_, f)) = builder.cover_funnel(&[&grown[t]], pose) {
+                let host = grown.get_mut(t).unwrap();
+                host.cover.push(f);
+                host.check_joins().unwrap();
+                any = true;
+            }
+        }
+        if any {
+            covered.push(s.t);
+        }
     }
-    assert!(switches >= 2, "mid-flight switches: {switches}");
-    assert!(caught >= 1, "no switch into a moved bridge was caught");
+    assert!(
+        covered.len() >= 2,
+        "coverage funnels from {} of {} states",
+        covered.len(),
+        moments.len()
+    );
+    assert!(caught >= 1, "no hasty switch was caught");
+    for &t in &covered {
+        let run = simulate_with(&p, &grown, &alarm_at(t - 1e-6), false);
+        assert!(
+            run.violations.is_empty(),
+            "alarm at {t} s: {:?}",
+            run.violations
+        );
+        assert!(
+            run.switches >= 1 && run.max_switch_latency == 0.0,
+            "alarm at {t} s: {} switches, longest wait {} s, {} deferred",
+            run.switches,
+            run.max_switch_latency,
+            run.deferred
+        );
+        assert!(
+            run.samples.iter().any(|s| s.t > t && s.region == Some(b)),
+            "alarm at {t} s: b never reached"
+        );
+    }
 }

@@ -1,7 +1,6 @@
 //! A funnel tree (`funnels::tree`) as one atomic controller: the executor enters the branch
 //! whose start contract contains the robot's state (sequential composition, Definition 4.1,
-//! branch by branch), follows that branch's law inside its funnel to its outlet, and allows
-//! bridges only when it entered the first branch through that branch's contract.
+//! branch by branch) and follows that branch's law inside its funnel to its outlet.
 
 use funnels::{Ellipsoid, FunnelBuilder, Settings, Start, Unicycle};
 use sim::executor::Command;
@@ -65,7 +64,6 @@ regions = [
         seen[b] = true;
         let f = tree.tree().nth(b).unwrap();
         assert!(f.inlet_contract.as_ref().unwrap().contains(&x));
-        assert_eq!(c.bridgeable(), b == 0);
         assert!((c.duration() - f.trajectory.duration()).abs() < 1e-12);
         // Closed loop on the chosen branch: inside its funnel at every step, into the target.
         if n % 8 == 0 {
