@@ -162,11 +162,20 @@ pub fn plan<'m>(
     )?;
     let mut outcome = outcome;
     // Funnels recalled with coverage funnels had them grown by an earlier run with this
-    // library: their switches are not grown again (a rerun computes nothing new).
+    // library: their switches are not grown again, nor any when every funnel was recalled
+    // and some carry coverage (the library of an earlier run: a rerun computes nothing new;
+    // the states a switch is grown on depend on the coverage the active funnel has then).
+    let computed: usize = outcome
+        .iterations
+        .iter()
+        .map(|it| it.funnels_computed)
+        .sum();
+    let recalled = |f: &Funnel| !f.cover.is_empty();
+    let whole = computed == 0 && outcome.controllers.values().any(recalled);
     let grown: BTreeSet<Transition> = outcome
         .controllers
         .iter()
-        .filter(|(_, f)| !f.cover.is_empty())
+        .filter(|(_, f)| whole || recalled(f))
         .map(|(t, _)| *t)
         .collect();
     grow_start_cover(

@@ -180,29 +180,50 @@ fn simulate_with(
 fn a_sensor_change_mid_funnel_switches_at_once_into_a_covering_funnel() {
     let p = plan();
     assert!(!p.outcome.switches.is_empty(), "no mid-flight switch");
-    // When does the robot head for `a` without an alarm? The states 0.7 s and 3.3 s into each
-    // of the first (up to) three such motions.
+    // The states of the robot on its way to `a` (not in `a` yet, without an alarm), every
+    // 0.5 s of the first two such motions, that no funnel of a switch's new transition
+    // covers.
     let quiet = simulate_with(&p, &p.outcome.controllers, &Script::default(), false);
     assert!(quiet.violations.is_empty(), "{:?}", quiet.violations);
     let strategy = p.outcome.strategy.as_ref().unwrap();
     let a = p.abs.region_id("a").unwrap();
     let b = p.abs.region_id("b").unwrap();
     let heading_a = |node: usize| p.layout.action_of(&strategy.nodes[node].state) == Some(a);
-    let mut starts = Vec::new();
-    for w in quiet.samples.windows(2) {
-        if heading_a(w[1].node) && !heading_a(w[0].node) && w[1].region != Some(a) {
-            starts.push(w[1].t);
+    let targets_at = |s: &sim::run::Sample| -> Vec<Transition> {
+        p.outcome
+            .switches
+            .iter()
+            .filter(|w| w.from.action == a && Some(w.from.region) == s.region)
+            .map(|w| w.target())
+            .collect()
+    };
+    let on_the_way = |s: &&sim::run::Sample| heading_a(s.node) && s.region.is_some_and(|r| r != a);
+    let mut motions = 0;
+    let mut last = f64::NEG_INFINITY;
+    let mut moments: Vec<&sim::run::Sample> = Vec::new();
+    for s in quiet.samples.iter().filter(on_the_way) {
+        if s.t > last + 1.0 {
+            motions += 1;
         }
+        if motions > 2 {
+            break;
+        }
+        let spaced = moments.last().is_none_or(|m| s.t >= m.t + 0.5 - 1e-9);
+        let targets = targets_at(s);
+        let uncovered = !targets.is_empty()
+            && targets
+                .iter()
+                .all(|t| p.outcome.controllers[t].tree_entry(&s.x).is_none());
+        if spaced && uncovered {
+            moments.push(s);
+        }
+        last = s.t;
     }
-    assert!(starts.len() >= 2, "the robot heads for a at {starts:?}");
-    let at = |t: f64| quiet.samples.iter().find(|s| s.t >= t - 1e-9);
-    let moments: Vec<&sim::run::Sample> = starts
-        .iter()
-        .take(3)
-        .flat_map(|&t| [t + 0.7, t + 3.3])
-        .filter_map(at)
-        .filter(|s| heading_a(s.node) && s.region.is_some_and(|r| r != a))
-        .collect();
+    assert!(
+        moments.len() >= 2,
+        "uncovered states on the way to a: {moments:?}"
+    );
+    moments.truncate(4);
     // Without coverage at the robot's state the switch waits (no violation); a controller that
     // claims the state anyway is caught by the monitor.
     let robot = Unicycle::new(0.5, 1.0);
@@ -211,30 +232,18 @@ fn a_sensor_change_mid_funnel_switches_at_once_into_a_covering_funnel() {
     let (mut covered, mut caught) = (Vec::new(), 0);
     for s in &moments {
         let pose = [s.x[0], s.x[1], s.x[2]];
-        let targets: Vec<Transition> = p
-            .outcome
-            .switches
-            .iter()
-            .filter(|w| w.from.action == a && Some(w.from.region) == s.region)
-            .map(|w| w.target())
-            .collect();
-        let uncovered = targets
-            .iter()
-            .all(|t| p.outcome.controllers[t].tree_entry(&s.x).is_none());
-        if uncovered {
-            let script = alarm_at(s.t - 1e-6);
-            let waits = simulate_with(&p, &p.outcome.controllers, &script, false);
-            assert!(waits.violations.is_empty(), "{:?}", waits.violations);
-            let hasty = simulate_with(&p, &p.outcome.controllers, &script, true);
-            caught += usize::from(hasty.violations.iter().any(|v| {
-                matches!(
-                    v.kind,
-                    ViolationKind::NotInInlet | ViolationKind::LeftFunnel
-                )
-            }));
-        }
+        let script = alarm_at(s.t - 1e-6);
+        let waits = simulate_with(&p, &p.outcome.controllers, &script, false);
+        assert!(waits.violations.is_empty(), "{:?}", waits.violations);
+        let hasty = simulate_with(&p, &p.outcome.controllers, &script, true);
+        caught += usize::from(hasty.violations.iter().any(|v| {
+            matches!(
+                v.kind,
+                ViolationKind::NotInInlet | ViolationKind::LeftFunnel
+            )
+        }));
         let mut any = false;
-        for t in &targets {
+        for t in &targets_at(s) {
             if let Ok((_, f)) = builder.cover_funnel(&[&grown[t]], pose) {
                 let host = grown.get_mut(t).unwrap();
                 host.cover.push(f);
