@@ -9,6 +9,17 @@ use serde_json::json;
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// The sampled coverage of a run for report.json (`coverage`; sampled, not proved).
+#[derive(Clone, Copy)]
+pub struct CoverageMeasures<'c> {
+    /// `coverage.start` (None: not implementable, or a start region with no interior).
+    pub start: Option<&'c crate::simulate::Coverage>,
+    /// `coverage.switches`.
+    pub switches: &'c [crate::cover::SwitchCoverage],
+    /// The mission's coverage target: a switch below it is deferred by the executor.
+    pub target: f64,
+}
+
 /// report.json: the verdict, the iterations of Algorithm 1, every funnel with this run's proof
 /// and Monte Carlo figures, failures, reactive composition, the simulation and the times.
 pub fn report_json(
@@ -17,11 +28,14 @@ pub fn report_json(
     robot: &funnels::Unicycle,
     run: Option<&sim::run::Run>,
     why: Option<&crate::explain::Unrealizability>,
-    coverage: Option<&crate::simulate::Coverage>,
-    switches: &[crate::cover::SwitchCoverage],
-    target: f64,
+    coverage: &CoverageMeasures<'_>,
     total: f64,
 ) -> serde_json::Value {
+    let CoverageMeasures {
+        start: coverage,
+        switches,
+        target,
+    } = *coverage;
     let abs = &outcome.abstraction;
     let name = |r: RegionId| abs.name(r).to_string();
     let triple = |t: &Transition| json!({ "pred": t.pred.map(name), "region": name(t.region), "action": name(t.action) });

@@ -95,9 +95,11 @@ pub fn run(mission: Mission, options: &RunOptions<'_>, log: Log<'_>) -> Result<P
         &robot,
         run.as_ref(),
         why.as_ref(),
-        coverage.as_ref(),
-        &switches,
-        mission.coverage.target,
+        &crate::report::CoverageMeasures {
+            start: coverage.as_ref(),
+            switches: &switches,
+            target: mission.coverage.target,
+        },
         seconds,
     );
     let text = serde_json::to_string_pretty(&report).expect("a JSON value prints");
