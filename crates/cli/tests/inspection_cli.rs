@@ -147,11 +147,21 @@ fn inspection_is_implementable_and_simulates_both_scripts() {
     // violation, and some switches do happen.
     let listed = r["coverage"]["switches"].as_array().unwrap();
     assert!(!listed.is_empty(), "no switch: {}", r["coverage"]);
+    let mut fractions = Vec::new();
     for s in listed {
-        let covered = s["fraction"].as_f64().is_some_and(|f| f >= 0.9);
-        assert!(covered || !s["handled_by"].is_null(), "{s}");
+        let f = s["fraction"].as_f64().unwrap_or(0.0);
+        assert_eq!(s["handled_by"].is_null(), f >= 0.9, "{s}");
         assert!(s["samples"].as_u64().unwrap() > 0, "{s}");
+        fractions.push(f);
     }
+    // Grown coverage, not only the funnels' own slices (measured: median 0.65, 6 of 57 at
+    // the target).
+    fractions.sort_by(f64::total_cmp);
+    let median = fractions[fractions.len() / 2];
+    assert!(
+        median >= 0.5 && fractions.iter().any(|&f| f >= 0.9),
+        "{fractions:?}"
+    );
     let mut switches = 0;
     for seed in 1..=10 {
         let seed = seed.to_string();

@@ -94,6 +94,9 @@ const JOIN_TRIES: usize = 1;
 /// largest slice of its member: a coverage funnel fills its goal, so a large join slice gives a
 /// large funnel.
 const JOIN_SIZE_WEIGHT: f64 = 2.0;
+/// Coverage funnels built in parallel per batch: a fixed number, so that where growth stops
+/// (the share and the gain are judged per batch) does not depend on the machine's threads.
+const BATCH: usize = 4;
 /// The goal of a coverage funnel is its join slice at this share of its level.
 const JOIN_LEVEL: f64 = 0.9;
 
@@ -355,7 +358,7 @@ impl FunnelBuilder<'_> {
             covered_before: count(&valid),
             ..CoverGrowth::default()
         };
-        let batch = 2 * rayon::current_num_threads().max(1);
+        let batch = BATCH;
         loop {
             let fraction = count(&valid) as f64 / validation.len().max(1) as f64;
             if fraction >= budget.fraction

@@ -208,23 +208,11 @@ pub fn grow_switch_cover(
     if switches.is_empty() {
         return Ok(());
     }
-    let (mut added, mut attempts, mut sdps, mut seconds, mut met) = (0, 0, 0, 0.0, 0);
-    let (mut before, mut after) = (0.0, 0.0);
+    let mut tally = Tally::default();
     for (k, s) in &switches {
-        let samples = switch_states(
-            mission,
-            outcome,
-            s,
-            SWITCH_GROWTH_SAMPLES,
-            SWITCH_GROWTH_SEED + k,
-        );
-        let validation = switch_states(
-            mission,
-            outcome,
-            s,
-            SWITCH_VALIDATION_SAMPLES,
-            SWITCH_VALIDATION_SEED + k,
-        );
+        let draw = |n: usize, seed: u64| switch_states(mission, outcome, s, n, seed + k);
+        let samples = draw(SWITCH_GROWTH_SAMPLES, SWITCH_GROWTH_SEED);
+        let validation = draw(SWITCH_VALIDATION_SAMPLES, SWITCH_VALIDATION_SEED);
         let Some(host) = outcome.controllers.get_mut(&s.target()) else {
             continue;
         };
@@ -233,12 +221,7 @@ pub fn grow_switch_cover(
         }
         let g = builder.grow_cover(&mut [host], &samples, &validation, &budget, bar);
         let share = |c: usize| c as f64 / g.samples.max(1) as f64;
-        (before, after) = (before + share(g.covered_before), after + share(g.covered));
-        met += usize::from(share(g.covered) >= settings.target);
-        added += g.added;
-        attempts += g.attempts;
-        sdps += g.sdps;
-        seconds += g.seconds;
+        tally.add(&g, share(g.covered) >= settings.target);
         if share(g.covered) < settings.target {
             let name = |r: RegionId| outcome.abstraction.name(r);
             log(&format!(
@@ -252,15 +235,52 @@ pub fn grow_switch_cover(
             ));
         }
     }
-    outcome.funnel_time += std::time::Duration::from_secs_f64(seconds);
-    let n = switches.len() as f64;
-    log(&format!(
-        "switch coverage: {} mid-flight switches, {met} at the target; {added} coverage funnels ({attempts} states tried, {sdps} SDPs) in {seconds:.1} s; sampled states covered {:.1} % → {:.1} % (mean over switches)",
-        switches.len(),
-        100.0 * before / n,
-        100.0 * after / n,
-    ));
+    outcome.funnel_time += std::time::Duration::from_secs_f64(tally.seconds);
+    log(&tally.line());
     Ok(())
+}
+
+/// The switches' growths in sum, for the log.
+#[derive(Default)]
+struct Tally {
+    measured: usize,
+    met: usize,
+    added: usize,
+    attempts: usize,
+    sdps: usize,
+    seconds: f64,
+    /// Sums of the covered shares before and after.
+    before: f64,
+    after: f64,
+}
+
+impl Tally {
+    fn add(&mut self, g: &funnels::CoverGrowth, met: bool) {
+        let share = |c: usize| c as f64 / g.samples.max(1) as f64;
+        self.measured += 1;
+        self.met += usize::from(met);
+        self.added += g.added;
+        self.attempts += g.attempts;
+        self.sdps += g.sdps;
+        self.seconds += g.seconds;
+        self.before += share(g.covered_before);
+        self.after += share(g.covered);
+    }
+
+    fn line(&self) -> String {
+        let n = self.measured.max(1) as f64;
+        format!(
+            "switch coverage: {} mid-flight switches grown, {} at the target; {} coverage funnels ({} states tried, {} SDPs) in {:.1} s; sampled states covered {:.1} % → {:.1} % (mean over those switches)",
+            self.measured,
+            self.met,
+            self.added,
+            self.attempts,
+            self.sdps,
+            self.seconds,
+            100.0 * self.before / n,
+            100.0 * self.after / n,
+        )
+    }
 }
 
 /// How much of a mid-flight switch's states the new transition's funnel covers

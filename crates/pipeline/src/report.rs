@@ -51,9 +51,11 @@ pub fn report_json(
     };
     let (trees, branches) = planner::funnel_impl::tree_counts(outcome.controllers.values());
     let trees_json = json!({ "transitions": trees, "branches": branches });
-    // A switch below the target is deferred by the executor (crate::cover::DEFERRED).
+    // A switch not covered to the target (none is with a target of 0, and one with no state
+    // sampled is not measured) is deferred by the executor where it is uncovered
+    // (crate::cover::DEFERRED).
     let switch_json = |c: &crate::cover::SwitchCoverage| {
-        let below = c.fraction.is_some_and(|f| f < target);
+        let below = target <= 0.0 || c.fraction.is_none_or(|f| f < target);
         json!({
             "from": triple(&c.switch.from),
             "to": name(c.switch.to),

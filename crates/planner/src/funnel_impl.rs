@@ -214,8 +214,9 @@ impl<'a> FunnelImplementer<'a> {
     }
 
     /// Coverage funnels grown on `library`'s funnels after Algorithm 1 (`funnels::cover`):
-    /// the attempts that built those funnels take them over with their coverage, and each is
-    /// recorded again, so that a later run recalls the funnel with its coverage
+    /// the attempts and problems (5) that built those funnels take them over with their
+    /// coverage, and each is recorded again, so that a later run recalls the funnel with its
+    /// coverage
     /// ([`FunnelImplementer::preload`] re-validates every member).
     pub fn adopt_cover(&mut self, library: &BTreeMap<Transition, Funnel>) {
         let mut changed = Vec::new();
@@ -230,6 +231,20 @@ impl<'a> FunnelImplementer<'a> {
         }
         for a in &changed {
             self.emit(Record::Attempt(a));
+        }
+        // Problem (5)'s funnels that implement a transition (repairs, relaxed invariants).
+        let mut changed = Vec::new();
+        for m in &mut self.memo.minimal {
+            let (Some(own), Some((f, _))) = (library.get(&m.transition), &mut m.result) else {
+                continue;
+            };
+            if own.cover.len() > f.cover.len() && own.same_funnel(f) {
+                *f = own.clone();
+                changed.push(m.clone());
+            }
+        }
+        for m in &changed {
+            self.emit(Record::Minimal(m));
         }
     }
 
@@ -448,11 +463,18 @@ impl Implementer for FunnelImplementer<'_> {
 
     fn minimal(&mut self, t: &Transition) -> Option<(Funnel, Vec<RegionId>)> {
         let (start, goal) = (self.start_contract(t), self.goal_contract(t));
-        let remembered = self.preloaded.minimal.iter().find(|m| {
-            m.transition == *t
-                && same_contract(m.start.as_ref(), start.as_ref())
-                && same_contract(m.goal.as_ref(), goal.as_ref())
-        });
+        // As for attempts: the one with the most coverage funnels, among equals the first.
+        let remembered = self
+            .preloaded
+            .minimal
+            .iter()
+            .rev()
+            .filter(|m| {
+                m.transition == *t
+                    && same_contract(m.start.as_ref(), start.as_ref())
+                    && same_contract(m.goal.as_ref(), goal.as_ref())
+            })
+            .max_by_key(|m| m.result.as_ref().map_or(0, |(f, _)| f.cover.len()));
         let (result, recalled) = match remembered {
             Some(m) => {
                 self.cache_hits += 1;

@@ -337,6 +337,8 @@ impl<'s, 'a> Executor<'s, 'a> {
             self.sensors.clone()
         };
         if read == self.sensors && completed.is_none() {
+            // A change that was waiting and is gone again needs no switch.
+            self.waiting_since = None;
             return Ok(());
         }
         let m = self.successor(&read)?;

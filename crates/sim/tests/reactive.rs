@@ -235,6 +235,12 @@ fn a_sensor_change_mid_funnel_switches_at_once_into_a_covering_funnel() {
         let script = alarm_at(s.t - 1e-6);
         let waits = simulate_with(&p, &p.outcome.controllers, &script, false);
         assert!(waits.violations.is_empty(), "{:?}", waits.violations);
+        assert!(
+            waits.deferred > 0 || waits.max_switch_latency > 0.0,
+            "alarm at {} s: the switch did not wait ({} switches)",
+            s.t,
+            waits.switches
+        );
         let hasty = simulate_with(&p, &p.outcome.controllers, &script, true);
         caught += usize::from(hasty.violations.iter().any(|v| {
             matches!(
@@ -270,7 +276,7 @@ fn a_sensor_change_mid_funnel_switches_at_once_into_a_covering_funnel() {
             run.violations
         );
         assert!(
-            run.switches >= 1 && run.max_switch_latency == 0.0,
+            run.switches >= 1 && run.max_switch_latency == 0.0 && run.deferred == 0,
             "alarm at {t} s: {} switches, longest wait {} s, {} deferred",
             run.switches,
             run.max_switch_latency,
