@@ -303,6 +303,20 @@ fn bad_mission_files() {
         e.starts_with("DIR/mission.toml:2:8: the spec file `DIR/none.spec` not found"),
         "{e}"
     );
+    let e = load_err(
+        "switch",
+        &format!("{ok}[coverage]\nswitch_funnels = -3\n"),
+        spec,
+    );
+    assert_eq!(
+        e,
+        "DIR/mission.toml:8:18: coverage switch_funnels must be a non-negative integer, got -3"
+    );
+    let e = load_err("target", &format!("{ok}[coverage]\ntarget = 1.5\n"), spec);
+    assert_eq!(
+        e,
+        "DIR/mission.toml:8:10: coverage target must be a share in [0, 1], got 1.5"
+    );
     let e = load_err("field", &format!("{ok}colour = 3\n"), spec);
     assert!(
         e.starts_with("DIR/mission.toml:7:1:") && e.contains("colour"),

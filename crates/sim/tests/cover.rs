@@ -77,6 +77,25 @@ fn a_start_in_a_coverage_funnel_is_handed_over_at_its_join() {
         .contains_point([end[0], end[1]]));
     assert!(host.outlet().contains(&end), "ends in the funnel's outlet");
 
+    // The states a robot following the funnel may be in (a switch's samples): in a slice of
+    // some member, on both members, where the filter holds, the same for the same seed.
+    let in_a = |x: &[f64; 3]| x[0] < 6.0;
+    let states = host.slice_states(300, 11, in_a);
+    assert_eq!(states.len(), 300);
+    assert_eq!(states, host.slice_states(300, 11, in_a));
+    let covering = funnels::Covering::of([&host]);
+    assert!(covering.flags(&states).iter().all(|&c| c));
+    assert!(states.iter().all(in_a));
+    let own = funnels::Covering::of([&host.cover[0]]);
+    let on_cover = own.flags(&states).iter().filter(|&&c| c).count();
+    assert!(
+        on_cover > 0 && on_cover < 300,
+        "{on_cover} of 300 on the coverage funnel"
+    );
+    let mut bare = host.clone();
+    bare.cover.clear();
+    assert!(covering.covers(&pose) && !funnels::Covering::of([&bare]).covers(&pose));
+
     // Tampered joins are caught.
     let mut bad: Funnel = host.clone();
     bad.cover[0].join.as_mut().unwrap().member = 1;
