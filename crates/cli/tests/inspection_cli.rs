@@ -1,4 +1,4 @@
-//! The paper's inspection task end to end (release only: ~1 min of funnels): `dynabs run`
+//! The paper's inspection task end to end (release only: minutes of funnels): `dynabs run`
 //! ends implementable after adapting the abstraction, every funnel verified with zero Monte
 //! Carlo escapes; a second run takes everything from the cache; `dynabs simulate` with no
 //! defect patrols T1..T4, and with a defect at T2 goes there and stays in T2's neighbourhood,
@@ -41,7 +41,10 @@ fn visits(stdout: &str) -> Vec<String> {
 }
 
 #[test]
-#[cfg_attr(debug_assertions, ignore = "release only (about a minute of funnels)")]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "release only (minutes of funnels and simulations)"
+)]
 fn inspection_is_implementable_and_simulates_both_scripts() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
     let mission = root.join("examples/inspection");
