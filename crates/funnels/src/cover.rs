@@ -83,6 +83,13 @@ pub struct CoverGrowth {
     pub last_failure: Option<String>,
 }
 
+impl CoverGrowth {
+    /// The share of the validation states that `covered` of them make.
+    pub fn share(&self, covered: usize) -> f64 {
+        covered as f64 / self.samples.max(1) as f64
+    }
+}
+
 /// Join targets are taken every this many seconds along a member.
 const JOIN_SPACING: f64 = 0.5;
 /// The shortest Dubins path (s) to a join target that is tried: room for the pre-roll's end and

@@ -113,8 +113,8 @@ pub fn grow_start_cover(
             growth.attempts,
             growth.sdps,
             growth.seconds,
-            100.0 * growth.covered_before as f64 / growth.samples.max(1) as f64,
-            100.0 * growth.covered as f64 / growth.samples.max(1) as f64,
+            100.0 * growth.share(growth.covered_before),
+            100.0 * growth.share(growth.covered),
         ));
         if let Some(why) = &growth.last_failure {
             log(&format!(
@@ -220,7 +220,7 @@ pub fn grow_switch_cover(
             continue;
         }
         let g = builder.grow_cover(&mut [host], &samples, &validation, &budget, bar);
-        let share = |c: usize| c as f64 / g.samples.max(1) as f64;
+        let share = |c: usize| g.share(c);
         tally.add(&g, share(g.covered) >= settings.target);
         if share(g.covered) < settings.target {
             let name = |r: RegionId| outcome.abstraction.name(r);
@@ -256,7 +256,7 @@ struct Tally {
 
 impl Tally {
     fn add(&mut self, g: &funnels::CoverGrowth, met: bool) {
-        let share = |c: usize| c as f64 / g.samples.max(1) as f64;
+        let share = |c: usize| g.share(c);
         self.measured += 1;
         self.met += usize::from(met);
         self.added += g.added;
