@@ -13,6 +13,7 @@
 //! | [`Part::MemoryUpdate`], eq. (7) first conjunct | □((○π_i ∨ y_m) ∧ ○(π_i ∨ π_j) ↔ ○y_m); initially y_m ↔ π_i | `SYS_TRANS`, `SYS_INIT` |
 //! | [`Part::ConditionedInvariant`], eq. (7) second conjunct | □(y_m ∧ π_j ∧ π_ak → ∨_{π_ℓ∈Π̂_inv(π_j,π_ak∣π_i)} ○π_ℓ) | `ENV_TRANS` |
 //! | [`Part::Removed`], a removed transition leaves δ_r | □¬(○(y_m ∧ π_j) ∧ ○π_ak) (without y_m when π_i is `True`) | `SYS_TRANS` (and `SYS_INIT` without y_m) |
+//! | [`Part::Waits`], a failed reactive composition (Definition 4.2) | □¬(y_m ∧ π_j ∧ π_ak ∧ ○π_j ∧ ○π_ab) (without y_m when π_i is `True`) | `SYS_TRANS` |
 //!
 //! Two readings of the paper are made precise here:
 //!
@@ -65,6 +66,9 @@ pub enum Part {
     /// The infeasible case of Sec. IV-B 3: a removed transition may no longer be activated
     /// (after its predecessor), so a strategy cannot rest on a controller that does not exist.
     Removed,
+    /// A failed reactive composition (Definition 4.2): no mid-flight switch from the active
+    /// move to the given action before the move completes.
+    Waits,
 }
 
 /// One formula of the encoding.
@@ -524,6 +528,40 @@ impl ControlledAbstraction {
                 );
                 add(Part::Removed, section, f, about);
             }
+        }
+        // Failed reactive compositions: no switch from π_ak to π_ab while π_j still holds.
+        let waits: Vec<(Transition, RegionId)> = self.waits().collect();
+        for (
+            Transition {
+                pred: p,
+                region: j,
+                action: k,
+            },
+            b,
+        ) in waits
+        {
+            let here = vars.at(a, j, false);
+            let cond = match p {
+                Some(p) => {
+                    let y = a.var(vars.memory[self.memory_index(p, j)], false);
+                    a.and(y, here)
+                }
+                None => here,
+            };
+            let go = vars.heading(a, k, false);
+            let still = vars.at(a, j, true);
+            let switch = vars.heading(a, b, true);
+            let f = a.and_all(vec![cond, go, still, switch]);
+            let f = a.not(f);
+            let about = format!(
+                "{}, {} → {}{}",
+                self.name(j),
+                activation_name(self.name(k)),
+                activation_name(self.name(b)),
+                p.map(|p| format!(" | {}", self.name(p)))
+                    .unwrap_or_default()
+            );
+            add(Part::Waits, Section::SysTrans, f, about);
         }
         // (4) restricted by (8).
         let mut disjuncts = Vec::new();

@@ -1,5 +1,7 @@
 //! The controlled discrete abstraction S_r = (𝒳_c, 𝒴, δ_r, Π_inv) of Definition 3, with the
-//! conditioned invariants Π̂_inv(π_j, π_ak | π_i) and the removed transitions of Sec. IV-B.
+//! conditioned invariants Π̂_inv(π_j, π_ak | π_i) and the removed transitions of Sec. IV-B,
+//! and the waits of failed reactive compositions (Definition 4.2: no mid-flight switch from a
+//! move to another action before the move completes).
 //!
 //! Regions are identified by [`RegionId`] (their index in [`ControlledAbstraction::regions`]),
 //! or by name wherever a [`RegionRef`] is accepted. For each region r_i there is a completion
@@ -25,6 +27,11 @@
 //! let removed = abs.remove_transition(Some("r3"), "r2", "r1").unwrap();
 //! assert_eq!(removed.memory.as_deref(), Some("m_r3_r2"));
 //! assert_eq!(abs.memories().len(), 2);
+//! // Failed reactive composition: from r1 into r2, heading for r3, the strategy waits for the
+//! // completion before it turns back toward r1.
+//! let waits = abs.wait_for_completion(Some("r1"), "r2", "r3", "r1").unwrap();
+//! assert_eq!(waits.to_string(),
+//!     "a_r3 waits for its completion in r2 before a switch to a_r1 after r1; existing memory m_r1_r2");
 //! ```
 
 use crate::encode::Encoding;
@@ -220,6 +227,15 @@ pub enum AdaptationKind {
         /// Whether it had been removed before (then nothing changed).
         already: bool,
     },
+    /// Failed reactive composition (Definition 4.2): while the move is active and has not
+    /// completed, the system may no longer switch to the action toward `to`
+    /// ([`ControlledAbstraction::wait_for_completion`]).
+    Waits {
+        /// The action the strategy may no longer switch to mid-flight.
+        to: String,
+        /// Whether it had been forbidden before (then nothing changed).
+        already: bool,
+    },
 }
 
 /// The record of one adaptation, for the planner's report.
@@ -265,6 +281,17 @@ impl fmt::Display for Adaptation {
                 },
                 if *already { " (already removed)" } else { "" }
             )?,
+            AdaptationKind::Waits { to, already } => write!(
+                f,
+                "a_{} waits for its completion in {} before a switch to a_{to}{}{}",
+                self.action,
+                self.region,
+                match &self.pred {
+                    Some(p) => format!(" after {p}"),
+                    None => String::new(),
+                },
+                if *already { " (already waiting)" } else { "" }
+            )?,
         }
         if let Some(m) = &self.memory {
             write!(
@@ -278,7 +305,8 @@ impl fmt::Display for Adaptation {
 }
 
 /// The controlled discrete abstraction S_r = (𝒳_c, 𝒴, δ_r, Π_inv) of Definition 3, plus the
-/// adaptations of Sec. IV-B: conditioned invariants Π̂_inv and removed transitions.
+/// adaptations of Sec. IV-B (conditioned invariants Π̂_inv and removed transitions) and the
+/// waits of failed reactive compositions.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ControlledAbstraction {
     regions: Vec<String>,
@@ -290,6 +318,9 @@ pub struct ControlledAbstraction {
     conditioned: BTreeMap<Transition, RegionSet>,
     /// Failed triples (π_i, π_j, π_ak) whose problem (5) was infeasible.
     removed: BTreeSet<Transition>,
+    /// Mid-flight switches that failed reactive composition: while (π_i, π_j, π_ak) is
+    /// active, no switch to the second action before the completion.
+    waits: BTreeSet<(Transition, RegionId)>,
     memories: Vec<Memory>,
     /// How [`ControlledAbstraction::encode`] writes completions and activations.
     encoding: Encoding,
@@ -316,6 +347,7 @@ impl ControlledAbstraction {
             invariants: BTreeMap::new(),
             conditioned: BTreeMap::new(),
             removed: BTreeSet::new(),
+            waits: BTreeSet::new(),
             memories: Vec::new(),
             encoding: Encoding::default(),
         })
@@ -485,6 +517,12 @@ impl ControlledAbstraction {
         self.removed.iter().copied()
     }
 
+    /// The mid-flight switches forbidden before a completion: (the active triple
+    /// (π_i, π_j, π_ak), the action it may not switch to).
+    pub fn waits(&self) -> impl Iterator<Item = (Transition, RegionId)> + '_ {
+        self.waits.iter().copied()
+    }
+
     /// The memory propositions added by adaptations, in the order they were added.
     pub fn memories(&self) -> &[Memory] {
         &self.memories
@@ -617,6 +655,45 @@ impl ControlledAbstraction {
             region: self.name(j).to_string(),
             action: self.name(k).to_string(),
             kind: AdaptationKind::Removed { already },
+            memory,
+            new_memory,
+        })
+    }
+
+    /// A failed reactive composition (Definition 4.2; the paper's Definition 4 asks for both
+    /// compositions): the funnels of the move toward `to` do not cover the states the robot
+    /// may be in while the move (π_i, π_j, π_ak) is active, so the strategy must wait for that
+    /// move's completion before it switches to `to`. Encoded as the guarantee
+    /// □¬(π_j ∧ π_ak ∧ y_m ∧ ○π_j ∧ ○π_a`to`) (without y_m when `pred` is `None`: whatever the
+    /// predecessor). Adds the memory proposition for (π_i, π_j) if it is new.
+    ///
+    /// A self-loop's completion is not seen in the abstraction (π_j holds throughout), so
+    /// forbidding a switch out of a stay forbids leaving the stay toward `to` at all.
+    pub fn wait_for_completion<P: RegionRef>(
+        &mut self,
+        pred: Option<P>,
+        region: impl RegionRef,
+        action: impl RegionRef,
+        to: impl RegionRef,
+    ) -> Result<Adaptation, AbstractionError> {
+        let pred = pred.map(|p| p.resolve(self)).transpose()?;
+        let (j, k, b) = (
+            region.resolve(self)?,
+            action.resolve(self)?,
+            to.resolve(self)?,
+        );
+        self.check_move(j, k)?;
+        self.check_move(j, b)?;
+        let (memory, new_memory) = self.ensure_memory(pred, j);
+        let already = !self.waits.insert((Transition::new(pred, j, k), b));
+        Ok(Adaptation {
+            pred: pred.map(|i| self.name(i).to_string()),
+            region: self.name(j).to_string(),
+            action: self.name(k).to_string(),
+            kind: AdaptationKind::Waits {
+                to: self.name(b).to_string(),
+                already,
+            },
             memory,
             new_memory,
         })

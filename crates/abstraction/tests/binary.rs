@@ -176,12 +176,18 @@ fn same_formulas(abs: &ControlledAbstraction) -> usize {
 }
 
 /// P_fail-style adaptations on every kind: a relaxed invariant after a predecessor, one
-/// without, a removed transition after a predecessor and one without.
+/// without, a removed transition after a predecessor and one without; failed reactive
+/// compositions (waits) after a predecessor and without.
 fn adapt(
     abs: &mut ControlledAbstraction,
     relax: &[(&str, &str, &str, &str)],
     remove: &[(&str, &str, &str)],
+    waits: &[(&str, &str, &str, &str)],
 ) {
+    for &(p, j, k, to) in waits {
+        let pred = (!p.is_empty()).then_some(p);
+        abs.wait_for_completion(pred, j, k, to).unwrap();
+    }
     for &(p, j, k, extra) in relax {
         let pred = (!p.is_empty()).then_some(p);
         abs.relax_invariant(pred, j, k, [extra]).unwrap();
@@ -208,6 +214,7 @@ fn every_formula_means_the_same_in_both_encodings() {
         &mut abs,
         &[("p1", "p2", "p3", "p4"), ("", "p4", "p5", "p3")],
         &[("p3", "p2", "p1"), ("", "p5", "p4")],
+        &[("p1", "p2", "p3", "p1"), ("", "p4", "p4", "p5")],
     );
     assert_eq!(abs.memories().len(), 2);
     assert!(same_formulas(&abs) > 1000);
@@ -338,11 +345,12 @@ fn fig1_three_regions_in_both_encodings() {
         &mut adapted,
         &[("r1", "r2", "r2", "r3")],
         &[("r3", "r2", "r2")],
+        &[],
     );
     same_game(&adapted, &text, InitSemantics::Default);
     // Removing every stay in r2 makes `always next(r2) -> next(heading(r2))` a trap.
     let mut removed = abs.clone();
-    adapt(&mut removed, &[], &[("", "r2", "r2")]);
+    adapt(&mut removed, &[], &[("", "r2", "r2")], &[]);
     same_game(&removed, &text, InitSemantics::Robotics);
 }
 
@@ -353,9 +361,22 @@ fn inspection_in_both_encodings_before_and_after_the_papers_adaptation() {
     // P_fail = {(r12, target1, a_r12)}, feasible with Π̂_inv = {r1, target1, r12} (the
     // original implementation's adaptation), then an infeasible one.
     let mut adapted = abs.clone();
-    adapt(&mut adapted, &[("r12", "target1", "r12", "r1")], &[]);
+    adapt(&mut adapted, &[("r12", "target1", "r12", "r1")], &[], &[]);
     assert!(same_game(&adapted, &text, InitSemantics::Default));
-    adapt(&mut adapted, &[], &[("r23", "target2", "r12")]);
+    // Failed reactive compositions: the strategy waits for completions before switching
+    // (still realizable: completions come).
+    let mut waiting = adapted.clone();
+    adapt(
+        &mut waiting,
+        &[],
+        &[],
+        &[
+            ("target1", "r12", "target2", "target1"),
+            ("", "r12", "target1", "target2"),
+        ],
+    );
+    assert!(same_game(&waiting, &text, InitSemantics::Default));
+    adapt(&mut adapted, &[], &[("r23", "target2", "r12")], &[]);
     same_game(&adapted, &text, InitSemantics::Default);
 }
 

@@ -363,6 +363,51 @@ fn relaxation_without_predecessor_replaces_the_invariant() {
     });
 }
 
+/// A failed reactive composition: in p3 with a1 active, no switch to a2 before the
+/// completion (π_3 still holds next), whatever the predecessor; after a predecessor, only on
+/// its memory. Switches at a completion, and the other direction, stay allowed.
+#[test]
+fn waits_forbids_only_the_mid_flight_switch() {
+    let mut abs = fig2();
+    let w = abs
+        .wait_for_completion(None::<&str>, "p3", "p1", "p2")
+        .unwrap();
+    assert_eq!(
+        w.to_string(),
+        "a_p1 waits for its completion in p3 before a switch to a_p2"
+    );
+    let e = encode(&abs);
+    let f = select(&e, Part::Waits, Section::SysTrans, "p3, a_p1 → a_p2");
+    same_meaning(&e, &f, |v| {
+        !(v.x("p3") && v.x("a1") && v.nx("p3") && v.nx("a2"))
+    });
+    let again = abs
+        .wait_for_completion(None::<&str>, "p3", "p1", "p2")
+        .unwrap();
+    assert!(matches!(
+        again.kind,
+        abstraction::AdaptationKind::Waits { already: true, .. }
+    ));
+    let mut abs = fig2();
+    let w = abs
+        .wait_for_completion(Some("p1"), "p3", "p2", "p1")
+        .unwrap();
+    assert_eq!((w.memory.as_deref(), w.new_memory), (Some("m_p1_p3"), true));
+    let e = encode(&abs);
+    let f = select(&e, Part::Waits, Section::SysTrans, "p3, a_p2 → a_p1 | p1");
+    same_meaning(&e, &f, |v| {
+        !(v.x("m_p1_p3") && v.x("p3") && v.x("a2") && v.nx("p3") && v.nx("a1"))
+    });
+    // Only between actions of the region.
+    let e = abs
+        .wait_for_completion(None::<&str>, "p2", "p1", "p3")
+        .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "the abstraction has no transition from `p2` under the action toward `p3`"
+    );
+}
+
 #[test]
 fn adaptation_errors() {
     let mut abs = fig2();

@@ -145,26 +145,29 @@ fn inspection_is_implementable_and_simulates_both_scripts() {
             "seed {seed}: {stdout}"
         );
     }
-    // Reactive composition by coverage: every mid-flight switch measured, the ones below the
-    // target handled; mid-flight switches into covering funnels, ten seeds × 600 s, no
-    // violation, and some switches do happen.
+    // Reactive composition by coverage: every mid-flight switch of the strategy measured, the
+    // ones below the target handled (out of a stay: by the executor), the failed ones waiting
+    // for the completion in the specification; mid-flight switches into covering funnels,
+    // ten seeds × 600 s, no violation, and some switches do happen.
     let listed = r["coverage"]["switches"].as_array().unwrap();
-    assert!(!listed.is_empty(), "no switch: {}", r["coverage"]);
-    let mut fractions = Vec::new();
-    for s in listed {
+    let waits = |s: &serde_json::Value| {
+        s["handled_by"]
+            .as_str()
+            .is_some_and(|h| h.starts_with("specification"))
+    };
+    let (waiting, allowed): (Vec<_>, Vec<_>) = listed.iter().partition(|s| waits(s));
+    assert!(
+        !allowed.is_empty() && !waiting.is_empty(),
+        "{}",
+        r["coverage"]
+    );
+    for s in allowed {
         let f = s["fraction"].as_f64().unwrap_or(0.0);
         assert_eq!(s["handled_by"].is_null(), f >= 0.9, "{s}");
         assert!(s["samples"].as_u64().unwrap() > 0, "{s}");
-        fractions.push(f);
+        let stay = s["from"]["action"] == s["from"]["region"];
+        assert!(stay || f >= 0.9, "a moving switch below the target: {s}");
     }
-    // Grown coverage, not only the funnels' own slices (measured: median 0.65, 6 of 57 at
-    // the target).
-    fractions.sort_by(f64::total_cmp);
-    let median = fractions[fractions.len() / 2];
-    assert!(
-        median >= 0.5 && fractions.iter().any(|&f| f >= 0.9),
-        "{fractions:?}"
-    );
     let mut switches = 0;
     for seed in 1..=10 {
         let seed = seed.to_string();

@@ -5,29 +5,28 @@
 //! mission.toml of sampled start poses — (x, y) uniform in the region's interior, at least two
 //! minimum turning radii from its boundary, θ uniform — lies in a slice of one of them, or the
 //! budget `max_funnels` is spent. Funnels start from one draw of 4,000 poses; the share is
-//! measured on a second draw of 1,000, and the report's `coverage.start` on a third. Their
-//! time counts as funnel time ([`crate::simulate::Controllers::start_coverage`]).
+//! measured on a second draw of 1,000, and the report's `coverage.start` on a third
+//! ([`crate::simulate::Controllers::start_coverage`]). Their time counts as funnel time.
 //!
 //! *Switches* (reactive composition, Definition 4.2, made dense). For each mid-flight switch
-//! of the final strategy — the controller of (π_i, π_j, π_k) active, a sensor change makes
-//! the strategy head for π_k' instead — the states are drawn on the slices of the active
+//! of a strategy — the controller of (π_i, π_j, π_k) active, a sensor change makes the
+//! strategy head for π_k' instead — the states are drawn on the slices of the active
 //! funnel's members that lie in r_j ([`Funnel::slice_states`]: where a robot following it may
 //! be when the change comes), and coverage funnels of the new transition (π_i, π_j, π_k') are
 //! grown from them, at most `switch_funnels` per switch, until the `target` share of a second
 //! draw lies in one of its inlets; the executor then switches at once from every covered
-//! state. The report's `coverage.switches` measures each switch on a third draw
-//! ([`switch_coverage`]); a switch below the target is one the executor defers until the
-//! robot is in an inlet of the new funnel, or to the active controller's completion
-//! (`handled_by`).
+//! state. [`switch_coverage`] measures switches on a third draw: that measure decides whether
+//! a switch composes ([`crate::compose`], inside Algorithm 1), and is the report's
+//! `coverage.switches`. Both growths run there, once every transition of a strategy has its
+//! funnel, the start regions first.
 
 use crate::error::Error;
 use crate::mission::Mission;
 use crate::plan::Log;
 use crate::simulate::Interior;
 use funnels::{CoverBudget, Covering, Funnel, FunnelBuilder};
-use planner::algorithm::{Outcome, Verdict};
 use planner::walk::{RegionId, Switch, Transition};
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 
 /// Start poses drawn per start region that coverage funnels start from.
 pub const GROWTH_SAMPLES: u64 = 4000;
@@ -49,31 +48,36 @@ const SWITCH_VALIDATION_SEED: u64 = 5 << 32;
 /// is worth: a switch that leaves a funnel which itself covers a whole room needs a room's
 /// worth of coverage funnels).
 const SWITCH_MIN_GAIN: f64 = 0.01;
-/// How a switch below the coverage target is handled (report.json's `handled_by`).
+/// How a switch of the final strategy below the coverage target is handled (report.json's
+/// `handled_by`): one out of a stay, or any with coverage off.
 pub const DEFERRED: &str =
-    "executor: the switch waits until the robot is in an inlet of the new funnel, else for the completion";
+    "executor: the switch waits until the robot is in an inlet of the new funnel, else for the completion (a stay's end)";
+/// How a switch that failed reactive composition is handled (report.json's `handled_by`).
+pub const WAITS: &str =
+    "specification: the strategy waits for the active move's completion before this switch";
 
-/// Grows coverage funnels on the initial transitions' funnels of an implementable `outcome`,
-/// region by region, within the mission's `[coverage]` settings (module documentation).
+/// Grows coverage funnels on the funnels of the `initial` transitions (those an execution
+/// starts with) in `controllers`, region by region, within the mission's `[coverage]`
+/// settings (module documentation).
 pub fn grow_start_cover(
     mission: &Mission,
-    outcome: &mut Outcome<Funnel>,
+    controllers: &mut BTreeMap<Transition, Funnel>,
+    initial: &[Transition],
     builder: &FunnelBuilder<'_>,
     progress: Option<fn(usize, usize)>,
     log: Log<'_>,
-) -> Result<(), Error> {
+) {
     let settings = mission.coverage;
-    if outcome.verdict != Verdict::Implementable || settings.target <= 0.0 {
-        return Ok(());
+    if settings.target <= 0.0 {
+        return;
     }
-    let initial = initial_transitions(outcome)?;
     let starts: BTreeSet<RegionId> = initial.iter().map(|t| t.region).collect();
     // The budget counts the coverage funnels the library has, cached ones included, so a
     // rerun reaches the same library.
-    let grown: usize = outcome.controllers.values().map(|f| f.cover.len()).sum();
+    let grown: usize = controllers.values().map(|f| f.cover.len()).sum();
     let mut left = settings.max_funnels.saturating_sub(grown);
     for region in starts {
-        let name = outcome.abstraction.name(region).to_string();
+        let name = mission.abstraction.name(region).to_string();
         let Ok(interior) = Interior::of(mission, builder.robot(), &name) else {
             continue;
         };
@@ -89,8 +93,7 @@ pub fn grow_start_cover(
             ));
             continue;
         };
-        let mut hosts: Vec<&mut Funnel> = outcome
-            .controllers
+        let mut hosts: Vec<&mut Funnel> = controllers
             .iter_mut()
             .filter(|(t, _)| initial.contains(t) && t.region == region)
             .map(|(_, f)| f)
@@ -105,7 +108,6 @@ pub fn grow_start_cover(
             .as_ref()
             .map(|p| p as &(dyn Fn(usize, usize) + Sync));
         let growth = builder.grow_cover(&mut hosts, &samples, &validation, &budget, bar);
-        outcome.funnel_time += std::time::Duration::from_secs_f64(growth.seconds);
         left -= growth.added;
         log(&format!(
             "coverage of {name}: {} coverage funnels ({} states tried, {} SDPs) in {:.1} s; sampled start poses covered {:.1} % → {:.1} %",
@@ -122,29 +124,6 @@ pub fn grow_start_cover(
             ));
         }
     }
-    Ok(())
-}
-
-/// The transitions an execution starts with: those of the strategy's initial states (the
-/// region and the active controller's target, no predecessor).
-fn initial_transitions(outcome: &Outcome<Funnel>) -> Result<BTreeSet<Transition>, Error> {
-    let Some(strategy) = &outcome.strategy else {
-        return Ok(BTreeSet::new());
-    };
-    let layout = abstraction::Layout::of(&outcome.spec, outcome.abstraction.regions())
-        .map_err(Error::Internal)?;
-    Ok(strategy
-        .initial
-        .iter()
-        .filter_map(|&n| {
-            let state = &strategy.nodes[n].state;
-            Some(Transition {
-                pred: None,
-                region: layout.region_of(state)?,
-                action: layout.action_of(state)?,
-            })
-        })
-        .collect())
 }
 
 /// `n` states of switch `s`: on the slices of the active transition's funnel members, inside
@@ -152,16 +131,16 @@ fn initial_transitions(outcome: &Outcome<Funnel>) -> Result<BTreeSet<Transition>
 /// has no funnel.
 fn switch_states(
     mission: &Mission,
-    outcome: &Outcome<Funnel>,
+    controllers: &BTreeMap<Transition, Funnel>,
     s: &Switch,
     n: usize,
     seed: u64,
 ) -> Vec<[f64; 3]> {
     let (Some(from), Some(region)) = (
-        outcome.controllers.get(&s.from),
+        controllers.get(&s.from),
         mission
             .map
-            .region_index(outcome.abstraction.name(s.from.region)),
+            .region_index(mission.abstraction.name(s.from.region)),
     ) else {
         return Vec::new();
     };
@@ -171,25 +150,21 @@ fn switch_states(
     })
 }
 
-/// Grows coverage funnels of each mid-flight switch's new transition on the states of its
-/// active funnel in the switch's region, within the mission's `[coverage]` settings (module
-/// documentation), except for the new transitions in `grown` (recalled from the cache with
-/// their coverage funnels: grown by an earlier run, so that a rerun adds none).
+/// Grows coverage funnels of the new transition of each of `switches` for which `grow` holds,
+/// on the states of its active funnel in the switch's region, within the mission's
+/// `[coverage]` settings (module documentation). Seeds go by a switch's place in `switches`.
 pub fn grow_switch_cover(
     mission: &Mission,
-    outcome: &mut Outcome<Funnel>,
-    grown: &BTreeSet<Transition>,
+    controllers: &mut BTreeMap<Transition, Funnel>,
+    switches: &[Switch],
+    grow: impl Fn(&Switch) -> bool,
     builder: &FunnelBuilder<'_>,
     progress: Option<fn(usize, usize)>,
     log: Log<'_>,
-) -> Result<(), Error> {
+) {
     let settings = mission.coverage;
-    if outcome.verdict != Verdict::Implementable
-        || settings.target <= 0.0
-        || settings.switch_funnels == 0
-        || outcome.switches.is_empty()
-    {
-        return Ok(());
+    if settings.target <= 0.0 || settings.switch_funnels == 0 {
+        return;
     }
     let budget = CoverBudget {
         fraction: settings.target,
@@ -200,20 +175,16 @@ pub fn grow_switch_cover(
     let bar = progress
         .as_ref()
         .map(|p| p as &(dyn Fn(usize, usize) + Sync));
-    // Seeds by the switch's place in the strategy's list, whatever is skipped.
-    let switches: Vec<(u64, Switch)> = (0..)
-        .zip(outcome.switches.iter().copied())
-        .filter(|(_, s)| !grown.contains(&s.target()))
-        .collect();
-    if switches.is_empty() {
-        return Ok(());
+    let chosen: Vec<(u64, &Switch)> = (0..).zip(switches).filter(|(_, s)| grow(s)).collect();
+    if chosen.is_empty() {
+        return;
     }
     let mut tally = Tally::default();
-    for (k, s) in &switches {
-        let draw = |n: usize, seed: u64| switch_states(mission, outcome, s, n, seed + k);
+    for (k, s) in chosen {
+        let draw = |n: usize, seed: u64| switch_states(mission, controllers, s, n, seed + k);
         let samples = draw(SWITCH_GROWTH_SAMPLES, SWITCH_GROWTH_SEED);
         let validation = draw(SWITCH_VALIDATION_SAMPLES, SWITCH_VALIDATION_SEED);
-        let Some(host) = outcome.controllers.get_mut(&s.target()) else {
+        let Some(host) = controllers.get_mut(&s.target()) else {
             continue;
         };
         if validation.is_empty() {
@@ -223,7 +194,7 @@ pub fn grow_switch_cover(
         let share = |c: usize| g.share(c);
         tally.add(&g, share(g.covered) >= settings.target);
         if share(g.covered) < settings.target {
-            let name = |r: RegionId| outcome.abstraction.name(r);
+            let name = |r: RegionId| mission.abstraction.name(r);
             log(&format!(
                 "  switch {} → {} below the target: {:.1} % → {:.1} % ({} coverage funnels; last failure: {})",
                 s.from.named(name),
@@ -235,9 +206,7 @@ pub fn grow_switch_cover(
             ));
         }
     }
-    outcome.funnel_time += std::time::Duration::from_secs_f64(tally.seconds);
     log(&tally.line());
-    Ok(())
 }
 
 /// The switches' growths in sum, for the log.
@@ -296,22 +265,22 @@ pub struct SwitchCoverage {
     pub samples: usize,
 }
 
-/// Each mid-flight switch of `outcome`, measured on `samples` states drawn from `seed` on
-/// (sampled, not proved: the share of the active funnel's states in the switch's region that
-/// lie in a slice of the new transition's funnel members).
+/// Each of `switches`, measured on `samples` states drawn from `seed` on (one seed per
+/// switch, by its place in the list; sampled, not proved: the share of the active funnel's
+/// states in the switch's region that lie in a slice of the new transition's funnel members).
 pub fn switch_coverage(
     mission: &Mission,
-    outcome: &Outcome<Funnel>,
+    controllers: &BTreeMap<Transition, Funnel>,
+    switches: &[Switch],
     samples: usize,
     seed: u64,
 ) -> Vec<SwitchCoverage> {
-    outcome
-        .switches
+    switches
         .iter()
         .enumerate()
         .map(|(k, s)| {
-            let xs = switch_states(mission, outcome, s, samples, seed + k as u64);
-            let covered = outcome.controllers.get(&s.target()).map_or(0, |f| {
+            let xs = switch_states(mission, controllers, s, samples, seed + k as u64);
+            let covered = controllers.get(&s.target()).map_or(0, |f| {
                 Covering::of([f]).flags(&xs).iter().filter(|&&c| c).count()
             });
             SwitchCoverage {

@@ -10,6 +10,7 @@
 //! errors naming the cause); nothing read from a file is used before it is re-validated.
 
 pub mod bench;
+pub mod compose;
 pub mod cover;
 pub mod error;
 pub mod explain;

@@ -2,7 +2,7 @@
 //! implementer with its re-validated cache (the output folder's `funnels.json`, the shared
 //! journal), and the controller library written back at the end.
 
-use crate::cover::{grow_start_cover, grow_switch_cover};
+use crate::compose::Composing;
 use crate::error::Error;
 use crate::funnel_file;
 use crate::journal::{self, Journal};
@@ -12,8 +12,6 @@ use abstraction::{ControlledAbstraction, Layout};
 use funnels::{Funnel, FunnelBuilder, Settings as FunnelSettings};
 use planner::algorithm::{run as algorithm1, Outcome, Settings};
 use planner::funnel_impl::FunnelImplementer;
-use planner::walk::Transition;
-use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
 /// Where the pipeline's messages go (warnings, one line per iteration of Algorithm 1): the
@@ -131,67 +129,13 @@ pub fn plan<'m>(
         synthesis: options.synthesis_for(mission),
         ..Settings::default()
     };
+    let mut composing = Composing::new(&mut implementer, mission, options.progress, log);
     let outcome = algorithm1(
         mission.abstraction.clone(),
         &encode,
-        &mut implementer,
+        &mut composing,
         &settings,
-        &mut |i, it| {
-            log(&format!(
-            "iteration {}: synthesis {:.3} s, {} strategy states, {} transitions, funnels computed {} / from the cache {} / reused {}, P_fail {}, adaptations {}",
-            i + 1,
-            it.synthesis_time.as_secs_f64(),
-            it.strategy_states,
-            it.transitions,
-            it.funnels_computed,
-            it.funnels_cached,
-            it.funnels_reused,
-            it.p_fail.len(),
-            it.adaptations.len()
-        ));
-            for a in &it.adaptations {
-                log(&format!("  adapted: {a}"));
-            }
-            for t in &it.repaired {
-                log(&format!(
-                    "  repaired: {} by problem (5)'s funnel inside its invariant (no adaptation)",
-                    t.named(|r| mission.abstraction.name(r))
-                ));
-            }
-        },
-    )?;
-    let mut outcome = outcome;
-    // Funnels recalled with coverage funnels had them grown by an earlier run with this
-    // library: their switches are not grown again, nor any when every funnel was recalled
-    // and some carry coverage (the library of an earlier run: a rerun computes nothing new;
-    // the states a switch is grown on depend on the coverage the active funnel has then).
-    let computed: usize = outcome
-        .iterations
-        .iter()
-        .map(|it| it.funnels_computed)
-        .sum();
-    let recalled = |f: &Funnel| !f.cover.is_empty();
-    let whole = computed == 0 && outcome.controllers.values().any(recalled);
-    let grown: BTreeSet<Transition> = outcome
-        .controllers
-        .iter()
-        .filter(|(_, f)| whole || recalled(f))
-        .map(|(t, _)| *t)
-        .collect();
-    grow_start_cover(
-        mission,
-        &mut outcome,
-        implementer.builder(),
-        options.progress,
-        log,
-    )?;
-    grow_switch_cover(
-        mission,
-        &mut outcome,
-        &grown,
-        implementer.builder(),
-        options.progress,
-        log,
+        &mut |i, it| log_iteration(mission, i, it, log),
     )?;
     implementer.adopt_cover(&outcome.controllers);
     // The controller library, and the memo that is the cache of the next run.
@@ -220,6 +164,33 @@ pub fn plan<'m>(
     // A journal a killed run left in the output folder: replayed above, in funnels.json now.
     let _ = std::fs::remove_file(&local);
     Ok((outcome, implementer))
+}
+
+/// The log lines of one iteration of Algorithm 1.
+fn log_iteration(mission: &Mission, i: usize, it: &planner::algorithm::Iteration, log: Log<'_>) {
+    log(&format!(
+        "iteration {}: synthesis {:.3} s, {} strategy states, {} transitions, funnels computed {} / from the cache {} / reused {}, P_fail {}, mid-flight switches {} (failed composition {}), adaptations {}",
+        i + 1,
+        it.synthesis_time.as_secs_f64(),
+        it.strategy_states,
+        it.transitions,
+        it.funnels_computed,
+        it.funnels_cached,
+        it.funnels_reused,
+        it.p_fail.len(),
+        it.switches,
+        it.p_compose.len(),
+        it.adaptations.len()
+    ));
+    for a in &it.adaptations {
+        log(&format!("  adapted: {a}"));
+    }
+    for t in &it.repaired {
+        log(&format!(
+            "  repaired: {} by problem (5)'s funnel inside its invariant (no adaptation)",
+            t.named(|r| mission.abstraction.name(r))
+        ));
+    }
 }
 
 /// Whether and where a run reuses cached funnels.

@@ -15,9 +15,45 @@ pub struct CoverageMeasures<'c> {
     /// `coverage.start` (None: not implementable, or a start region with no interior).
     pub start: Option<&'c crate::simulate::Coverage>,
     /// `coverage.switches`.
-    pub switches: &'c [crate::cover::SwitchCoverage],
-    /// The mission's coverage target: a switch below it is deferred by the executor.
+    pub switches: &'c SwitchMeasures,
+    /// The mission's coverage target: a switch of the strategy below it is deferred by the
+    /// executor.
     pub target: f64,
+}
+
+/// The mid-flight switches of a run, measured for report.json (sampled, not proved).
+pub struct SwitchMeasures {
+    /// Those of the final strategy, on the draw their composition was decided on
+    /// ([`crate::compose`]).
+    pub allowed: Vec<crate::cover::SwitchCoverage>,
+    /// Those that failed reactive composition and now wait for the completion (the
+    /// abstraction's waits), on a draw of their own.
+    pub waiting: Vec<crate::cover::SwitchCoverage>,
+}
+
+impl SwitchMeasures {
+    /// The switches of `outcome`, measured on the final library.
+    pub fn of(mission: &Mission, outcome: &Outcome<Funnel>) -> SwitchMeasures {
+        use crate::compose::{MEASURE_SAMPLES, MEASURE_SEED};
+        let measure = |switches: &[planner::walk::Switch]| {
+            crate::cover::switch_coverage(
+                mission,
+                &outcome.controllers,
+                switches,
+                MEASURE_SAMPLES,
+                MEASURE_SEED,
+            )
+        };
+        let waiting: Vec<planner::walk::Switch> = outcome
+            .abstraction
+            .waits()
+            .map(|(from, to)| planner::walk::Switch { from, to })
+            .collect();
+        SwitchMeasures {
+            allowed: measure(&outcome.switches),
+            waiting: measure(&waiting),
+        }
+    }
 }
 
 /// report.json: the verdict, the iterations of Algorithm 1, every funnel with this run's proof
@@ -51,20 +87,30 @@ pub fn report_json(
     };
     let (trees, branches) = planner::funnel_impl::tree_counts(outcome.controllers.values());
     let trees_json = json!({ "transitions": trees, "branches": branches });
-    // A switch not covered to the target (none is with a target of 0, and one with no state
-    // sampled is not measured) is deferred by the executor where it is uncovered
-    // (crate::cover::DEFERRED).
-    let switch_json = |c: &crate::cover::SwitchCoverage| {
+    // A switch of the strategy not covered to the target (none is with a target of 0, and
+    // one with no state sampled is not measured) is deferred by the executor where it is
+    // uncovered (crate::cover::DEFERRED); one that failed composition waits for the
+    // completion (crate::cover::WAITS).
+    let switch_json = |c: &crate::cover::SwitchCoverage, waits: bool| {
         let below = target <= 0.0 || c.fraction.is_none_or(|f| f < target);
+        let handled = match (waits, below) {
+            (true, _) => Some(crate::cover::WAITS),
+            (false, true) => Some(crate::cover::DEFERRED),
+            (false, false) => None,
+        };
         json!({
             "from": triple(&c.switch.from),
             "to": name(c.switch.to),
             "region": name(c.switch.from.region),
             "fraction": c.fraction,
             "samples": c.samples,
-            "handled_by": below.then_some(crate::cover::DEFERRED),
+            "handled_by": handled,
         })
     };
+    let switches_json: Vec<serde_json::Value> =
+        (switches.allowed.iter().map(|c| switch_json(c, false)))
+            .chain(switches.waiting.iter().map(|c| switch_json(c, true)))
+            .collect();
     json!({
         "robot": {
             "v": robot.v,
@@ -80,6 +126,8 @@ pub fn report_json(
             "p_fail": it.p_fail.iter().map(triple).collect::<Vec<_>>(),
             "adaptations": it.adaptations.iter().map(|a| a.to_string()).collect::<Vec<_>>(),
             "repaired": it.repaired.iter().map(triple).collect::<Vec<_>>(),
+            "mid_flight_switches": it.switches,
+            "p_compose": it.p_compose.iter().map(|s| json!({ "from": triple(&s.from), "to": name(s.to) })).collect::<Vec<_>>(),
             "synthesis_time_s": it.synthesis_time.as_secs_f64(),
             "funnels_computed": it.funnels_computed,
             "funnels_reused": it.funnels_reused,
@@ -106,7 +154,7 @@ pub fn report_json(
         // in the new transition's inlets.
         "coverage": {
             "start": coverage.map(|c| json!({ name(c.region): { "fraction": c.fraction, "samples": c.samples, "coverage_funnels": cover_funnels(c.region) } })),
-            "switches": switches.iter().map(switch_json).collect::<Vec<_>>(),
+            "switches": switches_json,
         },
         "failures": implementer.failures.iter().map(|(t, why)| json!({ "transition": triple(t), "reason": why })).collect::<Vec<_>>(),
         "funnels_from_cache": implementer.cache_hits,
@@ -122,6 +170,7 @@ pub fn report_json(
             "violations": r.violations.iter().map(|v| format!("{:.2} s {:?}: {}", v.t, v.kind, v.message)).collect::<Vec<_>>(),
             "mid_flight_switches": r.switches,
             "deferred_switches": r.deferred,
+            "sensed_completions": r.sensed,
         })),
         "time_s": {
             "total": total,

@@ -82,7 +82,7 @@ pub fn run(mission: Mission, options: &RunOptions<'_>, log: Log<'_>) -> Result<P
         .as_ref()
         .and_then(|c| c.start_coverage(COVERAGE_SAMPLES, 1));
     drop(controllers);
-    let switches = crate::cover::switch_coverage(&mission, &outcome, COVERAGE_SAMPLES, 1);
+    let switches = crate::report::SwitchMeasures::of(&mission, &outcome);
     write_pictures(&mission, &outcome, &implementer, &out)?;
     match &run {
         Some(r) => out.write("run.svg", run_svg(&mission, r).as_bytes())?,

@@ -397,6 +397,11 @@ fn run_text(
         run.samples.last().map_or(0.0, |s| s.t),
         run.violations.len()
     )?;
+    writeln!(
+        w,
+        "completions sensed from the pose before the controller's end: {}",
+        run.sensed
+    )?;
     if reaction == Reaction::Immediate {
         writeln!(w,
             "mid-flight switches: {} into a covering funnel (longest wait for an inlet {:.2} s), {} deferred to the active controller's completion (the robot in no inlet of the new funnel)",

@@ -1,11 +1,21 @@
 //! Algorithm 1: synthesize on S_r, implement every used transition (atomCtrl), collect
 //! P_fail, adapt by (5)–(8), re-synthesize; stop when implementable or unrealizable.
 //!
+//! Definition 4 asks for both compositions. Sequential composition (4.1) is the funnels'
+//! outlets in their successors' inlets; reactive composition (4.2), the new transition's
+//! funnels covering the states of a mid-flight switch, is checked once every used transition
+//! is implemented ([`Implementer::compose`]): a switch that fails it (other than one out of a
+//! stay, whose completion the abstraction does not see) makes the strategy wait for the
+//! active move's completion ([`ControlledAbstraction::wait_for_completion`]), and the loop
+//! synthesizes again.
+//!
 //! The loop is generic over how transitions are implemented ([`Implementer`]: the funnels
 //! layer in `dynabs run`, a table in tests) and how the abstraction is encoded (a closure:
 //! the mission compiler), so Algorithm 1 itself is tested without geometry.
 
-use crate::walk::{used_switches, used_transitions, RegionId, Switch, Transition};
+use crate::walk::{
+    initial_transitions, used_switches, used_transitions, RegionId, Switch, Transition,
+};
 use abstraction::{Adaptation, ControlledAbstraction, Layout};
 use gr1::spec::Spec;
 use gr1::strategy::Strategy;
@@ -45,6 +55,24 @@ pub trait Implementer {
     /// free workspace; `Some((controller, regions it touches))` gives Π̂_inv by (6), `None`
     /// means infeasible.
     fn minimal(&mut self, t: &Transition) -> Option<(Self::Controller, Vec<RegionId>)>;
+    /// Reactive composition (Definition 4.2) of a strategy's mid-flight `switches`, given the
+    /// iteration's `controllers` (one per used transition; an implementer may add to them,
+    /// e.g. coverage funnels, and the additions are kept) and the `initial` transitions an
+    /// execution starts with (whose controllers may first be widened to cover the start
+    /// regions: that widens the states of the switches out of them): the switches that fail
+    /// it, whose new transition's controller does not cover the states the robot may be in
+    /// when the switch comes. By default every switch composes: an executor that defers a
+    /// switch until the robot is in an inlet of the new controller, or to the completion,
+    /// stays inside verified controllers.
+    fn compose(
+        &mut self,
+        initial: &[Transition],
+        switches: &[Switch],
+        controllers: &mut BTreeMap<Transition, Self::Controller>,
+    ) -> Vec<Switch> {
+        let _ = (initial, switches, controllers);
+        Vec::new()
+    }
 }
 
 /// One pass of the loop (lines 5–18 of Algorithm 1).
@@ -72,6 +100,10 @@ pub struct Iteration {
     pub repaired: Vec<Transition>,
     /// Memory propositions in the encoded spec.
     pub memory_propositions: usize,
+    /// The strategy's mid-flight switches, once every used transition is implemented.
+    pub switches: usize,
+    /// The switches that failed reactive composition ([`Implementer::compose`]).
+    pub p_compose: Vec<Switch>,
 }
 
 /// How Algorithm 1 ended.
@@ -107,7 +139,8 @@ pub struct Outcome<C> {
     pub funnel_time: Duration,
     /// The mid-flight switches of the final strategy (reactive composition, Definition 4.2;
     /// [`used_switches`]); empty unless implementable. Each switch's target transition has a
-    /// controller in `controllers`.
+    /// controller in `controllers`. Of those that failed composition only switches out of a
+    /// stay remain (the executor defers them).
     pub switches: Vec<Switch>,
 }
 
@@ -218,15 +251,23 @@ pub fn run<I: Implementer>(
                     }
                 }
                 if it.p_fail.is_empty() {
-                    // Reactive composition is the implementer's user's business: the switches
-                    // of the final strategy are listed (strategies of earlier iterations are
-                    // discarded). A switch does not make the strategy unimplementable:
-                    // sequential composition (Definition 4.1) holds for every transition, and
-                    // an executor that defers a switch to the active controller's completion
-                    // stays inside verified funnels.
-                    switches = used_switches(strategy, &layout)?;
+                    // Reactive composition (Definition 4.2): a failed switch becomes a wait
+                    // for the completion, and the loop goes on.
+                    let used = used_switches(strategy, &layout)?;
+                    it.switches = used.len();
+                    let initial = initial_transitions(strategy, &layout)?;
+                    it.p_compose = implementer.compose(&initial, &used, &mut controllers);
+                    for (t, c) in &controllers {
+                        library.insert((*t, invariant_of(&abstraction, t)), c.clone());
+                    }
+                    wait(&mut abstraction, &mut it)?;
                     funnel_time += t1.elapsed();
-                    Some(Verdict::Implementable)
+                    if it.adaptations.is_empty() {
+                        switches = used;
+                        Some(Verdict::Implementable)
+                    } else {
+                        (iterations.len() + 1 >= settings.max_iterations).then_some(Verdict::Stuck)
+                    }
                 } else {
                     adapt(&mut abstraction, implementer, &mut library, &mut it)?;
                     funnel_time += t1.elapsed();
@@ -266,6 +307,29 @@ fn invariant_of(abstraction: &ControlledAbstraction, t: &Transition) -> Vec<Regi
         .effective_invariant(t.pred, t.region, t.action)
         .map(|s| s.iter().copied().collect())
         .unwrap_or_else(|| vec![t.region, t.action])
+}
+
+/// The failed reactive compositions of `it` become waits for the completion
+/// ([`ControlledAbstraction::wait_for_completion`]), except switches out of a stay (its
+/// completion is not seen in the abstraction: the wait would forbid leaving the stay) and
+/// those already waiting (an adaptation that changes nothing would not end the loop).
+fn wait(abstraction: &mut ControlledAbstraction, it: &mut Iteration) -> Result<(), PlanError> {
+    for s in &it.p_compose {
+        let t = s.from;
+        if t.action == t.region {
+            continue;
+        }
+        let a = abstraction
+            .wait_for_completion(t.pred, t.region, t.action, s.to)
+            .map_err(|e| PlanError::Adapt(e.to_string()))?;
+        if !matches!(
+            a.kind,
+            abstraction::AdaptationKind::Waits { already: true, .. }
+        ) {
+            it.adaptations.push(a);
+        }
+    }
+    Ok(())
 }
 
 /// Lines 6–14 of Algorithm 1: adapts each failed transition whose conditioned invariant is

@@ -84,6 +84,29 @@ pub fn used_transitions(
     Ok(walk(strategy, layout)?.0)
 }
 
+/// The transitions an execution starts with: those of the strategy's initial nodes (their
+/// region and action, no predecessor). Sorted.
+pub fn initial_transitions(
+    strategy: &Strategy,
+    layout: &Layout,
+) -> Result<Vec<Transition>, WalkError> {
+    let mut out = BTreeSet::new();
+    for &n in &strategy.initial {
+        let state = &strategy.nodes[n].state;
+        let missing = |what| WalkError { node: n, what };
+        out.insert(Transition {
+            pred: None,
+            region: layout
+                .region_of(state)
+                .ok_or(missing("no completion proposition"))?,
+            action: layout
+                .action_of(state)
+                .ok_or(missing("no activation proposition"))?,
+        });
+    }
+    Ok(out.into_iter().collect())
+}
+
 /// Every mid-flight switch of the reachable part of `strategy`: for each edge u → v between
 /// nodes of the same region π_j (no completion: a sensor change) whose actions differ, and each
 /// predecessor π_i the walk gives u, the switch ((π_i, π_j, action(u)), action(v)). Sorted.

@@ -55,11 +55,21 @@ fn setup() -> (
     ControlledAbstraction,
     impl Fn(&ControlledAbstraction) -> Result<(gr1::Spec, Layout), String>,
 ) {
+    setup_with(MISSION)
+}
+
+/// The Fig. 1 abstraction (three regions in a row) with `mission`.
+fn setup_with(
+    mission: &'static str,
+) -> (
+    ControlledAbstraction,
+    impl Fn(&ControlledAbstraction) -> Result<(gr1::Spec, Layout), String>,
+) {
     let r = RegionId::new;
     let edges = [(r(0), r(1)), (r(1), r(2))];
     let abs = ControlledAbstraction::topology(["r1", "r2", "r3"], &edges).unwrap();
     let encode = |abs: &ControlledAbstraction| {
-        let mission = MissionSpec::parse("fig1.spec", MISSION, abs).map_err(|e| e.to_string())?;
+        let mission = MissionSpec::parse("fig1.spec", mission, abs).map_err(|e| e.to_string())?;
         let spec = abs.encode(&mission).map_err(|e| e.to_string())?;
         let layout = Layout::of(&spec, abs.regions())?;
         Ok((spec, layout))
@@ -152,4 +162,96 @@ fn a_minimal_funnel_inside_the_invariant_repairs_without_adapting() {
     let last = outcome.iterations.last().unwrap();
     assert!(last.p_fail.is_empty());
     assert_eq!(outcome.controllers.len(), last.transitions);
+}
+
+/// Every controller exists; reactive composition fails for every mid-flight switch when
+/// `fail` (and `composed` counts the calls).
+struct Composing {
+    fail: bool,
+    composed: usize,
+}
+
+impl Implementer for Composing {
+    type Controller = Vec<RegionId>;
+    fn implement(&mut self, _: &Transition, allowed: &[RegionId]) -> Result<Vec<RegionId>, String> {
+        Ok(allowed.to_vec())
+    }
+    fn minimal(&mut self, _: &Transition) -> Option<(Vec<RegionId>, Vec<RegionId>)> {
+        None
+    }
+    fn compose(
+        &mut self,
+        _: &[Transition],
+        switches: &[planner::walk::Switch],
+        _: &mut std::collections::BTreeMap<Transition, Vec<RegionId>>,
+    ) -> Vec<planner::walk::Switch> {
+        self.composed += 1;
+        if self.fail {
+            switches.to_vec()
+        } else {
+            Vec::new()
+        }
+    }
+}
+
+/// A patrol whose first goal an alarm also meets: the strategy may turn back mid-flight.
+const ALARM: &str = "\
+sensors: alarm
+assumptions:
+  initially r1 and not alarm
+guarantees:
+  initially heading(r1)
+  always eventually r3 or alarm
+  always eventually r1
+";
+
+fn run_composing(fail: bool) -> (planner::algorithm::Outcome<Vec<RegionId>>, usize) {
+    let (abs, encode) = setup_with(ALARM);
+    let mut implementer = Composing { fail, composed: 0 };
+    let outcome = run(
+        abs,
+        &encode,
+        &mut implementer,
+        &Settings::default(),
+        &mut |_, _| {},
+    )
+    .unwrap();
+    (outcome, implementer.composed)
+}
+
+/// Definition 4's second half: a mid-flight switch that fails reactive composition becomes a
+/// wait for the completion, the loop synthesizes again, and the final strategy (checked
+/// against its own spec) makes no failed switch except out of a stay.
+#[test]
+fn failed_reactive_composition_makes_the_strategy_wait_for_completions() {
+    let (composed, calls) = run_composing(false);
+    assert_eq!(composed.verdict, Verdict::Implementable);
+    assert_eq!((composed.realizability_calls, calls), (1, 1));
+    let moving = |s: &&planner::walk::Switch| s.from.action != s.from.region;
+    assert!(
+        composed.switches.iter().any(|s| moving(&s)),
+        "the first strategy switches mid-flight: {:?}",
+        composed.switches
+    );
+    let (outcome, calls) = run_composing(true);
+    assert_eq!(outcome.verdict, Verdict::Implementable);
+    assert!(outcome.realizability_calls >= 2 && calls >= 2);
+    let waits: Vec<_> = outcome.abstraction.waits().collect();
+    assert!(!waits.is_empty());
+    let adapted = outcome.iterations.iter().flat_map(|it| &it.adaptations);
+    assert_eq!(
+        adapted
+            .filter(|a| matches!(a.kind, abstraction::AdaptationKind::Waits { .. }))
+            .count(),
+        waits.len()
+    );
+    assert!(
+        outcome.switches.iter().all(|s| !moving(&s)),
+        "{:?}",
+        outcome.switches
+    );
+    let last = outcome.iterations.last().unwrap();
+    assert_eq!(last.switches, outcome.switches.len());
+    let strategy = outcome.strategy.as_ref().unwrap();
+    gr1::check::check(&outcome.spec, strategy, gr1::InitSemantics::Default).unwrap();
 }

@@ -7,8 +7,15 @@
 //! integrates the plant: the robot (or the simulator's [`crate::plant`]) does.
 //!
 //! What the executor guarantees, given a library of verified controllers:
-//! - the strategy's completion input π_k becomes true when the active controller κ_jk has run
-//!   to its end (its outlet lies in r_k); a self-loop controller restarts when it ends;
+//! - completions are sensed from the pose: the strategy's completion input becomes π_ℓ when
+//!   the robot is sensed in a region ℓ other than the strategy's, which the active
+//!   transition's invariant allows (its target r_k, or a region a relaxed invariant lets it
+//!   cross), and the controller of the strategy's next transition out of ℓ has the robot's
+//!   state in an inlet; else the active controller goes on, and π_k becomes true at the
+//!   latest when κ_jk has run to its end (its outlet lies in r_k, in the next controller's
+//!   inlet: sequential composition). So every strategy state a pose-sensed completion reaches
+//!   has a controller holding the robot (an abstract run in which the robot stayed in π_j a
+//!   little longer is one the invariant allows). A self-loop controller restarts when it ends;
 //! - the strategy moves at every completion and at every change of the sensors it reads
 //!   ([`Reaction`]), to the successor whose inputs are the sensed ones;
 //! - a move that keeps the action keeps the active controller; one at a completion starts the
@@ -81,6 +88,15 @@ pub enum ExecError {
 pub enum Event<'a> {
     /// The active controller ran to its end: its target's completion was sensed.
     Completed(Transition),
+    /// The robot was sensed in `region` (allowed by the active transition's invariant) before
+    /// the active controller's end, in an inlet of the next transition's controller: that
+    /// region's completion was sensed.
+    Sensed {
+        /// The active transition.
+        transition: Transition,
+        /// The region completed.
+        region: RegionId,
+    },
     /// The strategy moved between these nodes.
     Moved {
         /// The node before.
@@ -96,7 +112,8 @@ pub enum Event<'a> {
         transition: Transition,
         /// The controller.
         controller: &'a dyn AtomicController,
-        /// Whether it took over mid-flight (a switch, not a start at an outlet).
+        /// Whether it took over mid-flight (a switch; not a start at an outlet or at a
+        /// completion sensed from the pose).
         mid_flight: bool,
     },
     /// A mid-flight switch into the new transition's controller, this long (s) after the
@@ -143,8 +160,9 @@ struct Active<'a> {
 
 /// What to do about a strategy move.
 enum Go<'a> {
-    /// Take it; a mid-flight switch into this controller, whose inlet holds the robot.
-    Now(Option<&'a dyn AtomicController>),
+    /// Take it; a mid-flight switch into this controller, whose inlet holds the robot at this
+    /// controller time.
+    Now(Option<(&'a dyn AtomicController, f64)>),
     /// Defer it: the robot is in no inlet of the new transition's controller.
     Wait,
 }
@@ -330,6 +348,12 @@ impl<'s, 'a> Executor<'s, 'a> {
         if completed.is_some() {
             let a = self.active.as_ref().expect("a controller completed");
             self.report.events.push(Event::Completed(a.key));
+        } else if let Some((region, m, into)) = self.sensed_completion(pose, sensors)? {
+            let transition = self.active.as_ref().expect("a controller is active").key;
+            self.report
+                .events
+                .push(Event::Sensed { transition, region });
+            return self.take(m, sensors.to_vec(), Some(region), Some(into), pose);
         }
         let read = if self.reads_sensors() {
             sensors.to_vec()
@@ -352,10 +376,53 @@ impl<'s, 'a> Executor<'s, 'a> {
         }
     }
 
+    /// A completion sensed from the pose before the active controller's end: the region the
+    /// robot is in, if it is not the strategy's, the active invariant allows it, and the
+    /// controller of the strategy's next transition out of it (the sensors read as at any
+    /// completion) has the robot in an inlet; with that successor and controller.
+    #[allow(clippy::type_complexity)]
+    fn sensed_completion(
+        &self,
+        pose: &[f64; 3],
+        sensors: &[bool],
+    ) -> Result<Option<(RegionId, usize, (&'a dyn AtomicController, f64))>, ExecError> {
+        let layout = &self.setup.layout;
+        let (Some(a), Some(here)) = (self.active.as_ref(), self.region) else {
+            return Ok(None);
+        };
+        let current = layout.region_of(self.state());
+        if current == Some(here) || !a.controller.allows_region(here) {
+            return Ok(None);
+        }
+        let mut inputs = self.inputs_for(sensors);
+        layout.set_region(&mut inputs, here);
+        // No successor: the assumptions do not allow that completion with these sensors.
+        let Ok(m) = self.successor_for(&inputs) else {
+            return Ok(None);
+        };
+        let Some(action) = layout.action_of(&self.setup.strategy.nodes[m].state) else {
+            return Err(ExecError::NoAction { node: m });
+        };
+        let key = Transition {
+            pred: current,
+            region: here,
+            action,
+        };
+        Ok(self
+            .setup
+            .library
+            .controller(&key)
+            .and_then(|c| Some((here, m, (c, c.entry(pose)?)))))
+    }
+
     /// The successor of the current node for sensor values `read`.
     fn successor(&self, read: &[bool]) -> Result<usize, ExecError> {
+        self.successor_for(&self.inputs_for(read))
+    }
+
+    /// The successor of the current node whose inputs are `inputs`.
+    fn successor_for(&self, inputs: &[bool]) -> Result<usize, ExecError> {
         let strategy = self.setup.strategy;
-        let inputs = self.inputs_for(read);
         let ni = self.setup.layout.num_inputs;
         strategy.nodes[self.node]
             .successors
@@ -381,19 +448,22 @@ impl<'s, 'a> Executor<'s, 'a> {
             ..a.key
         };
         match self.setup.library.controller(&target) {
-            Some(c) if c.entry(pose).is_some() => Go::Now(Some(c)),
-            _ => Go::Wait,
+            Some(c) => c
+                .entry(pose)
+                .map_or(Go::Wait, |tau| Go::Now(Some((c, tau)))),
+            None => Go::Wait,
         }
     }
 
-    /// Moves the strategy to `m` and starts the controller it needs (`into` for a mid-flight
-    /// switch, else the new transition's own).
+    /// Moves the strategy to `m` and starts the controller it needs (`into`, at its entry
+    /// time, for a mid-flight switch or a completion sensed before the active controller's
+    /// end, else the new transition's own).
     fn take(
         &mut self,
         m: usize,
         read: Vec<bool>,
         completed: Option<RegionId>,
-        into: Option<&'a dyn AtomicController>,
+        into: Option<(&'a dyn AtomicController, f64)>,
         pose: &[f64; 3],
     ) -> Result<(), ExecError> {
         let setup = self.setup;
@@ -425,15 +495,17 @@ impl<'s, 'a> Executor<'s, 'a> {
             self.waiting_since = None;
         }
         match (into, new_region, to) {
-            (Some(c), Some(region), Some(action)) => {
+            (Some((c, entry)), Some(region), Some(action)) => {
                 let key = Transition {
                     pred: self.pred,
                     region,
                     action,
                 };
-                self.start(key, c, true, pose);
-                let latency = self.t - self.waiting_since.take().unwrap_or(self.t);
-                self.report.events.push(Event::Switched { latency });
+                self.start(key, c, completed.is_none(), entry);
+                if completed.is_none() {
+                    let latency = self.t - self.waiting_since.take().unwrap_or(self.t);
+                    self.report.events.push(Event::Switched { latency });
+                }
                 Ok(())
             }
             _ => self.activate(pose),
@@ -465,19 +537,19 @@ impl<'s, 'a> Executor<'s, 'a> {
                 described: describe(self.setup.region_names, &key),
             });
         };
-        self.start(key, c, false, pose);
+        self.start(key, c, false, c.entry(pose).unwrap_or(0.0));
         Ok(())
     }
 
-    /// Hands the robot to `c` at the controller time its inlet gives (0 outside the inlet).
+    /// Hands the robot to `c` at controller time `entry` (where its inlet holds the robot; 0
+    /// outside every inlet).
     fn start(
         &mut self,
         key: Transition,
         c: &'a dyn AtomicController,
         mid_flight: bool,
-        pose: &[f64; 3],
+        entry: f64,
     ) {
-        let entry = c.entry(pose).unwrap_or(0.0);
         self.active = Some(Active {
             key,
             controller: c,

@@ -13,8 +13,9 @@
 //! - `SafetyViolated`: a strategy move that violates the system's safety ρs;
 //! - `NoStrategyMove`, `NoController`: the executor stopped ([`ExecError`]).
 //!
-//! It also records the regions completed and the mid-flight switches (taken, deferred, their
-//! latency).
+//! It also records the regions completed, the completions sensed before a controller's end
+//! (checked against the pose, as `MissedTarget`) and the mid-flight switches (taken,
+//! deferred, their latency).
 
 use crate::executor::{Event, ExecError, Executor, StepReport};
 use crate::rules::sys_allows;
@@ -137,6 +138,19 @@ impl<'s, 'a> Monitor<'s, 'a> {
                         let message = format!(
                             "{} ended in {}",
                             describe(self.names, &key),
+                            self.name(here)
+                        );
+                        self.violation(t, ViolationKind::MissedTarget, message);
+                    }
+                }
+                Event::Sensed { transition, region } => {
+                    self.record.sensed += 1;
+                    let here = self.library.region_at(pose);
+                    if here != Some(region) {
+                        let message = format!(
+                            "{} sensed in {} while in {}",
+                            describe(self.names, &transition),
+                            self.name(Some(region)),
                             self.name(here)
                         );
                         self.violation(t, ViolationKind::MissedTarget, message);

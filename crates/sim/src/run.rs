@@ -239,6 +239,9 @@ pub struct Run {
     pub deferred: usize,
     /// The longest wait between a sensor change and the switch that implemented it (s).
     pub max_switch_latency: f64,
+    /// Completions sensed from the pose before the active controller's end (into the next
+    /// transition's controller).
+    pub sensed: usize,
 }
 
 /// A small deterministic generator (xorshift64*), so runs are reproducible from a seed.

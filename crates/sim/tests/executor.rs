@@ -307,23 +307,36 @@ fn executor_alone_commands_within_bounds_and_completes() {
                 assert!(c.v.abs() <= V_MAX && c.omega.abs() <= OMEGA_MAX, "{c:?}");
                 assert!(c.dt > 0.0 && c.dt <= 0.01 + 1e-15, "{c:?}");
                 for e in &ex.report().events {
-                    if let Event::Completed(t) = e {
-                        completions.push((*t, ex.report().t, ex.region()));
+                    // At the controller's end, or sensed from the pose in the next inlet.
+                    match e {
+                        Event::Completed(t) => {
+                            completions.push((*t, t.action, ex.report().t, ex.region()))
+                        }
+                        Event::Sensed { transition, region } => {
+                            completions.push((*transition, *region, ex.report().t, ex.region()))
+                        }
+                        _ => {}
                     }
                     moved |= matches!(e, Event::Moved { .. });
                 }
-                // Until the robot has completed a transition into r1.
-                !completions.iter().any(|(t, _, _)| t.action == R1)
+                // Until the robot has completed r1.
+                !completions.iter().any(|&(_, r, _, _)| r == R1)
             },
         );
         assert!(moved);
-        let (done, t, here) = completions[0];
-        assert_eq!(done, first);
+        let (done, r, t, here) = completions[0];
+        assert_eq!((done, r), (first, first.action));
         assert_eq!(here, Some(done.action), "the robot ended in its target");
         // Every line lasts 1 s (a self-loop too).
         assert!((t - 1.0).abs() < 1e-6, "completed at {t} s");
-        let (into_r1, _, here) = *completions.last().unwrap();
-        assert_eq!((into_r1.region, into_r1.action, here), (R0, R1, Some(R1)));
+        let (into_r1, r, t, here) = *completions.last().unwrap();
+        assert_eq!(
+            (into_r1.region, into_r1.action, r, here),
+            (R0, R1, R1, Some(R1))
+        );
+        // Sensed in the inlet of the next controller (0.2 m about r1's centre), before the
+        // end.
+        assert!(t < 2.0 - 0.1, "completed r1 at {t} s");
         let t = ex.transition().unwrap();
         assert_eq!(
             (t.pred, t.region),
@@ -397,11 +410,11 @@ fn a_sensor_change_switches_at_once_into_a_covering_controller() {
                 ex.transition() == Some(before)
             },
         );
-        assert!(ex
-            .report()
-            .events
-            .iter()
-            .any(|e| matches!(e, Event::Completed(t) if *t == before)));
+        assert!(ex.report().events.iter().any(|e| match e {
+            Event::Completed(t) => *t == before,
+            Event::Sensed { transition, .. } => *transition == before,
+            _ => false,
+        }));
         assert!(ex
             .report()
             .events
@@ -434,4 +447,137 @@ fn a_switch_waits_until_the_robot_enters_the_new_controllers_inlet() {
         }
         panic!("no switch by x = {:?}", x);
     })
+}
+
+/// Three unit squares in a row; the move r0 → r2 crosses r1 (a relaxed invariant {r0, r1,
+/// r2}), and the moves out of r1 start `off` metres above r1's centre line. Patrols r0 and r2.
+fn with_three_squares<R>(off: f64, f: impl FnOnce(&Setup<'_>) -> R) -> R {
+    let r = RegionId::new;
+    let mut abs = ControlledAbstraction::new(["r0", "r1", "r2"]).unwrap();
+    for (j, k, inv) in [
+        ("r0", "r2", vec!["r0", "r1", "r2"]),
+        ("r2", "r0", vec!["r2", "r1", "r0"]),
+        ("r1", "r0", vec!["r1", "r0"]),
+        ("r1", "r2", vec!["r1", "r2"]),
+    ] {
+        abs.add_transition(j, k, inv).unwrap();
+    }
+    let text = "assumptions:\n  initially r0\nguarantees:\n  initially heading(r2)\n  always eventually r0\n  always eventually r2\n";
+    let mission = MissionSpec::parse("m.spec", text, &abs).unwrap();
+    let spec = abs.encode(&mission).unwrap();
+    let solver = Solver::new(&spec, &Options::default()).unwrap();
+    let strategy = solver.strategy(&spec).unwrap().expect("realizable");
+    let layout = Layout::of(&spec, abs.regions()).unwrap();
+    let mut lines = std::collections::BTreeMap::new();
+    for ((j, k), inv) in abs.transitions() {
+        let start = [
+            centre(j)[0],
+            centre(j)[1] + if j == r(1) { off } else { 0.0 },
+        ];
+        let line = Line {
+            from: start,
+            to: centre(k),
+            drift: 0.0,
+            allowed: inv.iter().copied().collect(),
+        };
+        lines.insert((j, k), line);
+    }
+    let region_at = |x: &[f64]| -> Option<RegionId> {
+        (x[1] >= 0.0 && x[1] <= 1.0 && x[0] >= 0.0 && x[0] <= 3.0)
+            .then(|| RegionId::new(x[0].min(2.999) as usize))
+    };
+    let controller = |t: &Transition| -> Option<&dyn AtomicController> {
+        lines
+            .get(&(t.region, t.action))
+            .map(|l| l as &dyn AtomicController)
+    };
+    let library = Closures {
+        region_at,
+        controller,
+    };
+    let setup = Setup {
+        spec: &spec,
+        strategy: &strategy,
+        layout,
+        library: &library,
+        reaction: Reaction::Immediate,
+        disturbance: [0.0, 0.0],
+        region_names: &[],
+    };
+    f(&setup)
+}
+
+/// Drives from r0's centre until the robot leaves r0 → r2's controller; returns the events of
+/// that step and the pose it was taken at.
+fn leave_the_crossing(setup: &Setup<'_>) -> (Vec<String>, [f64; 3], Transition) {
+    let x0 = [0.5, 0.5, 0.0];
+    let mut ex = Executor::new(setup, x0).expect("a covered start");
+    let crossing = ex.transition().unwrap();
+    assert_eq!((crossing.region, crossing.action), (R0, RegionId::new(2)));
+    let mut at = x0;
+    drive(
+        &mut ex,
+        x0,
+        0.01,
+        |_| false,
+        |ex, _| {
+            at = ex.pose();
+            ex.transition() == Some(crossing)
+        },
+    );
+    let events = ex.report().events.iter().map(describe).collect();
+    (events, at, ex.transition().unwrap())
+}
+
+fn describe(e: &Event<'_>) -> String {
+    match e {
+        Event::Sensed { region, .. } => format!("sensed {}", region.index()),
+        Event::Completed(t) => format!("completed {}", t.action.index()),
+        Event::Started { mid_flight, .. } => format!("started (mid-flight {mid_flight})"),
+        Event::Visited(r) => format!("visited {}", r.index()),
+        Event::Moved { .. } => "moved".into(),
+        _ => "other".into(),
+    }
+}
+
+#[test]
+fn a_completion_sensed_from_the_pose_through_a_relaxed_invariant_has_a_funnel() {
+    // The moves out of r1 start on the crossing's path: the robot, sensed in r1, is in their
+    // inlet (within 0.2 m of r1's centre) and the strategy's state in r1 has its controller.
+    with_three_squares(0.0, |setup| {
+        let (events, x, next) = leave_the_crossing(setup);
+        assert_eq!(events[0], "sensed 1", "{events:?}");
+        assert!(events.contains(&"visited 1".to_string()), "{events:?}");
+        assert_eq!((next.pred, next.region), (Some(R0), R1));
+        assert!(
+            (1.3 - 1e-9..=1.7).contains(&x[0]),
+            "sensed outside the inlet: {x:?}"
+        );
+        // The closed loop: no violation, and the patrol goes on.
+        let run = simulate_into(
+            setup,
+            vec![0.5, 0.5, 0.0],
+            Environment::Random {
+                seed: 1,
+                mean_interval: 5.0,
+            },
+            20.0,
+            0.01,
+            10,
+            &mut |_| {},
+        );
+        assert!(run.violations.is_empty(), "{:?}", run.violations);
+        assert!(run.sensed > 0 && run.visits.contains(&RegionId::new(2)));
+    });
+    // Off the path, no controller out of r1 holds the robot: r1 is not sensed, and the
+    // crossing runs to its end in r2.
+    with_three_squares(0.4, |setup| {
+        let (events, x, next) = leave_the_crossing(setup);
+        assert!(
+            ["sensed 2", "completed 2"].contains(&events[0].as_str()),
+            "{events:?}"
+        );
+        assert_eq!((next.pred, next.region), (Some(R0), RegionId::new(2)));
+        assert!(x[0] >= 2.3 - 1e-9, "{x:?}");
+    });
 }

@@ -1,0 +1,163 @@
+//! Reactive composition (Definition 4.2) inside Algorithm 1: [`Composing`] is the funnel
+//! implementer with [`Implementer::compose`] made real. Once every transition a strategy uses
+//! has its funnel, each mid-flight switch gets coverage funnels of its new transition grown
+//! on the active funnel's states in the switch's region ([`grow_switch_cover`]), and is then
+//! measured on the draw the report shows ([`switch_coverage`], seed 1): a switch below the
+//! mission's `[coverage] target` fails, and Algorithm 1 makes the strategy wait for the active
+//! move's completion before it (`abstraction::ControlledAbstraction::wait_for_completion`),
+//! except out of a stay, which the executor defers.
+//!
+//! Coverage is grown once per switch and run, and not at all for a new transition recalled
+//! from the cache with its coverage funnels (grown by an earlier run), nor for any switch
+//! while nothing was computed and some recalled funnel carries coverage (a rerun of the same
+//! library). A rerun decides on the library it recalled.
+
+use crate::cover::{grow_start_cover, grow_switch_cover, switch_coverage};
+use crate::mission::Mission;
+use crate::plan::Log;
+use funnels::Funnel;
+use planner::algorithm::Implementer;
+use planner::funnel_impl::FunnelImplementer;
+use planner::walk::{RegionId, Switch, Transition};
+use std::collections::{BTreeMap, BTreeSet};
+
+/// States drawn per switch for its composition verdict (the report's `coverage.switches`
+/// draw).
+pub const MEASURE_SAMPLES: usize = 1000;
+/// The first seed of that draw.
+pub const MEASURE_SEED: u64 = 1;
+
+/// The funnel implementer, composing mid-flight switches by coverage (module documentation).
+pub struct Composing<'i, 'm> {
+    inner: &'i mut FunnelImplementer<'m>,
+    mission: &'m Mission,
+    progress: Option<fn(usize, usize)>,
+    log: Log<'i>,
+    /// Funnels computed so far (not recalled).
+    computed: usize,
+    /// Switches whose coverage was grown in this run, and the transitions it was grown on.
+    grown: BTreeSet<Switch>,
+    hosts: BTreeSet<Transition>,
+}
+
+impl<'i, 'm> Composing<'i, 'm> {
+    /// `inner`, composing switches by the coverage settings of `mission`.
+    pub fn new(
+        inner: &'i mut FunnelImplementer<'m>,
+        mission: &'m Mission,
+        progress: Option<fn(usize, usize)>,
+        log: Log<'i>,
+    ) -> Self {
+        Composing {
+            inner,
+            mission,
+            progress,
+            log,
+            computed: 0,
+            grown: BTreeSet::new(),
+            hosts: BTreeSet::new(),
+        }
+    }
+
+    /// Whether switch `s` gets coverage funnels now (module documentation).
+    fn to_grow(&self, s: &Switch, controllers: &BTreeMap<Transition, Funnel>) -> bool {
+        let recalled = |t: &Transition| {
+            controllers
+                .get(t)
+                .is_some_and(|f| !f.cover.is_empty() && !self.hosts.contains(t))
+        };
+        let rerun = self.computed == 0 && self.hosts.is_empty() && controllers.keys().any(recalled);
+        !rerun && !self.grown.contains(s) && !recalled(&s.target())
+    }
+}
+
+impl Implementer for Composing<'_, '_> {
+    type Controller = Funnel;
+
+    fn implement(&mut self, t: &Transition, allowed: &[RegionId]) -> Result<Funnel, String> {
+        self.implement_all(&[(*t, allowed.to_vec())])
+            .pop()
+            .expect("one job, one result")
+    }
+
+    fn implement_all(
+        &mut self,
+        jobs: &[(Transition, Vec<RegionId>)],
+    ) -> Vec<Result<Funnel, String>> {
+        let before = self.inner.recalled();
+        let results = self.inner.implement_all(jobs);
+        self.computed += jobs.len() - (self.inner.recalled() - before);
+        results
+    }
+
+    fn recalled(&self) -> usize {
+        self.inner.recalled()
+    }
+
+    fn minimal(&mut self, t: &Transition) -> Option<(Funnel, Vec<RegionId>)> {
+        self.inner.minimal(t)
+    }
+
+    fn compose(
+        &mut self,
+        initial: &[Transition],
+        switches: &[Switch],
+        controllers: &mut BTreeMap<Transition, Funnel>,
+    ) -> Vec<Switch> {
+        // The start regions first: their coverage funnels widen the states of the switches
+        // out of the initial transitions.
+        grow_start_cover(
+            self.mission,
+            controllers,
+            initial,
+            self.inner.builder(),
+            self.progress,
+            self.log,
+        );
+        let target = self.mission.coverage.target;
+        if target <= 0.0 || switches.is_empty() {
+            // Coverage is off: the executor defers every switch it cannot take at once.
+            return Vec::new();
+        }
+        let grow: BTreeSet<Switch> = switches
+            .iter()
+            .filter(|s| self.to_grow(s, controllers))
+            .copied()
+            .collect();
+        grow_switch_cover(
+            self.mission,
+            controllers,
+            switches,
+            |s| grow.contains(s),
+            self.inner.builder(),
+            self.progress,
+            self.log,
+        );
+        self.hosts.extend(grow.iter().map(Switch::target));
+        self.grown.extend(grow);
+        let measured = switch_coverage(
+            self.mission,
+            controllers,
+            switches,
+            MEASURE_SAMPLES,
+            MEASURE_SEED,
+        );
+        let failed: Vec<Switch> = measured
+            .iter()
+            .filter(|c| c.fraction.is_none_or(|f| f < target))
+            .map(|c| c.switch)
+            .collect();
+        let stays = failed
+            .iter()
+            .filter(|s| s.from.action == s.from.region)
+            .count();
+        (self.log)(&format!(
+            "reactive composition: {} of {} mid-flight switches below the coverage target; {} wait for the completion, {} out of a stay are deferred by the executor",
+            failed.len(),
+            switches.len(),
+            failed.len() - stays,
+            stays,
+        ));
+        failed
+    }
+}
