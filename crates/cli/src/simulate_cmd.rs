@@ -51,9 +51,9 @@ pub struct SimulateArgs {
     /// Output folder (default: MISSION_DIR/out).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// When sensor changes reach the controller: `at-completion` (when the active atomic
-    /// controller reaches its target: switches happen at outlets, where sequential composition
-    /// is verified) or `immediate` (mid-flight switches, reactive composition by coverage:
+    /// When sensor changes reach the controller: `at-completion` (at completions, sensed from
+    /// the pose where the next controller holds the robot or at the active controller's end:
+    /// controllers change only where the next one's inlet holds the robot) or `immediate` (mid-flight switches, reactive composition by coverage:
     /// at once where the robot's state lies in an inlet of the new transition's funnel or of
     /// its coverage funnels, else as soon as it does, at the latest at the completion).
     #[arg(long, value_enum, default_value_t = React::Immediate)]

@@ -5,14 +5,17 @@
 //! measured on the draw the report shows ([`switch_coverage`], seed 1): a switch below the
 //! mission's `[coverage] target` fails, and Algorithm 1 makes the strategy wait for the active
 //! move's completion before it (`abstraction::ControlledAbstraction::wait_for_completion`),
-//! except out of a stay, which the executor defers.
+//! except out of a stay and where the specification needs the switch, which the executor
+//! defers.
 //!
 //! Coverage is grown once per switch and run, and not at all for a new transition recalled
 //! from the cache with its coverage funnels (grown by an earlier run), nor for any switch
 //! while nothing was computed and some recalled funnel carries coverage (a rerun of the same
-//! library). A rerun decides on the library it recalled.
+//! library). A rerun decides on the library it recalled. Measures are kept while the two
+//! funnels of a switch are unchanged (coverage only grows: a member count and an inlet volume
+//! tell), and the start regions are not grown again for the same initial funnels.
 
-use crate::cover::{grow_start_cover, grow_switch_cover, switch_coverage};
+use crate::cover::{grow_start_cover, grow_switch_cover, switch_coverage, SwitchCoverage};
 use crate::mission::Mission;
 use crate::plan::Log;
 use funnels::Funnel;
@@ -38,6 +41,20 @@ pub struct Composing<'i, 'm> {
     /// Switches whose coverage was grown in this run, and the transitions it was grown on.
     grown: BTreeSet<Switch>,
     hosts: BTreeSet<Transition>,
+    /// Each switch's last measure, with the stamps of its two funnels then.
+    measured: BTreeMap<Switch, (Stamps, SwitchCoverage)>,
+    /// The initial funnels' stamps after the last start coverage growth.
+    started: Option<Vec<(Transition, Stamp)>>,
+}
+
+/// What tells a funnel from its grown self: its member count and inlet volume (None: no
+/// funnel).
+type Stamp = Option<(usize, u64)>;
+/// The stamps of a switch's active and new funnels.
+type Stamps = (Stamp, Stamp);
+
+fn stamp(f: Option<&Funnel>) -> Stamp {
+    f.map(|f| (f.members().count(), f.inlet_volume().to_bits()))
 }
 
 impl<'i, 'm> Composing<'i, 'm> {
@@ -56,7 +73,67 @@ impl<'i, 'm> Composing<'i, 'm> {
             computed: 0,
             grown: BTreeSet::new(),
             hosts: BTreeSet::new(),
+            measured: BTreeMap::new(),
+            started: None,
         }
+    }
+
+    /// Grows the start coverage on the `initial` funnels unless they are those of the last
+    /// growth.
+    fn cover_starts(
+        &mut self,
+        initial: &[Transition],
+        controllers: &mut BTreeMap<Transition, Funnel>,
+    ) {
+        let stamps = |c: &BTreeMap<Transition, Funnel>| -> Vec<(Transition, Stamp)> {
+            initial.iter().map(|t| (*t, stamp(c.get(t)))).collect()
+        };
+        if self.started.as_ref() == Some(&stamps(controllers)) {
+            return;
+        }
+        grow_start_cover(
+            self.mission,
+            controllers,
+            initial,
+            self.inner.builder(),
+            self.progress,
+            self.log,
+        );
+        self.started = Some(stamps(controllers));
+    }
+
+    /// The measure of every switch of `switches` ([`switch_coverage`] on the report's draw),
+    /// measured again only where one of its funnels changed.
+    fn measure(
+        &mut self,
+        switches: &[Switch],
+        controllers: &BTreeMap<Transition, Funnel>,
+    ) -> Vec<SwitchCoverage> {
+        let stamps = |s: &Switch| -> Stamps {
+            (
+                stamp(controllers.get(&s.from)),
+                stamp(controllers.get(&s.target())),
+            )
+        };
+        let stale: Vec<Switch> = switches
+            .iter()
+            .filter(|s| self.measured.get(s).is_none_or(|(k, _)| *k != stamps(s)))
+            .copied()
+            .collect();
+        let fresh = switch_coverage(
+            self.mission,
+            controllers,
+            &stale,
+            MEASURE_SAMPLES,
+            MEASURE_SEED,
+        );
+        for c in fresh {
+            self.measured.insert(c.switch, (stamps(&c.switch), c));
+        }
+        switches
+            .iter()
+            .map(|s| self.measured[s].1.clone())
+            .collect()
     }
 
     /// Whether switch `s` gets coverage funnels now (module documentation).
@@ -106,14 +183,7 @@ impl Implementer for Composing<'_, '_> {
     ) -> Vec<Switch> {
         // The start regions first: their coverage funnels widen the states of the switches
         // out of the initial transitions.
-        grow_start_cover(
-            self.mission,
-            controllers,
-            initial,
-            self.inner.builder(),
-            self.progress,
-            self.log,
-        );
+        self.cover_starts(initial, controllers);
         let target = self.mission.coverage.target;
         if target <= 0.0 || switches.is_empty() {
             // Coverage is off: the executor defers every switch it cannot take at once.
@@ -135,13 +205,7 @@ impl Implementer for Composing<'_, '_> {
         );
         self.hosts.extend(grow.iter().map(Switch::target));
         self.grown.extend(grow);
-        let measured = switch_coverage(
-            self.mission,
-            controllers,
-            switches,
-            MEASURE_SAMPLES,
-            MEASURE_SEED,
-        );
+        let measured = self.measure(switches, controllers);
         let failed: Vec<Switch> = measured
             .iter()
             .filter(|c| c.fraction.is_none_or(|f| f < target))
@@ -152,10 +216,9 @@ impl Implementer for Composing<'_, '_> {
             .filter(|s| s.from.action == s.from.region)
             .count();
         (self.log)(&format!(
-            "reactive composition: {} of {} mid-flight switches below the coverage target; {} wait for the completion, {} out of a stay are deferred by the executor",
+            "reactive composition: {} of {} mid-flight switches below the coverage target ({} out of a stay, deferred by the executor)",
             failed.len(),
             switches.len(),
-            failed.len() - stays,
             stays,
         ));
         failed

@@ -39,8 +39,8 @@ const VALIDATION_SEED: u64 = 1 << 33;
 pub const SWITCH_GROWTH_SAMPLES: usize = 1000;
 /// States drawn per mid-flight switch to measure the growth on.
 pub const SWITCH_VALIDATION_SAMPLES: usize = 500;
-/// The first seeds of those two draws, one seed per switch (the report's measure draws from
-/// seed 1 on).
+/// The bases of those two draws' seeds, offset by each switch's own [`switch_seed`] (the
+/// report's measure from base 1).
 const SWITCH_GROWTH_SEED: u64 = 3 << 32;
 const SWITCH_VALIDATION_SEED: u64 = 5 << 32;
 /// A switch's growth stops once a batch adds less than this share of its validation states
@@ -48,10 +48,16 @@ const SWITCH_VALIDATION_SEED: u64 = 5 << 32;
 /// is worth: a switch that leaves a funnel which itself covers a whole room needs a room's
 /// worth of coverage funnels).
 const SWITCH_MIN_GAIN: f64 = 0.01;
-/// How a switch of the final strategy below the coverage target is handled (report.json's
-/// `handled_by`): one out of a stay, or any with coverage off.
+/// How a switch of the final strategy is handled (report.json's `handled_by`) with coverage
+/// off.
 pub const DEFERRED: &str =
-    "executor: the switch waits until the robot is in an inlet of the new funnel, else for the completion (a stay's end)";
+    "executor: the switch waits until the robot is in an inlet of the new funnel, else for the completion";
+/// How a switch out of a stay below the coverage target is handled.
+pub const DEFERRED_STAY: &str =
+    "executor: a switch out of a stay waits until the robot is in an inlet of the new funnel, else for the stay's end";
+/// How a switch below the coverage target that the specification needs is handled.
+pub const DEFERRED_REQUIRED: &str =
+    "executor: the specification needs this switch (with a wait for the completion it is unrealizable); it waits until the robot is in an inlet of the new funnel, else for the completion";
 /// How a switch that failed reactive composition is handled (report.json's `handled_by`).
 pub const WAITS: &str =
     "specification: the strategy waits for the active move's completion before this switch";
@@ -126,6 +132,21 @@ pub fn grow_start_cover(
     }
 }
 
+/// A switch's own seed offset (FNV-1a over its four region indices): its draws do not depend
+/// on which other switches a strategy has, so a measure can be reused across iterations.
+fn switch_seed(s: &Switch) -> u64 {
+    let t = s.from;
+    let words = [
+        t.pred.map_or(0, |p| p.index() as u64 + 1),
+        t.region.index() as u64,
+        t.action.index() as u64,
+        s.to.index() as u64,
+    ];
+    words.iter().fold(0xcbf2_9ce4_8422_2325, |h: u64, &w| {
+        (h ^ w).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
 /// `n` states of switch `s`: on the slices of the active transition's funnel members, inside
 /// the region the switch happens in (module documentation). Empty when the active transition
 /// has no funnel.
@@ -136,6 +157,7 @@ fn switch_states(
     n: usize,
     seed: u64,
 ) -> Vec<[f64; 3]> {
+    let seed = seed.wrapping_add(switch_seed(s));
     let (Some(from), Some(region)) = (
         controllers.get(&s.from),
         mission
@@ -152,7 +174,7 @@ fn switch_states(
 
 /// Grows coverage funnels of the new transition of each of `switches` for which `grow` holds,
 /// on the states of its active funnel in the switch's region, within the mission's
-/// `[coverage]` settings (module documentation). Seeds go by a switch's place in `switches`.
+/// `[coverage]` settings (module documentation).
 pub fn grow_switch_cover(
     mission: &Mission,
     controllers: &mut BTreeMap<Transition, Funnel>,
@@ -175,13 +197,13 @@ pub fn grow_switch_cover(
     let bar = progress
         .as_ref()
         .map(|p| p as &(dyn Fn(usize, usize) + Sync));
-    let chosen: Vec<(u64, &Switch)> = (0..).zip(switches).filter(|(_, s)| grow(s)).collect();
+    let chosen: Vec<&Switch> = switches.iter().filter(|s| grow(s)).collect();
     if chosen.is_empty() {
         return;
     }
     let mut tally = Tally::default();
-    for (k, s) in chosen {
-        let draw = |n: usize, seed: u64| switch_states(mission, controllers, s, n, seed + k);
+    for s in chosen {
+        let draw = |n: usize, seed: u64| switch_states(mission, controllers, s, n, seed);
         let samples = draw(SWITCH_GROWTH_SAMPLES, SWITCH_GROWTH_SEED);
         let validation = draw(SWITCH_VALIDATION_SAMPLES, SWITCH_VALIDATION_SEED);
         let Some(host) = controllers.get_mut(&s.target()) else {
@@ -265,9 +287,9 @@ pub struct SwitchCoverage {
     pub samples: usize,
 }
 
-/// Each of `switches`, measured on `samples` states drawn from `seed` on (one seed per
-/// switch, by its place in the list; sampled, not proved: the share of the active funnel's
-/// states in the switch's region that lie in a slice of the new transition's funnel members).
+/// Each of `switches`, measured on `samples` states drawn from `seed` on (offset by the
+/// switch's own seed; sampled, not proved: the share of the active funnel's states in the
+/// switch's region that lie in a slice of the new transition's funnel members).
 pub fn switch_coverage(
     mission: &Mission,
     controllers: &BTreeMap<Transition, Funnel>,
@@ -277,9 +299,8 @@ pub fn switch_coverage(
 ) -> Vec<SwitchCoverage> {
     switches
         .iter()
-        .enumerate()
-        .map(|(k, s)| {
-            let xs = switch_states(mission, controllers, s, samples, seed + k as u64);
+        .map(|s| {
+            let xs = switch_states(mission, controllers, s, samples, seed);
             let covered = controllers.get(&s.target()).map_or(0, |f| {
                 Covering::of([f]).flags(&xs).iter().filter(|&&c| c).count()
             });

@@ -101,17 +101,25 @@ pub fn plan<'m>(
         for w in warnings {
             log(&format!("warning: {w}"));
         }
-        if !memo.attempts.is_empty() || !memo.minimal.is_empty() {
+        let cached = !memo.attempts.is_empty() || !memo.minimal.is_empty();
+        if cached {
             log(&format!(
                 "cache: {} funnel attempts and {} minimal funnels (re-validating)",
                 memo.attempts.len(),
                 memo.minimal.len(),
             ));
         }
+        let t0 = std::time::Instant::now();
         for w in implementer.preload(memo) {
             log(&format!(
                 "warning: {}: {w}; recomputing",
                 cache_path.display()
+            ));
+        }
+        if cached {
+            log(&format!(
+                "cache: re-validated in {:.1} s (every proof, every Monte Carlo check)",
+                t0.elapsed().as_secs_f64()
             ));
         }
     }
@@ -184,6 +192,14 @@ fn log_iteration(mission: &Mission, i: usize, it: &planner::algorithm::Iteration
     ));
     for a in &it.adaptations {
         log(&format!("  adapted: {a}"));
+    }
+    let name = |r| mission.abstraction.name(r);
+    for s in &it.required {
+        log(&format!(
+            "  needed: the switch {} → {} (with a wait for the completion the specification is unrealizable; the executor defers it)",
+            s.from.named(name),
+            name(s.to)
+        ));
     }
     for t in &it.repaired {
         log(&format!(

@@ -88,15 +88,19 @@ pub fn report_json(
     let (trees, branches) = planner::funnel_impl::tree_counts(outcome.controllers.values());
     let trees_json = json!({ "transitions": trees, "branches": branches });
     // A switch of the strategy not covered to the target (none is with a target of 0, and
-    // one with no state sampled is not measured) is deferred by the executor where it is
-    // uncovered (crate::cover::DEFERRED); one that failed composition waits for the
+    // one with no state sampled is not measured) is out of a stay or needed by the
+    // specification, and deferred by the executor where it is uncovered
+    // (crate::cover::DEFERRED_*); one that failed composition otherwise waits for the
     // completion (crate::cover::WAITS).
     let switch_json = |c: &crate::cover::SwitchCoverage, waits: bool| {
-        let below = target <= 0.0 || c.fraction.is_none_or(|f| f < target);
-        let handled = match (waits, below) {
-            (true, _) => Some(crate::cover::WAITS),
-            (false, true) => Some(crate::cover::DEFERRED),
-            (false, false) => None,
+        let below = c.fraction.is_none_or(|f| f < target);
+        let stay = c.switch.from.action == c.switch.from.region;
+        let handled = match (waits, target <= 0.0, below, stay) {
+            (true, ..) => Some(crate::cover::WAITS),
+            (false, true, ..) => Some(crate::cover::DEFERRED),
+            (false, false, true, true) => Some(crate::cover::DEFERRED_STAY),
+            (false, false, true, false) => Some(crate::cover::DEFERRED_REQUIRED),
+            (false, false, false, _) => None,
         };
         json!({
             "from": triple(&c.switch.from),
@@ -128,6 +132,7 @@ pub fn report_json(
             "repaired": it.repaired.iter().map(triple).collect::<Vec<_>>(),
             "mid_flight_switches": it.switches,
             "p_compose": it.p_compose.iter().map(|s| json!({ "from": triple(&s.from), "to": name(s.to) })).collect::<Vec<_>>(),
+            "required_switches": it.required.iter().map(|s| json!({ "from": triple(&s.from), "to": name(s.to) })).collect::<Vec<_>>(),
             "synthesis_time_s": it.synthesis_time.as_secs_f64(),
             "funnels_computed": it.funnels_computed,
             "funnels_reused": it.funnels_reused,
@@ -188,9 +193,10 @@ pub fn summary(
     run: Option<&sim::run::Run>,
     why: Option<&crate::explain::Unrealizability>,
     out: &Path,
+    total: f64,
 ) -> String {
     let mut text = String::new();
-    write_summary(&mut text, mission, outcome, run, why, out).expect("writing to a String");
+    write_summary(&mut text, mission, outcome, run, why, out, total).expect("writing to a String");
     text
 }
 
@@ -201,6 +207,7 @@ fn write_summary(
     run: Option<&sim::run::Run>,
     why: Option<&crate::explain::Unrealizability>,
     out: &Path,
+    total: f64,
 ) -> std::fmt::Result {
     writeln!(w, "mission {}: {:?}", mission.name, outcome.verdict)?;
     if let Some(u) = why {
@@ -263,7 +270,7 @@ fn write_summary(
     }
     writeln!(
         w,
-        "time: {:.1} s total ({:.1} s synthesis, {:.1} s funnels)",
+        "time: {total:.1} s in all, of which Algorithm 1 {:.1} s ({:.1} s synthesis, {:.1} s funnels and coverage)",
         outcome.synthesis_time.as_secs_f64() + outcome.funnel_time.as_secs_f64(),
         outcome.synthesis_time.as_secs_f64(),
         outcome.funnel_time.as_secs_f64()

@@ -104,7 +104,14 @@ pub fn run(mission: Mission, options: &RunOptions<'_>, log: Log<'_>) -> Result<P
     );
     let text = serde_json::to_string_pretty(&report).expect("a JSON value prints");
     out.write("report.json", text.as_bytes())?;
-    let mut summary = summary(&mission, &outcome, run.as_ref(), why.as_ref(), out.dir());
+    let mut summary = summary(
+        &mission,
+        &outcome,
+        run.as_ref(),
+        why.as_ref(),
+        out.dir(),
+        seconds,
+    );
     if let Some(c) = &coverage {
         summary.push_str(&format!(
             "start coverage (sampled): {:.2} % of {} poses in the interior of {}, any heading, lie in an initial funnel's inlet\n",

@@ -4,10 +4,12 @@
 //! Definition 4 asks for both compositions. Sequential composition (4.1) is the funnels'
 //! outlets in their successors' inlets; reactive composition (4.2), the new transition's
 //! funnels covering the states of a mid-flight switch, is checked once every used transition
-//! is implemented ([`Implementer::compose`]): a switch that fails it (other than one out of a
-//! stay, whose completion the abstraction does not see) makes the strategy wait for the
-//! active move's completion ([`ControlledAbstraction::wait_for_completion`]), and the loop
-//! synthesizes again.
+//! is implemented ([`Implementer::compose`]): a switch that fails it makes the strategy wait
+//! for the active move's completion ([`ControlledAbstraction::wait_for_completion`]), and the
+//! loop synthesizes again — except a switch out of a stay (the abstraction does not see a
+//! self-loop's completion) and one the specification needs (with its wait the specification
+//! is unrealizable: the paper's inspection task must stop heading for T_j at once when a
+//! defect is seen elsewhere); those stay with the executor, which defers them.
 //!
 //! The loop is generic over how transitions are implemented ([`Implementer`]: the funnels
 //! layer in `dynabs run`, a table in tests) and how the abstraction is encoded (a closure:
@@ -104,6 +106,9 @@ pub struct Iteration {
     pub switches: usize,
     /// The switches that failed reactive composition ([`Implementer::compose`]).
     pub p_compose: Vec<Switch>,
+    /// Failed switches the specification needs: with a wait before them it is unrealizable
+    /// (the executor defers them).
+    pub required: Vec<Switch>,
 }
 
 /// How Algorithm 1 ended.
@@ -140,7 +145,8 @@ pub struct Outcome<C> {
     /// The mid-flight switches of the final strategy (reactive composition, Definition 4.2;
     /// [`used_switches`]); empty unless implementable. Each switch's target transition has a
     /// controller in `controllers`. Of those that failed composition only switches out of a
-    /// stay remain (the executor defers them).
+    /// stay and switches the specification needs ([`Iteration::required`]) remain (the
+    /// executor defers them).
     pub switches: Vec<Switch>,
 }
 
@@ -196,6 +202,8 @@ pub fn run<I: Implementer>(
     let mut calls = 0;
     let (mut synthesis_time, mut funnel_time) = (Duration::ZERO, Duration::ZERO);
     let mut switches = Vec::new();
+    // Failed switches whose wait would make the specification unrealizable.
+    let mut required = std::collections::BTreeSet::new();
     // The last spec, layout and strategy, while the abstraction has not changed since (an
     // iteration that only repaired failures): the next iteration walks them again.
     let mut unchanged = None;
@@ -260,8 +268,15 @@ pub fn run<I: Implementer>(
                     for (t, c) in &controllers {
                         library.insert((*t, invariant_of(&abstraction, t)), c.clone());
                     }
-                    wait(&mut abstraction, &mut it)?;
                     funnel_time += t1.elapsed();
+                    let t2 = Instant::now();
+                    let mut waits = Waits {
+                        encode,
+                        options: &settings.synthesis,
+                        required: &mut required,
+                    };
+                    calls += waits.add(&mut abstraction, &mut it)?;
+                    synthesis_time += t2.elapsed();
                     if it.adaptations.is_empty() {
                         switches = used;
                         Some(Verdict::Implementable)
@@ -309,27 +324,82 @@ fn invariant_of(abstraction: &ControlledAbstraction, t: &Transition) -> Vec<Regi
         .unwrap_or_else(|| vec![t.region, t.action])
 }
 
-/// The failed reactive compositions of `it` become waits for the completion
-/// ([`ControlledAbstraction::wait_for_completion`]), except switches out of a stay (its
-/// completion is not seen in the abstraction: the wait would forbid leaving the stay) and
-/// those already waiting (an adaptation that changes nothing would not end the loop).
-fn wait(abstraction: &mut ControlledAbstraction, it: &mut Iteration) -> Result<(), PlanError> {
-    for s in &it.p_compose {
-        let t = s.from;
-        if t.action == t.region {
-            continue;
+/// Turns failed reactive compositions into waits for the completion
+/// ([`ControlledAbstraction::wait_for_completion`]).
+struct Waits<'w, 'e> {
+    encode: Encoder<'e>,
+    options: &'w Options,
+    /// Failed switches found to be needed by the specification (kept across iterations:
+    /// more waits only restrict it further).
+    required: &'w mut std::collections::BTreeSet<Switch>,
+}
+
+impl Waits<'_, '_> {
+    /// Adds a wait for each failed switch of `it` — except out of a stay (its completion is not
+    /// seen in the abstraction: the wait would forbid leaving the stay) and one already known
+    /// to be needed — as long as the specification stays realizable: all at once if it does,
+    /// else one by one in order, a switch whose wait makes it unrealizable being needed
+    /// ([`Iteration::required`]). Returns the realizability checks made.
+    fn add(
+        &mut self,
+        abstraction: &mut ControlledAbstraction,
+        it: &mut Iteration,
+    ) -> Result<usize, PlanError> {
+        let candidates: Vec<Switch> = it
+            .p_compose
+            .iter()
+            .filter(|s| s.from.action != s.from.region && !self.required.contains(s))
+            .copied()
+            .collect();
+        if candidates.is_empty() {
+            return Ok(0);
         }
-        let a = abstraction
-            .wait_for_completion(t.pred, t.region, t.action, s.to)
-            .map_err(|e| PlanError::Adapt(e.to_string()))?;
-        if !matches!(
-            a.kind,
-            abstraction::AdaptationKind::Waits { already: true, .. }
-        ) {
-            it.adaptations.push(a);
+        let mut all = abstraction.clone();
+        let mut added = Vec::new();
+        for s in &candidates {
+            added.push(wait_for(&mut all, s)?);
         }
+        let mut calls = 1;
+        if self.realizable(&all)? {
+            *abstraction = all;
+            it.adaptations.extend(added.into_iter().filter(changed));
+            return Ok(calls);
+        }
+        for s in candidates {
+            let mut trial = abstraction.clone();
+            let a = wait_for(&mut trial, &s)?;
+            calls += 1;
+            if self.realizable(&trial)? {
+                *abstraction = trial;
+                it.adaptations.extend(Some(a).filter(changed));
+            } else {
+                self.required.insert(s);
+                it.required.push(s);
+            }
+        }
+        Ok(calls)
     }
-    Ok(())
+
+    fn realizable(&self, abstraction: &ControlledAbstraction) -> Result<bool, PlanError> {
+        let (spec, _) = (self.encode)(abstraction).map_err(PlanError::Encode)?;
+        Ok(Solver::new(&spec, self.options)?.realizable())
+    }
+}
+
+/// The wait of failed switch `s`.
+fn wait_for(abstraction: &mut ControlledAbstraction, s: &Switch) -> Result<Adaptation, PlanError> {
+    let t = s.from;
+    abstraction
+        .wait_for_completion(t.pred, t.region, t.action, s.to)
+        .map_err(|e| PlanError::Adapt(e.to_string()))
+}
+
+/// Whether an adaptation changed the abstraction (a wait added before changes nothing).
+fn changed(a: &Adaptation) -> bool {
+    !matches!(
+        a.kind,
+        abstraction::AdaptationKind::Waits { already: true, .. }
+    )
 }
 
 /// Lines 6–14 of Algorithm 1: adapts each failed transition whose conditioned invariant is

@@ -205,8 +205,28 @@ guarantees:
   always eventually r1
 ";
 
+/// [`ALARM`], where the alarm also forbids heading for r3: raised on the way there, the
+/// strategy must turn mid-flight.
+const MUST_TURN: &str = "\
+sensors: alarm
+assumptions:
+  initially r1 and not alarm
+guarantees:
+  initially heading(r1)
+  always eventually r3 or alarm
+  always eventually r1
+  always next(alarm) -> next(not heading(r3))
+";
+
 fn run_composing(fail: bool) -> (planner::algorithm::Outcome<Vec<RegionId>>, usize) {
-    let (abs, encode) = setup_with(ALARM);
+    run_composing_on(ALARM, fail)
+}
+
+fn run_composing_on(
+    mission: &'static str,
+    fail: bool,
+) -> (planner::algorithm::Outcome<Vec<RegionId>>, usize) {
+    let (abs, encode) = setup_with(mission);
     let mut implementer = Composing { fail, composed: 0 };
     let outcome = run(
         abs,
@@ -252,6 +272,47 @@ fn failed_reactive_composition_makes_the_strategy_wait_for_completions() {
     );
     let last = outcome.iterations.last().unwrap();
     assert_eq!(last.switches, outcome.switches.len());
+    let strategy = outcome.strategy.as_ref().unwrap();
+    gr1::check::check(&outcome.spec, strategy, gr1::InitSemantics::Default).unwrap();
+}
+
+/// A failed switch the specification needs (its wait makes it unrealizable) stays in the
+/// strategy, listed as required; the other failed ones wait.
+#[test]
+fn a_failed_switch_the_specification_needs_stays_required() {
+    let (outcome, _) = run_composing_on(MUST_TURN, true);
+    assert_eq!(outcome.verdict, Verdict::Implementable);
+    let required: Vec<_> = outcome
+        .iterations
+        .iter()
+        .flat_map(|it| it.required.iter().copied())
+        .collect();
+    assert!(!required.is_empty());
+    let moving: Vec<_> = outcome
+        .switches
+        .iter()
+        .filter(|s| s.from.action != s.from.region)
+        .collect();
+    assert!(
+        !moving.is_empty(),
+        "the strategy must turn: {:?}",
+        outcome.switches
+    );
+    assert!(
+        moving.iter().all(|s| required.contains(s)),
+        "{moving:?} vs {required:?}"
+    );
+    // Each required switch was tried with its wait: the specification is unrealizable then.
+    let (spec, _) = {
+        let (_, encode) = setup_with(MUST_TURN);
+        let mut abs = outcome.abstraction.clone();
+        let s = required[0];
+        abs.wait_for_completion(s.from.pred, s.from.region, s.from.action, s.to)
+            .unwrap();
+        encode(&abs).unwrap()
+    };
+    let solver = gr1::symbolic::Solver::new(&spec, &gr1::symbolic::Options::default()).unwrap();
+    assert!(!solver.realizable());
     let strategy = outcome.strategy.as_ref().unwrap();
     gr1::check::check(&outcome.spec, strategy, gr1::InitSemantics::Default).unwrap();
 }
