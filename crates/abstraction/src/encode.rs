@@ -508,14 +508,7 @@ impl ControlledAbstraction {
                 None => &[(Section::SysTrans, true), (Section::SysInit, false)],
             };
             for &(section, primed) in sections {
-                let here = vars.at(a, j, primed);
-                let cond = match p {
-                    Some(p) => {
-                        let y = a.var(vars.memory[self.memory_index(p, j)], primed);
-                        a.and(y, here)
-                    }
-                    None => here,
-                };
+                let cond = self.on_path(a, vars, p, j, primed);
                 let go = vars.heading(a, k, primed);
                 let both = a.and(cond, go);
                 let f = a.not(both);
@@ -540,14 +533,7 @@ impl ControlledAbstraction {
             b,
         ) in waits
         {
-            let here = vars.at(a, j, false);
-            let cond = match p {
-                Some(p) => {
-                    let y = a.var(vars.memory[self.memory_index(p, j)], false);
-                    a.and(y, here)
-                }
-                None => here,
-            };
+            let cond = self.on_path(a, vars, p, j, false);
             let go = vars.heading(a, k, false);
             let still = vars.at(a, j, true);
             let switch = vars.heading(a, b, true);
@@ -575,20 +561,7 @@ impl ControlledAbstraction {
             let blocked: Vec<NodeId> = self
                 .removed_transitions()
                 .filter(|t| t.action == k)
-                .map(
-                    |Transition {
-                         pred: p, region: j, ..
-                     }| {
-                        let here = vars.at(a, j, false);
-                        match p {
-                            Some(p) => {
-                                let y = a.var(vars.memory[self.memory_index(p, j)], false);
-                                a.and(y, here)
-                            }
-                            None => here,
-                        }
-                    },
-                )
+                .map(|t| self.on_path(a, vars, t.pred, t.region, false))
                 .collect();
             if !blocked.is_empty() {
                 let b = a.or_all(blocked);
@@ -602,6 +575,26 @@ impl ControlledAbstraction {
             add(Part::Fairness, Section::EnvLiveness, f, String::new());
         }
         out
+    }
+
+    /// y_m ∧ π_j (just π_j when `pred` is `None`): the robot in π_j after `pred`, at the next
+    /// state when `primed`.
+    fn on_path(
+        &self,
+        a: &mut ExprArena,
+        vars: &Vars,
+        pred: Option<RegionId>,
+        j: RegionId,
+        primed: bool,
+    ) -> NodeId {
+        let here = vars.at(a, j, primed);
+        match pred {
+            Some(p) => {
+                let y = a.var(vars.memory[self.memory_index(p, j)], primed);
+                a.and(y, here)
+            }
+            None => here,
+        }
     }
 
     fn memory_index(&self, pred: RegionId, region: RegionId) -> usize {

@@ -188,12 +188,17 @@ fn inspection_is_implementable_and_simulates_both_scripts() {
             stdout.contains("simulated 600 s: 0 monitor violations"),
             "seed {seed}: {stdout}"
         );
-        switches += stdout
+        // "mid-flight switches: N into a covering funnel (…), K deferred to …": switches
+        // asked for, taken at an inlet or at the completion.
+        let line = stdout
             .lines()
             .find_map(|l| l.strip_prefix("mid-flight switches: "))
-            .and_then(|l| l.split(' ').next())
-            .and_then(|n| n.parse::<usize>().ok())
             .unwrap_or_else(|| panic!("seed {seed}: no switch count: {stdout}"));
+        let counts: Vec<usize> = line
+            .split([' ', '('])
+            .filter_map(|w| w.parse().ok())
+            .collect();
+        switches += counts.first().unwrap_or(&0) + counts.last().unwrap_or(&0);
     }
     assert!(switches > 0, "no mid-flight switch in ten runs");
     std::fs::remove_dir_all(&out).ok();

@@ -136,6 +136,14 @@ impl<'i, 'm> Composing<'i, 'm> {
             .collect()
     }
 
+    /// `jobs` jobs run by `run`, the computed ones (not recalled) counted.
+    fn counted<R>(&mut self, jobs: usize, run: impl FnOnce(&mut FunnelImplementer<'m>) -> R) -> R {
+        let before = self.inner.recalled();
+        let results = run(self.inner);
+        self.computed += jobs - (self.inner.recalled() - before);
+        results
+    }
+
     /// Whether switch `s` gets coverage funnels now (module documentation).
     fn to_grow(&self, s: &Switch, controllers: &BTreeMap<Transition, Funnel>) -> bool {
         let recalled = |t: &Transition| {
@@ -152,19 +160,14 @@ impl Implementer for Composing<'_, '_> {
     type Controller = Funnel;
 
     fn implement(&mut self, t: &Transition, allowed: &[RegionId]) -> Result<Funnel, String> {
-        self.implement_all(&[(*t, allowed.to_vec())])
-            .pop()
-            .expect("one job, one result")
+        self.counted(1, |inner| inner.implement(t, allowed))
     }
 
     fn implement_all(
         &mut self,
         jobs: &[(Transition, Vec<RegionId>)],
     ) -> Vec<Result<Funnel, String>> {
-        let before = self.inner.recalled();
-        let results = self.inner.implement_all(jobs);
-        self.computed += jobs.len() - (self.inner.recalled() - before);
-        results
+        self.counted(jobs.len(), |inner| inner.implement_all(jobs))
     }
 
     fn recalled(&self) -> usize {

@@ -173,6 +173,7 @@ impl<'a> FunnelImplementer<'a> {
     /// stored figures ([`crate::library::check_funnel`]); a funnel that fails is dropped (and so
     /// recomputed when needed), with a warning naming it in the returned list.
     pub fn preload(&mut self, mut memo: Memo) -> Vec<String> {
+        memo.dedup();
         let recheck = |f: &Funnel| crate::library::check_funnel(&self.builder, f);
         let name = |t: &Transition| self.describe(t);
         let mut warnings = Vec::new();
@@ -549,6 +550,50 @@ impl FunnelImplementer<'_> {
     }
 }
 
+impl Memo {
+    /// Drops the entries a recall never picks (so they are not re-validated for nothing): of
+    /// the entries for the same transition, invariant and contracts — the same funnel read
+    /// from `funnels.json` and from the shared journal, or recorded again with coverage funnels
+    /// — only the one with the most coverage funnels is kept, among equals the first.
+    pub fn dedup(&mut self) {
+        let cover = |f: Option<&Funnel>| f.map_or(0, |f| f.cover.len());
+        keep_best(
+            &mut self.attempts,
+            |a, b| {
+                a.transition == b.transition
+                    && a.allowed == b.allowed
+                    && same_contract(a.start.as_ref(), b.start.as_ref())
+                    && same_contract(a.goal.as_ref(), b.goal.as_ref())
+            },
+            |a| cover(a.result.as_ref().ok()),
+        );
+        keep_best(
+            &mut self.minimal,
+            |a, b| {
+                a.transition == b.transition
+                    && same_contract(a.start.as_ref(), b.start.as_ref())
+                    && same_contract(a.goal.as_ref(), b.goal.as_ref())
+            },
+            |m| cover(m.result.as_ref().map(|(f, _)| f)),
+        );
+    }
+}
+
+/// Keeps, of each class of `same` items, the first with the highest `score`, in order.
+fn keep_best<T>(items: &mut Vec<T>, same: impl Fn(&T, &T) -> bool, score: impl Fn(&T) -> usize) {
+    let best: Vec<bool> = (0..items.len())
+        .map(|i| {
+            let (x, sx) = (&items[i], score(&items[i]));
+            items
+                .iter()
+                .enumerate()
+                .all(|(j, y)| j == i || !same(x, y) || score(y) < sx || (score(y) == sx && j > i))
+        })
+        .collect();
+    let mut best = best.into_iter();
+    items.retain(|_| best.next().unwrap_or(false));
+}
+
 /// Keeps the items whose funnel (if any) passes `recheck` (in parallel); for each dropped one, a
 /// warning "<what> is dropped: <why>".
 fn keep_proved<T: Sync>(
@@ -572,4 +617,18 @@ fn keep_proved<T: Sync>(
         }
         None => true,
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::keep_best;
+
+    /// Of each class (same tens digit), the first with the highest score (the units digit)
+    /// stays, in order.
+    #[test]
+    fn keep_best_keeps_the_first_best_of_each_class() {
+        let mut items = vec![12, 35, 17, 31, 17, 40, 35];
+        keep_best(&mut items, |a, b| a / 10 == b / 10, |a| a % 10);
+        assert_eq!(items, vec![35, 17, 40]);
+    }
 }

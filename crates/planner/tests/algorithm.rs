@@ -55,12 +55,12 @@ fn setup() -> (
     ControlledAbstraction,
     impl Fn(&ControlledAbstraction) -> Result<(gr1::Spec, Layout), String>,
 ) {
-    setup_with(MISSION)
+    setup_with(MISSION.to_string())
 }
 
 /// The Fig. 1 abstraction (three regions in a row) with `mission`.
 fn setup_with(
-    mission: &'static str,
+    mission: String,
 ) -> (
     ControlledAbstraction,
     impl Fn(&ControlledAbstraction) -> Result<(gr1::Spec, Layout), String>,
@@ -68,8 +68,8 @@ fn setup_with(
     let r = RegionId::new;
     let edges = [(r(0), r(1)), (r(1), r(2))];
     let abs = ControlledAbstraction::topology(["r1", "r2", "r3"], &edges).unwrap();
-    let encode = |abs: &ControlledAbstraction| {
-        let mission = MissionSpec::parse("fig1.spec", mission, abs).map_err(|e| e.to_string())?;
+    let encode = move |abs: &ControlledAbstraction| {
+        let mission = MissionSpec::parse("fig1.spec", &mission, abs).map_err(|e| e.to_string())?;
         let spec = abs.encode(&mission).map_err(|e| e.to_string())?;
         let layout = Layout::of(&spec, abs.regions())?;
         Ok((spec, layout))
@@ -207,23 +207,16 @@ guarantees:
 
 /// [`ALARM`], where the alarm also forbids heading for r3: raised on the way there, the
 /// strategy must turn mid-flight.
-const MUST_TURN: &str = "\
-sensors: alarm
-assumptions:
-  initially r1 and not alarm
-guarantees:
-  initially heading(r1)
-  always eventually r3 or alarm
-  always eventually r1
-  always next(alarm) -> next(not heading(r3))
-";
+fn must_turn() -> String {
+    format!("{ALARM}  always next(alarm) -> next(not heading(r3))\n")
+}
 
 fn run_composing(fail: bool) -> (planner::algorithm::Outcome<Vec<RegionId>>, usize) {
-    run_composing_on(ALARM, fail)
+    run_composing_on(ALARM.to_string(), fail)
 }
 
 fn run_composing_on(
-    mission: &'static str,
+    mission: String,
     fail: bool,
 ) -> (planner::algorithm::Outcome<Vec<RegionId>>, usize) {
     let (abs, encode) = setup_with(mission);
@@ -280,7 +273,7 @@ fn failed_reactive_composition_makes_the_strategy_wait_for_completions() {
 /// strategy, listed as required; the other failed ones wait.
 #[test]
 fn a_failed_switch_the_specification_needs_stays_required() {
-    let (outcome, _) = run_composing_on(MUST_TURN, true);
+    let (outcome, _) = run_composing_on(must_turn(), true);
     assert_eq!(outcome.verdict, Verdict::Implementable);
     let required: Vec<_> = outcome
         .iterations
@@ -304,7 +297,7 @@ fn a_failed_switch_the_specification_needs_stays_required() {
     );
     // Each required switch was tried with its wait: the specification is unrealizable then.
     let (spec, _) = {
-        let (_, encode) = setup_with(MUST_TURN);
+        let (_, encode) = setup_with(must_turn());
         let mut abs = outcome.abstraction.clone();
         let s = required[0];
         abs.wait_for_completion(s.from.pred, s.from.region, s.from.action, s.to)

@@ -162,9 +162,23 @@ fn with_setup_for<R>(
             allowed: vec![R0, R1],
         },
     );
+    with_lines(&spec, &strategy, layout, &lines, 2, f)
+}
+
+/// The setup of `n` unit squares in a row with the line controllers `lines` (by region and
+/// action), handed to `f`.
+fn with_lines<R>(
+    spec: &gr1::Spec,
+    strategy: &gr1::strategy::Strategy,
+    layout: Layout,
+    lines: &std::collections::BTreeMap<(RegionId, RegionId), Line>,
+    n: usize,
+    f: impl FnOnce(&Setup<'_>) -> R,
+) -> R {
+    let width = n as f64;
     let region_at = |x: &[f64]| -> Option<RegionId> {
-        (x[1] >= 0.0 && x[1] <= 1.0 && x[0] >= 0.0 && x[0] <= 2.0)
-            .then(|| RegionId::new(x[0].min(1.999) as usize))
+        (x[1] >= 0.0 && x[1] <= 1.0 && x[0] >= 0.0 && x[0] <= width)
+            .then(|| RegionId::new(x[0].min(width - 1e-3) as usize))
     };
     let controller = |t: &Transition| -> Option<&dyn AtomicController> {
         lines
@@ -176,8 +190,8 @@ fn with_setup_for<R>(
         controller,
     };
     let setup = Setup {
-        spec: &spec,
-        strategy: &strategy,
+        spec,
+        strategy,
         layout,
         library: &library,
         reaction: Reaction::Immediate,
@@ -482,29 +496,7 @@ fn with_three_squares<R>(off: f64, f: impl FnOnce(&Setup<'_>) -> R) -> R {
         };
         lines.insert((j, k), line);
     }
-    let region_at = |x: &[f64]| -> Option<RegionId> {
-        (x[1] >= 0.0 && x[1] <= 1.0 && x[0] >= 0.0 && x[0] <= 3.0)
-            .then(|| RegionId::new(x[0].min(2.999) as usize))
-    };
-    let controller = |t: &Transition| -> Option<&dyn AtomicController> {
-        lines
-            .get(&(t.region, t.action))
-            .map(|l| l as &dyn AtomicController)
-    };
-    let library = Closures {
-        region_at,
-        controller,
-    };
-    let setup = Setup {
-        spec: &spec,
-        strategy: &strategy,
-        layout,
-        library: &library,
-        reaction: Reaction::Immediate,
-        disturbance: [0.0, 0.0],
-        region_names: &[],
-    };
-    f(&setup)
+    with_lines(&spec, &strategy, layout, &lines, 3, f)
 }
 
 /// Drives from r0's centre until the robot leaves r0 → r2's controller; returns the events of
