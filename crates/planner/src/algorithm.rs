@@ -279,10 +279,8 @@ pub fn run<I: Implementer>(
                     synthesis_time += t2.elapsed();
                     if it.adaptations.is_empty() {
                         switches = used;
-                        Some(Verdict::Implementable)
-                    } else {
-                        (iterations.len() + 1 >= settings.max_iterations).then_some(Verdict::Stuck)
                     }
+                    composed_verdict(&it, iterations.len(), settings)
                 } else {
                     adapt(&mut abstraction, implementer, &mut library, &mut it)?;
                     funnel_time += t1.elapsed();
@@ -313,6 +311,16 @@ pub fn run<I: Implementer>(
                 switches,
             });
         }
+    }
+}
+
+/// The verdict of an iteration whose transitions are all implemented, after reactive
+/// composition: implementable without a new wait, stuck at the iteration limit, else go on.
+fn composed_verdict(it: &Iteration, done: usize, settings: &Settings) -> Option<Verdict> {
+    if it.adaptations.is_empty() {
+        Some(Verdict::Implementable)
+    } else {
+        (done + 1 >= settings.max_iterations).then_some(Verdict::Stuck)
     }
 }
 
