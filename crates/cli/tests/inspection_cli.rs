@@ -165,8 +165,15 @@ fn inspection_is_implementable_and_simulates_both_scripts() {
         let f = s["fraction"].as_f64().unwrap_or(0.0);
         assert_eq!(s["handled_by"].is_null(), f >= 0.9, "{s}");
         assert!(s["samples"].as_u64().unwrap() > 0, "{s}");
+        // Below the target only out of a stay, or where the specification needs the switch.
         let stay = s["from"]["action"] == s["from"]["region"];
-        assert!(stay || f >= 0.9, "a moving switch below the target: {s}");
+        let needed = s["handled_by"]
+            .as_str()
+            .is_some_and(|h| h.contains("the specification needs"));
+        assert!(
+            stay || needed || f >= 0.9,
+            "a moving switch below the target: {s}"
+        );
     }
     let mut switches = 0;
     for seed in 1..=10 {

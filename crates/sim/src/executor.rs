@@ -323,20 +323,47 @@ impl<'s, 'a> Executor<'s, 'a> {
         (self.t - a.started >= a.controller.duration()).then_some(a.key.action)
     }
 
-    /// Whether the next step reads the sensors.
-    pub fn reads_sensors(&self) -> bool {
+    /// The region a completion may be sensed in at a step at `pose`: the one the robot is in,
+    /// if it is not the strategy's and the active transition's invariant allows it (the
+    /// completion happens if the next controller's inlet holds the robot).
+    pub fn sensing(&self, pose: &[f64; 3]) -> Option<RegionId> {
+        let a = self.active.as_ref()?;
+        let here = self.setup.library.region_at(pose)?;
+        let current = self.setup.layout.region_of(self.state());
+        (current != Some(here) && a.controller.allows_region(here)).then_some(here)
+    }
+
+    /// Whether the next step, at `pose`, may read the sensors: at a completion (pending, or
+    /// sensed from the pose), and at every step with [`Reaction::Immediate`].
+    pub fn reads_sensors(&self, pose: &[f64; 3]) -> bool {
+        self.reads_now() || self.sensing(pose).is_some()
+    }
+
+    /// Whether the next step reads the sensors whatever the pose.
+    fn reads_now(&self) -> bool {
         self.pending_completion().is_some() || self.setup.reaction == Reaction::Immediate
     }
 
-    /// The strategy inputs the next step senses for sensor values `sensors` (with the pending
-    /// completion, if any).
-    pub fn inputs_for(&self, sensors: &[bool]) -> Vec<bool> {
+    /// The strategy inputs under which the next step, at `pose`, reads sensor values
+    /// `sensors`: with the pending completion if any, else, when sensors are read only at
+    /// completions, with the completion that may be sensed ([`Executor::sensing`]).
+    pub fn inputs_for(&self, pose: &[f64; 3], sensors: &[bool]) -> Vec<bool> {
+        let sensed = match self.setup.reaction {
+            Reaction::AtCompletion => self.sensing(pose),
+            Reaction::Immediate => None,
+        };
+        self.inputs_with(sensors, self.pending_completion().or(sensed))
+    }
+
+    /// The current inputs with sensor values `sensors` and, if given, the completion of
+    /// `region`.
+    fn inputs_with(&self, sensors: &[bool], region: Option<RegionId>) -> Vec<bool> {
         let layout = &self.setup.layout;
         let mut next = self.state()[..layout.num_inputs].to_vec();
         for (k, &(_, idx)) in layout.sensors.iter().enumerate() {
             next[idx] = sensors[k];
         }
-        if let Some(c) = self.pending_completion() {
+        if let Some(c) = region {
             layout.set_region(&mut next, c);
         }
         next
@@ -355,7 +382,7 @@ impl<'s, 'a> Executor<'s, 'a> {
                 .push(Event::Sensed { transition, region });
             return self.take(m, sensors.to_vec(), Some(region), Some(into), pose);
         }
-        let read = if self.reads_sensors() {
+        let read = if self.reads_now() {
             sensors.to_vec()
         } else {
             self.sensors.clone()
@@ -387,15 +414,11 @@ impl<'s, 'a> Executor<'s, 'a> {
         sensors: &[bool],
     ) -> Result<Option<(RegionId, usize, (&'a dyn AtomicController, f64))>, ExecError> {
         let layout = &self.setup.layout;
-        let (Some(a), Some(here)) = (self.active.as_ref(), self.region) else {
+        let Some(here) = self.sensing(pose) else {
             return Ok(None);
         };
         let current = layout.region_of(self.state());
-        if current == Some(here) || !a.controller.allows_region(here) {
-            return Ok(None);
-        }
-        let mut inputs = self.inputs_for(sensors);
-        layout.set_region(&mut inputs, here);
+        let inputs = self.inputs_with(sensors, Some(here));
         // No successor: the assumptions do not allow that completion with these sensors.
         let Ok(m) = self.successor_for(&inputs) else {
             return Ok(None);
@@ -417,7 +440,7 @@ impl<'s, 'a> Executor<'s, 'a> {
 
     /// The successor of the current node for sensor values `read`.
     fn successor(&self, read: &[bool]) -> Result<usize, ExecError> {
-        self.successor_for(&self.inputs_for(read))
+        self.successor_for(&self.inputs_with(read, self.pending_completion()))
     }
 
     /// The successor of the current node whose inputs are `inputs`.

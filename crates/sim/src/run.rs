@@ -376,7 +376,7 @@ pub fn simulate_into<'a>(
     monitor.start(&ex);
     let (mut world, mut disturbance) = World::new(env, setup);
     while ex.time() < t_end {
-        let sensors = world.sense(&ex, dt);
+        let sensors = world.sense(&ex, &pose, dt);
         let outcome = ex.step(pose, &sensors, dt);
         world.observe(ex.report(), sensors);
         monitor.step(&ex, pose, &outcome);

@@ -40,14 +40,14 @@ impl<'e, 's> World<'e, 's> {
 
     /// The sensor values for the executor's next step (`dt`: the simulation's step). A change
     /// happens only when the executor reads the sensors, and only one the assumptions allow.
-    pub(crate) fn sense(&mut self, ex: &Executor<'_, '_>, dt: f64) -> Vec<bool> {
-        let decision = ex.reads_sensors();
+    pub(crate) fn sense(&mut self, ex: &Executor<'_, '_>, pose: &[f64; 3], dt: f64) -> Vec<bool> {
+        let decision = ex.reads_sensors(pose);
         let mut sensors = ex.sensors().to_vec();
         if decision {
             sensors = match self.env {
-                Environment::Script(_) => self.scripted(ex, sensors),
+                Environment::Script(_) => self.scripted(ex, pose, sensors),
                 Environment::Random { mean_interval, .. } => {
-                    self.random(ex, sensors, dt, mean_interval)
+                    self.random(ex, pose, sensors, dt, mean_interval)
                 }
             };
             self.last_decision = ex.time();
@@ -62,13 +62,13 @@ impl<'e, 's> World<'e, 's> {
         }
     }
 
-    fn allows(&self, ex: &Executor<'_, '_>, cand: &[bool]) -> bool {
-        env_allows(self.spec, ex.state(), &ex.inputs_for(cand))
+    fn allows(&self, ex: &Executor<'_, '_>, pose: &[f64; 3], cand: &[bool]) -> bool {
+        env_allows(self.spec, ex.state(), &ex.inputs_for(pose, cand))
     }
 
     /// A scripted value takes effect as soon as the assumptions allow it (a defect at T2 is
     /// seen when the robot is near T2): until then it is held back.
-    fn scripted(&self, ex: &Executor<'_, '_>, sensors: Vec<bool>) -> Vec<bool> {
+    fn scripted(&self, ex: &Executor<'_, '_>, pose: &[f64; 3], sensors: Vec<bool>) -> Vec<bool> {
         let Environment::Script(script) = self.env else {
             unreachable!("a scripted environment")
         };
@@ -78,7 +78,7 @@ impl<'e, 's> World<'e, 's> {
                 wanted[k] = v;
             }
         }
-        if wanted != sensors && self.allows(ex, &wanted) {
+        if wanted != sensors && self.allows(ex, pose, &wanted) {
             wanted
         } else {
             sensors
@@ -92,23 +92,24 @@ impl<'e, 's> World<'e, 's> {
     fn random(
         &mut self,
         ex: &Executor<'_, '_>,
+        pose: &[f64; 3],
         mut sensors: Vec<bool>,
         dt: f64,
         mean_interval: f64,
     ) -> Vec<bool> {
         if let Some(h) = self.held.take() {
-            if self.allows(ex, &h) {
+            if self.allows(ex, pose, &h) {
                 sensors = h;
             }
         }
         let waited = (ex.time() - self.last_decision).max(dt);
         let p = 1.0 - (-waited / mean_interval.max(dt)).exp();
         let n = self.layout.sensors.len();
-        let forced = !self.allows(ex, &sensors);
+        let forced = !self.allows(ex, pose, &sensors);
         if n > 0 && (forced || self.rng.uniform() < p) {
             let options: Vec<Vec<bool>> = (0..1u64 << n.min(16))
                 .map(|bits| (0..n).map(|k| bits >> k & 1 == 1).collect::<Vec<bool>>())
-                .filter(|cand| self.allows(ex, cand))
+                .filter(|cand| self.allows(ex, pose, cand))
                 .collect();
             if !options.is_empty() {
                 sensors = options[(self.rng.next() % options.len() as u64) as usize].clone();

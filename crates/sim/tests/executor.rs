@@ -573,3 +573,28 @@ fn a_completion_sensed_from_the_pose_through_a_relaxed_invariant_has_a_funnel() 
         assert!(x[0] >= 2.3 - 1e-9, "{x:?}");
     });
 }
+
+/// Read only at completions, the sensors are still read at a completion sensed from the pose:
+/// at a pose in a region the invariant allows, the step may read them, with that region's
+/// completion (what the simulated world checks its values against).
+#[test]
+fn a_completion_that_may_be_sensed_is_a_time_to_read_the_sensors() {
+    with_three_squares(0.0, |immediate| {
+        let setup = Setup {
+            reaction: Reaction::AtCompletion,
+            layout: immediate.layout.clone(),
+            ..*immediate
+        };
+        let x0 = [0.5, 0.5, 0.0];
+        let ex = Executor::new(&setup, x0).expect("a covered start");
+        assert_eq!((ex.sensing(&x0), ex.reads_sensors(&x0)), (None, false));
+        let in_r1 = [1.1, 0.5, 0.0];
+        assert_eq!(ex.sensing(&in_r1), Some(R1));
+        assert!(ex.reads_sensors(&in_r1));
+        assert_eq!(
+            setup.layout.region_of(&ex.inputs_for(&in_r1, &[])),
+            Some(R1)
+        );
+        assert_eq!(setup.layout.region_of(&ex.inputs_for(&x0, &[])), Some(R0));
+    });
+}
