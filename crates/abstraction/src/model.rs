@@ -97,6 +97,11 @@ impl Transition {
         }
     }
 
+    /// Whether the active controller stays in its region (the self-loop π_ak = π_j).
+    pub fn is_stay(&self) -> bool {
+        self.action == self.region
+    }
+
     /// "(π_i, π_j, π_ak)" with the regions named by `name` ("·" for an initial state's π_i).
     pub fn named<S: std::fmt::Display>(&self, name: impl Fn(RegionId) -> S) -> String {
         let pred = self

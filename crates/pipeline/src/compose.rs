@@ -38,9 +38,8 @@ pub struct Composing<'i, 'm> {
     log: Log<'i>,
     /// Funnels computed so far (not recalled).
     computed: usize,
-    /// Switches whose coverage was grown in this run, and the transitions it was grown on.
+    /// Switches whose coverage was grown in this run (on their target transitions).
     grown: BTreeSet<Switch>,
-    hosts: BTreeSet<Transition>,
     /// Each switch's last measure, with the stamps of its two funnels then.
     measured: BTreeMap<Switch, (Stamps, SwitchCoverage)>,
     /// The initial funnels' stamps after the last start coverage growth.
@@ -72,7 +71,6 @@ impl<'i, 'm> Composing<'i, 'm> {
             log,
             computed: 0,
             grown: BTreeSet::new(),
-            hosts: BTreeSet::new(),
             measured: BTreeMap::new(),
             started: None,
         }
@@ -144,15 +142,27 @@ impl<'i, 'm> Composing<'i, 'm> {
         results
     }
 
-    /// Whether switch `s` gets coverage funnels now (module documentation).
-    fn to_grow(&self, s: &Switch, controllers: &BTreeMap<Transition, Funnel>) -> bool {
+    /// The switches of `switches` that get coverage funnels now (module documentation).
+    fn to_grow(
+        &self,
+        switches: &[Switch],
+        controllers: &BTreeMap<Transition, Funnel>,
+    ) -> BTreeSet<Switch> {
+        // Coverage funnels not grown in this run were recalled with their funnel.
         let recalled = |t: &Transition| {
-            controllers
-                .get(t)
-                .is_some_and(|f| !f.cover.is_empty() && !self.hosts.contains(t))
+            controllers.get(t).is_some_and(|f| {
+                !f.cover.is_empty() && !self.grown.iter().any(|g| g.target() == *t)
+            })
         };
-        let rerun = self.computed == 0 && self.hosts.is_empty() && controllers.keys().any(recalled);
-        !rerun && !self.grown.contains(s) && !recalled(&s.target())
+        let rerun = self.computed == 0 && self.grown.is_empty() && controllers.keys().any(recalled);
+        if rerun {
+            return BTreeSet::new();
+        }
+        switches
+            .iter()
+            .filter(|s| !self.grown.contains(s) && !recalled(&s.target()))
+            .copied()
+            .collect()
     }
 }
 
@@ -192,11 +202,7 @@ impl Implementer for Composing<'_, '_> {
             // Coverage is off: the executor defers every switch it cannot take at once.
             return Vec::new();
         }
-        let grow: BTreeSet<Switch> = switches
-            .iter()
-            .filter(|s| self.to_grow(s, controllers))
-            .copied()
-            .collect();
+        let grow = self.to_grow(switches, controllers);
         grow_switch_cover(
             self.mission,
             controllers,
@@ -206,7 +212,6 @@ impl Implementer for Composing<'_, '_> {
             self.progress,
             self.log,
         );
-        self.hosts.extend(grow.iter().map(Switch::target));
         self.grown.extend(grow);
         let measured = self.measure(switches, controllers);
         let failed: Vec<Switch> = measured
@@ -214,10 +219,7 @@ impl Implementer for Composing<'_, '_> {
             .filter(|c| c.fraction.is_none_or(|f| f < target))
             .map(|c| c.switch)
             .collect();
-        let stays = failed
-            .iter()
-            .filter(|s| s.from.action == s.from.region)
-            .count();
+        let stays = failed.iter().filter(|s| s.from.is_stay()).count();
         (self.log)(&format!(
             "reactive composition: {} of {} mid-flight switches below the coverage target ({} out of a stay, deferred by the executor)",
             failed.len(),

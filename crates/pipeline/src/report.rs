@@ -94,8 +94,7 @@ pub fn report_json(
     // completion (crate::cover::WAITS).
     let switch_json = |c: &crate::cover::SwitchCoverage, waits: bool| {
         let below = c.fraction.is_none_or(|f| f < target);
-        let stay = c.switch.from.action == c.switch.from.region;
-        let handled = match (waits, target <= 0.0, below, stay) {
+        let handled = match (waits, target <= 0.0, below, c.switch.from.is_stay()) {
             (true, ..) => Some(crate::cover::WAITS),
             (false, true, ..) => Some(crate::cover::DEFERRED),
             (false, false, true, true) => Some(crate::cover::DEFERRED_STAY),
@@ -111,6 +110,8 @@ pub fn report_json(
             "handled_by": handled,
         })
     };
+    let switch_ref =
+        |s: &planner::walk::Switch| json!({ "from": triple(&s.from), "to": name(s.to) });
     let switches_json: Vec<serde_json::Value> =
         (switches.allowed.iter().map(|c| switch_json(c, false)))
             .chain(switches.waiting.iter().map(|c| switch_json(c, true)))
@@ -131,8 +132,8 @@ pub fn report_json(
             "adaptations": it.adaptations.iter().map(|a| a.to_string()).collect::<Vec<_>>(),
             "repaired": it.repaired.iter().map(triple).collect::<Vec<_>>(),
             "mid_flight_switches": it.switches,
-            "p_compose": it.p_compose.iter().map(|s| json!({ "from": triple(&s.from), "to": name(s.to) })).collect::<Vec<_>>(),
-            "required_switches": it.required.iter().map(|s| json!({ "from": triple(&s.from), "to": name(s.to) })).collect::<Vec<_>>(),
+            "p_compose": it.p_compose.iter().map(switch_ref).collect::<Vec<_>>(),
+            "required_switches": it.required.iter().map(switch_ref).collect::<Vec<_>>(),
             "synthesis_time_s": it.synthesis_time.as_secs_f64(),
             "funnels_computed": it.funnels_computed,
             "funnels_reused": it.funnels_reused,

@@ -356,7 +356,7 @@ impl Waits<'_, '_> {
         let candidates: Vec<Switch> = it
             .p_compose
             .iter()
-            .filter(|s| s.from.action != s.from.region && !self.required.contains(s))
+            .filter(|s| !s.from.is_stay() && !self.required.contains(s))
             .copied()
             .collect();
         if candidates.is_empty() {

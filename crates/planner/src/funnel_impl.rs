@@ -264,26 +264,13 @@ impl<'a> FunnelImplementer<'a> {
         self.builder.fingerprint()
     }
 
-    fn start_key(t: &Transition) -> ContractKey {
-        (t.pred, t.region)
-    }
-
-    /// The contract the funnel of `t` ends in (a self-loop returns into its own start one).
-    fn goal_key(t: &Transition) -> ContractKey {
-        if t.action == t.region {
-            (t.pred, t.region)
-        } else {
-            (Some(t.region), t.action)
-        }
-    }
-
     /// The contract the funnels of `t` start from, once fixed (None: anywhere in its region).
     pub fn start_contract(&self, t: &Transition) -> Option<Ellipsoid> {
-        self.contracts.get(&Self::start_key(t)).cloned()
+        self.contracts.get(&crate::library::start_key(t)).cloned()
     }
 
     fn goal_contract(&self, t: &Transition) -> Option<Ellipsoid> {
-        self.contracts.get(&Self::goal_key(t)).cloned()
+        self.contracts.get(&crate::library::goal_key(t)).cloned()
     }
 
     fn start(&self, contract: &Option<Ellipsoid>, t: &Transition) -> Start {
@@ -295,9 +282,9 @@ impl<'a> FunnelImplementer<'a> {
 
     /// The contracts that implementing `t` now would fix.
     fn would_fix(&self, t: &Transition) -> Vec<ContractKey> {
-        let mut keys = vec![Self::start_key(t)];
+        let mut keys = vec![crate::library::start_key(t)];
         if t.action != t.region {
-            keys.push(Self::goal_key(t));
+            keys.push(crate::library::goal_key(t));
         }
         keys.retain(|k| !self.contracts.contains_key(k));
         keys
@@ -307,12 +294,12 @@ impl<'a> FunnelImplementer<'a> {
     fn record(&mut self, t: &Transition, f: &Funnel) {
         if let Some(c) = f.start_contract() {
             self.contracts
-                .entry(Self::start_key(t))
+                .entry(crate::library::start_key(t))
                 .or_insert_with(|| c.clone());
         }
         if t.action != t.region {
             self.contracts
-                .entry(Self::goal_key(t))
+                .entry(crate::library::goal_key(t))
                 .or_insert_with(|| f.outlet());
         }
     }

@@ -21,7 +21,7 @@ pub struct LibraryFailure {
 /// Where the funnels of `t` end: the start contract of their successors, keyed by the arrival
 /// (π_i, π_j) (a stay returns into its own start contract).
 pub fn goal_key(t: &Transition) -> (Option<RegionId>, RegionId) {
-    if t.action == t.region {
+    if t.is_stay() {
         (t.pred, t.region)
     } else {
         (Some(t.region), t.action)

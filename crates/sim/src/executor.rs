@@ -327,8 +327,12 @@ impl<'s, 'a> Executor<'s, 'a> {
     /// if it is not the strategy's and the active transition's invariant allows it (the
     /// completion happens if the next controller's inlet holds the robot).
     pub fn sensing(&self, pose: &[f64; 3]) -> Option<RegionId> {
-        let a = self.active.as_ref()?;
-        let here = self.setup.library.region_at(pose)?;
+        self.sensing_in(self.setup.library.region_at(pose))
+    }
+
+    /// [`Executor::sensing`] for a robot in region `here`.
+    fn sensing_in(&self, here: Option<RegionId>) -> Option<RegionId> {
+        let (a, here) = (self.active.as_ref()?, here?);
         let current = self.setup.layout.region_of(self.state());
         (current != Some(here) && a.controller.allows_region(here)).then_some(here)
     }
@@ -414,7 +418,8 @@ impl<'s, 'a> Executor<'s, 'a> {
         sensors: &[bool],
     ) -> Result<Option<(RegionId, usize, (&'a dyn AtomicController, f64))>, ExecError> {
         let layout = &self.setup.layout;
-        let Some(here) = self.sensing(pose) else {
+        // The step has sensed the region of `pose` already.
+        let Some(here) = self.sensing_in(self.region) else {
             return Ok(None);
         };
         let current = layout.region_of(self.state());
